@@ -1,0 +1,75 @@
+"""The closed loop: references (6), controller (14)-(20) and dynamics (5) at one state."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .controller import Control, Gains, control
+from .dynamics import StateRate, rate
+from .formation import FrameJet
+from .reference import Reference, ReferenceModel
+from .state import Plant, State
+
+
+@dataclass(frozen=True)
+class Model:
+    """Everything that does not change along a run: the plant, the gains and the references."""
+
+    plant: Plant
+    gains: Gains
+    reference: ReferenceModel
+
+    @property
+    def n(self) -> int:
+        return len(self.plant.mass)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    frame: FrameJet
+    reference: Reference
+    control: Control
+    rate: StateRate
+
+
+def evaluate(model: Model, state: State) -> Evaluation:
+    frame = model.reference.frame(state.t)
+    ref = model.reference.at(state.t, frame)
+    ctrl = control(state, ref, frame, model.plant, model.gains)
+    return Evaluation(frame, ref, ctrl, rate(state, ctrl.thrust, ctrl.torque, model.plant))
+
+
+class DivergenceError(RuntimeError):
+    """The run left the region where the controller is defined; it was stopped, not returned."""
+
+    def __init__(self, t: float, uav: int, reason: str) -> None:
+        self.t, self.uav, self.reason = t, uav, reason
+        super().__init__(f"run diverged at t = {t:.4f} s, UAV {uav}: {reason}")
+
+
+def check(state: State, ctrl: Control | None) -> None:
+    """Raise DivergenceError for a non-finite state or a thrust direction with f_d,3 <= 0.
+
+    Proposition 15's saturation bound keeps f_d,3 > 0; without it (a linear sigma, say) the
+    desired thrust can point upwards relative to the reference, where (17b) is no longer the
+    controller of the paper and soon singular.
+    """
+    bad = ~(
+        np.isfinite(state.position).all(-1)
+        & np.isfinite(state.velocity).all(-1)
+        & np.isfinite(state.attitude).all((-2, -1))
+        & np.isfinite(state.angular_velocity).all(-1)
+    )
+    if bad.any():
+        raise DivergenceError(state.t, int(np.argmax(bad)), "state is not finite")
+    if ctrl is None:
+        return
+    f3 = ctrl.thrust_direction[:, 2]
+    bad = ~np.isfinite(f3) | (f3 <= 0.0) | ~np.isfinite(ctrl.torque).all(-1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise DivergenceError(
+            state.t, i, f"thrust direction left the half-space f_d3 > 0 (f_d3 = {f3[i]:.3g})"
+        )

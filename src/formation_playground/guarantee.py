@@ -1,0 +1,117 @@
+"""Which hypotheses of Proposition 15 hold for a scenario: the "certificate".
+
+Proposition 15 gives uniform almost-global asymptotic stability and f_i >= eps_i > 0 when
+- the graphs A (positions) and B (velocities) are connected (Assumption 8),
+- sum_i alpha_i > 0 and sum_i beta_i > 0,
+- k_1i, k_2i, k_3i are positive and distinct, and K_omega,i is symmetric positive definite
+  (Theorem 6), and
+- every sigma is a saturation and |u_e,i| <= (f_r,i^min - eps_i)/m_i. Since
+  |u_e,i| <= sum_j (a_ij M_pij + b_ij M_vij) + alpha_i M_pi + beta_i M_vi =: D_i (from (14)),
+  the sufficient check per UAV is D_i < f_r,i^min / m_i, and then
+  f_i >= eps_i = f_r,i^min - m_i D_i > 0 by (16).
+
+A failed sufficient check means "not certified", not "unstable": the paper's own non-social run
+(D_i = 10 > 9.81 for the middle UAVs) flies fine.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .jets import Array
+from .scenario import Scenario, reference_thrust_per_mass
+
+
+@dataclass(frozen=True)
+class Certificate:
+    position_graph_connected: bool
+    velocity_graph_connected: bool
+    alpha_sum_positive: bool
+    beta_sum_positive: bool
+    k_distinct: Array  # (n,) bool
+    K_omega_positive: Array  # (n,) bool
+    demand: Array  # D_i, bound on |u_e,i|, m/s^2 (inf if some sigma is linear)
+    capacity: Array  # f_r,i^min / m_i, m/s^2
+    epsilon: Array  # eps_i = f_r,i^min - m_i D_i, N (the guaranteed thrust floor when > 0)
+
+    @property
+    def saturation_ok(self) -> Array:
+        return self.demand < self.capacity
+
+    @property
+    def certified(self) -> bool:
+        return not self.reasons()
+
+    def reasons(self) -> list[str]:
+        """Plain-language reasons why the guarantee does not apply (empty: certified)."""
+        out = []
+        if not self.position_graph_connected:
+            out.append("the position graph A is not connected")
+        if not self.velocity_graph_connected:
+            out.append("the velocity graph B is not connected")
+        if not self.alpha_sum_positive:
+            out.append("sum of alpha_i is 0 (no UAV tracks its position reference)")
+        if not self.beta_sum_positive:
+            out.append("sum of beta_i is 0 (no UAV tracks its velocity reference)")
+        for i in np.flatnonzero(~self.k_distinct):
+            out.append(f"UAV {i}: k1, k2, k3 not distinct and positive")
+        for i in np.flatnonzero(~self.K_omega_positive):
+            out.append(f"UAV {i}: K_omega not positive definite")
+        for i in np.flatnonzero(~self.saturation_ok):
+            if np.isinf(self.demand[i]):
+                out.append(f"UAV {i}: a linear sigma is unbounded, so |u_e| has no bound")
+            else:
+                out.append(
+                    f"UAV {i}: saturation bound {self.demand[i]:.3g} >= f_r,min/m = "
+                    f"{self.capacity[i]:.3g} m/s^2"
+                )
+        return out
+
+    def summary(self) -> str:
+        reasons = self.reasons()
+        return "certified" if not reasons else "not certified: " + "; ".join(reasons)
+
+
+def certify(scenario: Scenario, capacity: Array | None = None) -> Certificate:
+    """The certificate of ``scenario``; ``capacity`` (f_r,i^min/m_i) may be passed if known."""
+    gains = scenario.gains()
+    n = scenario.n
+    if capacity is None:
+        capacity = reference_thrust_per_mass(scenario)[0]
+    gp, gv = gains.position_graph, gains.velocity_graph
+    demand = (
+        np.bincount(gp.edges.ravel(), weights=np.repeat(gains.sigma_pe.kinf, 2), minlength=n)
+        if len(gp.edges)
+        else np.zeros(n)
+    )
+    if len(gv.edges):
+        demand = demand + np.bincount(
+            gv.edges.ravel(), weights=np.repeat(gains.sigma_ve.kinf, 2), minlength=n
+        )
+    with np.errstate(invalid="ignore"):  # 0 * inf: a zero weight removes an unbounded term
+        own = np.where(gains.alpha > 0, gains.alpha * gains.sigma_p.kinf, 0.0) + np.where(
+            gains.beta > 0, gains.beta * gains.sigma_v.kinf, 0.0
+        )
+    demand = demand + own
+    k = gains.k
+    k_ok = (k.min(axis=1) > 0) & (k[:, 0] != k[:, 1]) & (k[:, 1] != k[:, 2]) & (k[:, 0] != k[:, 2])
+    eig = np.linalg.eigvalsh(0.5 * (gains.K_omega + np.swapaxes(gains.K_omega, -1, -2)))
+    mass = np.array([u.mass for u in scenario.uavs], dtype=float)
+    return Certificate(
+        position_graph_connected=gp.is_connected(),
+        velocity_graph_connected=gv.is_connected(),
+        alpha_sum_positive=bool(gains.alpha.sum() > 0),
+        beta_sum_positive=bool(gains.beta.sum() > 0),
+        k_distinct=k_ok,
+        K_omega_positive=eig.min(axis=1) > 0,
+        demand=demand,
+        capacity=capacity,
+        epsilon=mass * (capacity - demand),
+    )
+
+
+def warnings_for(scenario: Scenario) -> list[str]:
+    """Conditions that void the guarantee without being errors (issue 2, scenario files)."""
+    return certify(scenario).reasons()

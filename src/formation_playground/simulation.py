@@ -1,0 +1,258 @@
+"""The headless API: ``simulate(scenario) -> Result`` and the stepping ``Simulation``."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import integrate, metrics
+from .closed_loop import DivergenceError, Evaluation, Model, check, evaluate
+from .guarantee import certify
+from .jets import Array
+from .scenario import Scenario
+from .state import State
+
+#: Arrays of a Result, in the order they are written; the names are a public contract.
+ARRAYS = (
+    "t",
+    "position",
+    "velocity",
+    "attitude",
+    "angular_velocity",
+    "attitude_error",
+    "thrust",
+    "torque",
+    "p_e",
+    "v_e",
+    "reference_position",
+    "reference_attitude",
+    "formation_position",
+    "formation_attitude",
+)
+
+
+@dataclass
+class Result:
+    """Arrays over time (T samples, n UAVs) and the run's metrics.
+
+    t (T,); position, velocity (inertial), angular_velocity (body), p_e, v_e,
+    reference_position: (T, n, 3); attitude, attitude_error (R~ of (19)), reference_attitude:
+    (T, n, 3, 3); thrust (T, n); torque (T, n, 3); formation_position (T, 3);
+    formation_attitude (T, 3, 3).
+    """
+
+    scenario: Scenario
+    t: Array
+    position: Array
+    velocity: Array
+    attitude: Array
+    angular_velocity: Array
+    attitude_error: Array
+    thrust: Array
+    torque: Array
+    p_e: Array
+    v_e: Array
+    reference_position: Array
+    reference_attitude: Array
+    formation_position: Array
+    formation_attitude: Array
+    metrics: metrics.Metrics
+    stats: dict[str, float] = field(default_factory=dict)
+
+    def arrays(self) -> dict[str, Array]:
+        return {name: getattr(self, name) for name in ARRAYS}
+
+    def save(self, path: str | Path) -> Path:
+        """Write an npz with every array, plus ``scenario`` and ``metrics`` as JSON strings.
+
+        The file appears atomically: it is written to a temporary file next to ``path`` and
+        renamed, so an interrupted save never leaves a half file.
+        """
+        path = Path(path)
+        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".npz")
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(
+                    fh,
+                    scenario=np.array(self.scenario.to_json()),
+                    metrics=np.array(json.dumps(self.metrics.to_dict())),
+                    **self.arrays(),
+                )
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return path
+
+
+class _Recorder:
+    def __init__(self) -> None:
+        self.rows: dict[str, list[Array]] = {name: [] for name in ARRAYS}
+
+    def add(self, s: State, ev: Evaluation) -> None:
+        c, ref, frame = ev.control, ev.reference, ev.frame
+        values = {
+            "t": np.float64(s.t),
+            "position": s.position,
+            "velocity": s.velocity,
+            "attitude": s.attitude,
+            "angular_velocity": s.angular_velocity,
+            "attitude_error": c.attitude_error,
+            "thrust": c.thrust,
+            "torque": c.torque,
+            "p_e": c.p_e,
+            "v_e": c.v_e,
+            "reference_position": ref.position,
+            "reference_attitude": ref.attitude,
+            "formation_position": frame.position[0],
+            "formation_attitude": frame.rotation[0],
+        }
+        for name, value in values.items():
+            self.rows[name].append(np.array(value, dtype=float))
+
+    def arrays(self) -> dict[str, Array]:
+        return {name: np.stack(rows) for name, rows in self.rows.items()}
+
+
+def simulate(
+    scenario: Scenario,
+    duration: float | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> Result:
+    """Run ``scenario`` headless and return its Result.
+
+    ``progress(t, t_end)`` is called as the run advances. A diverging run raises
+    :class:`DivergenceError` (with the time and the UAV); it never returns non-finite arrays.
+    """
+    t_end = scenario.duration if duration is None else float(duration)
+    model = scenario.model()
+    state = scenario.initial_state(model)
+    count = round(t_end / scenario.output_dt)
+    times = np.linspace(0.0, count * scenario.output_dt, count + 1)
+    if times[-1] < t_end - 1e-12:
+        times = np.append(times, t_end)
+    rec = _Recorder()
+    stats: dict[str, float] = {}
+    spec = scenario.integrator
+    if spec.method == "dop853":
+        st = integrate.Stats()
+        report = None if progress is None else (lambda t: progress(t, t_end))
+        for s, ev in integrate.adaptive(model, state, times, spec.rtol, spec.atol, report, st):
+            rec.add(s, ev)
+        stats = {"steps": st.steps, "evaluations": st.evaluations, "max_drift": st.max_drift}
+    else:
+        per_sample = max(1, int(np.ceil(scenario.output_dt / spec.dt - 1e-9)))
+        dt = scenario.output_dt / per_sample
+        steps = round(times[-1] / dt)
+        for k, (s, ev) in enumerate(integrate.fixed_step(model, state, dt, steps)):
+            if k % per_sample == 0:
+                rec.add(s, ev)
+                if progress is not None:
+                    progress(s.t, t_end)
+        stats = {"steps": steps, "evaluations": 4 * steps, "dt": dt}
+    arrays = rec.arrays()
+    cert = certify(scenario)
+    m = metrics.compute(
+        arrays["t"],
+        arrays["p_e"],
+        arrays["thrust"],
+        cert.epsilon,
+        scenario.metrics.formation_tolerance,
+        scenario.metrics.tracking_tolerance,
+    )
+    return Result(scenario=scenario, metrics=m, stats=stats, **arrays)
+
+
+class Simulation:
+    """A closed loop you step in real time: read its state, change its parameters while it runs.
+
+    Parameters change through a new, validated :class:`Scenario` (``update``), so the GUI, the
+    CLI and files share one validation. The state is kept across ``update`` when the number of
+    UAVs is unchanged.
+    """
+
+    def __init__(self, scenario: Scenario, dt: float = 0.002) -> None:
+        if dt <= 0:
+            raise ValueError("dt must be positive")
+        self.dt = dt
+        self._scenario = scenario
+        self._model = scenario.model()
+        self._state = scenario.initial_state(self._model)
+        self._evaluation: Evaluation | None = None
+
+    # ---- reading ---------------------------------------------------------------------------
+    @property
+    def scenario(self) -> Scenario:
+        return self._scenario
+
+    @property
+    def model(self) -> Model:
+        return self._model
+
+    @property
+    def state(self) -> State:
+        return self._state
+
+    @property
+    def t(self) -> float:
+        return self._state.t
+
+    @property
+    def evaluation(self) -> Evaluation:
+        """Reference, controller signals and rates at the current state."""
+        if self._evaluation is None:
+            self._evaluation = evaluate(self._model, self._state)
+        return self._evaluation
+
+    # ---- stepping --------------------------------------------------------------------------
+    def step(self, steps: int = 1) -> State:
+        """Advance ``steps`` RKMK4 steps of ``dt``. Raises DivergenceError and keeps the last
+        good state if the run leaves the controller's domain."""
+        state = self._state
+        for _ in range(steps):
+            ev = self.evaluation if state is self._state else evaluate(self._model, state)
+            check(state, ev.control)
+            new = integrate.rkmk4_step(self._model, state, self.dt, ev)
+            try:
+                check(new, None)
+            except DivergenceError:
+                self._state, self._evaluation = state, ev
+                raise
+            state = new
+            self._state, self._evaluation = state, None
+        return self._state
+
+    # ---- changing ----------------------------------------------------------------------------
+    def update(self, scenario: Scenario) -> None:
+        """Take new parameters from ``scenario``; keep the state if the UAV count is the same."""
+        model = scenario.model()
+        if scenario.n != self._scenario.n:
+            self._state = scenario.initial_state(model)
+        self._scenario, self._model, self._evaluation = scenario, model, None
+
+    def reset(self, scenario: Scenario | None = None) -> None:
+        """Back to t = 0 and the scenario's initial state (optionally a new scenario)."""
+        if scenario is not None:
+            self._scenario = scenario
+            self._model = scenario.model()
+        self._state = self._scenario.initial_state(self._model)
+        self._evaluation = None
+
+    def set_state(self, state: State) -> None:
+        if state.n != self._model.n:
+            raise ValueError(f"state has {state.n} UAVs, the scenario {self._model.n}")
+        self._state, self._evaluation = state, None
+
+    def kick(self, uav: int, displacement: Array) -> None:
+        """Displace one UAV's position by ``displacement`` (m, inertial)."""
+        if not 0 <= uav < self._model.n:
+            raise IndexError(f"no UAV {uav}")
+        pos = self._state.position.copy()
+        pos[uav] += np.asarray(displacement, dtype=float)
+        self.set_state(self._state.replace(position=pos))
