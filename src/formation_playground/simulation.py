@@ -91,7 +91,9 @@ class Result:
         return path
 
 
-class _Recorder:
+class Recorder:
+    """Collects (state, evaluation) samples and turns them into a Result."""
+
     def __init__(self) -> None:
         self.rows: dict[str, list[Array]] = {name: [] for name in ARRAYS}
 
@@ -116,8 +118,25 @@ class _Recorder:
         for name, value in values.items():
             self.rows[name].append(np.array(value, dtype=float))
 
+    def __len__(self) -> int:
+        return len(self.rows["t"])
+
     def arrays(self) -> dict[str, Array]:
         return {name: np.stack(rows) for name, rows in self.rows.items()}
+
+    def result(self, scenario: Scenario, stats: dict[str, float] | None = None) -> Result:
+        """The Result of the recorded samples, with metrics computed over them."""
+        arrays = self.arrays()
+        cert = certify(scenario)
+        m = metrics.compute(
+            arrays["t"],
+            arrays["p_e"],
+            arrays["thrust"],
+            cert.epsilon,
+            scenario.metrics.formation_tolerance,
+            scenario.metrics.tracking_tolerance,
+        )
+        return Result(scenario=scenario, metrics=m, stats=stats or {}, **arrays)
 
 
 def simulate(
@@ -137,7 +156,7 @@ def simulate(
     times = np.linspace(0.0, count * scenario.output_dt, count + 1)
     if times[-1] < t_end - 1e-12:
         times = np.append(times, t_end)
-    rec = _Recorder()
+    rec = Recorder()
     stats: dict[str, float] = {}
     spec = scenario.integrator
     if spec.method == "dop853":
@@ -156,17 +175,7 @@ def simulate(
                 if progress is not None:
                     progress(s.t, t_end)
         stats = {"steps": steps, "evaluations": 4 * steps, "dt": dt}
-    arrays = rec.arrays()
-    cert = certify(scenario)
-    m = metrics.compute(
-        arrays["t"],
-        arrays["p_e"],
-        arrays["thrust"],
-        cert.epsilon,
-        scenario.metrics.formation_tolerance,
-        scenario.metrics.tracking_tolerance,
-    )
-    return Result(scenario=scenario, metrics=m, stats=stats, **arrays)
+    return rec.result(scenario, stats)
 
 
 class Simulation:

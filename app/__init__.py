@@ -1,0 +1,1 @@
+"""The Viser playground (installed as ``formation_playground.app``)."""

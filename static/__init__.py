@@ -1,0 +1,1 @@
+"""Assets served by the playground (installed as ``formation_playground.static``)."""
