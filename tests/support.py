@@ -1,0 +1,55 @@
+"""Independent helpers for the tests (nothing here is used by the package)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from formation_playground import Scenario
+from formation_playground.closed_loop import Model, evaluate
+from formation_playground.state import State
+
+
+def scenario(**overrides: object) -> Scenario:
+    """A small valid scenario: 3 UAVs on a chain, line formation, with ``overrides``."""
+    base: dict[str, object] = {
+        "name": "test",
+        "uavs": [
+            {"shape": [0.0, 0.0, 0.0]},
+            {"shape": [1.0, 0.0, 0.0]},
+            {"shape": [0.0, 1.0, 0.0]},
+        ],
+        "position_edges": [[0, 1], [1, 2]],
+        "duration": 2.0,
+        "output_dt": 0.05,
+    }
+    base.update(overrides)
+    return Scenario.model_validate(base)
+
+
+def with_changes(s: Scenario, **changes: object) -> Scenario:
+    return Scenario.model_validate({**s.model_dump(), **changes})
+
+
+def aligned(model: Model, state: State, twist: np.ndarray | None = None) -> State:
+    """The state with attitude and body rate set so that R~ = twist (default I) and omega~ = 0.
+
+    R~ = R_d^T R_r^T R  =>  R = R_r R_d R~, and omega~ = 0  =>  omega = R^T R_r omega_r + R~^T
+    omega_d (19). R_d depends on p_e, v_e only; omega_d on u_bar, i.e. on R: so R is set first.
+    """
+    n = state.n
+    twist = np.broadcast_to(np.eye(3) if twist is None else twist, (n, 3, 3))
+    ev = evaluate(model, state)
+    r = ev.reference.attitude @ ev.control.desired_rotation @ twist
+    s = state.replace(attitude=r)
+    ev = evaluate(model, s)
+    ref, c = ev.reference, ev.control
+    omega = np.einsum("nji,njk,nk->ni", r, ref.attitude, ref.angular_velocity) + np.einsum(
+        "nji,nj->ni", twist, c.omega_d
+    )
+    return s.replace(angular_velocity=omega)
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """S(a) written out independently of the package's hat()."""
+    x, y, z = a
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
