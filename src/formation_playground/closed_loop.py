@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import backend
 from .controller import Control, Gains, control
 from .dynamics import StateRate, rate
 from .formation import FrameJet
@@ -35,9 +36,16 @@ class Evaluation:
 
 
 def evaluate(model: Model, state: State) -> Evaluation:
+    if backend.fast():
+        from . import kernel_bridge
+
+        return kernel_bridge.evaluate(model, state)
     frame = model.reference.frame(state.t)
     ref = model.reference.at(state.t, frame)
-    ctrl = control(state, ref, frame, model.plant, model.gains)
+    # Outside the controller's domain (f_d3 -> -1) the formulas produce inf/nan; check() turns
+    # that into a DivergenceError, so numpy's warnings would only be noise.
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ctrl = control(state, ref, frame, model.plant, model.gains)
     return Evaluation(frame, ref, ctrl, rate(state, ctrl.thrust, ctrl.torque, model.plant))
 
 
