@@ -1,0 +1,92 @@
+"""The CLI as a user runs it: a subprocess, exit codes, printed messages, files written."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from formation_playground import load_preset
+from formation_playground.simulation import ARRAYS
+
+
+def cli(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "formation_playground.cli", *args],
+        capture_output=True, text=True, cwd=cwd, timeout=600,
+    )
+
+
+def test_run_preset_prints_metrics_and_writes_npz(tmp_path):
+    out = tmp_path / "run.npz"
+    p = cli("run", "--preset", "paper-social", "--duration", "2", "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "formation time" in p.stdout and "social measure" in p.stdout
+    assert "100.0%" in p.stderr  # progress reached the end
+    data = np.load(out)
+    for name in ARRAYS:
+        assert name in data.files
+    assert data["position"].shape == (201, 5, 3)
+    assert data["attitude"].shape == (201, 5, 3, 3)
+    assert data["thrust"].shape == (201, 5)
+    scenario = json.loads(str(data["scenario"]))
+    assert scenario["name"] == "paper-social" and scenario["duration"] == 2.0
+    assert "social" in json.loads(str(data["metrics"]))
+    assert [p.name for p in tmp_path.iterdir()] == ["run.npz"]  # no temporary left behind
+
+
+def test_run_file_with_non_certified_settings_warns(tmp_path):
+    f = tmp_path / "s.json"
+    f.write_text(load_preset("paper-nonsocial").model_copy(update={"duration": 0.5}).to_json())
+    p = cli("run", str(f), "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert "warning: Proposition 15 does not apply: UAV 1: saturation bound 10" in p.stderr
+
+
+def test_bad_file_names_the_field_and_writes_nothing(tmp_path):
+    s = json.loads(load_preset("paper-social").to_json())
+    s["position_edges"].append([4, 7])
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps(s))
+    out = tmp_path / "out.npz"
+    p = cli("run", str(f), "--out", str(out))
+    assert p.returncode == 2
+    assert "position_edges[4] = [4, 7]: UAV 7 does not exist" in p.stderr
+    assert not out.exists()
+
+
+def test_diverging_run_stops_with_time_and_uav_and_writes_nothing(tmp_path):
+    s = json.loads(load_preset("paper-social").to_json())
+    s["controller"]["sigma"] = {"kind": "linear", "k0": 4.0}
+    s["uavs"][4]["initial"] = {"position": [-2.0, -2.0, -15.0]}
+    f = tmp_path / "diverge.json"
+    f.write_text(json.dumps(s))
+    out = tmp_path / "out.npz"
+    p = cli("run", str(f), "--out", str(out), "--quiet")
+    assert p.returncode == 3
+    assert "run diverged at t = 0.0000 s, UAV 4: thrust direction left the half-space" in p.stderr
+    assert not out.exists() and list(tmp_path.iterdir()) == [f]
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["run", "--preset", "nope"], "no preset 'nope'"),
+    (["run", "missing.json"], "No such file"),
+    (["run", "--preset", "paper-social", "--duration", "-1"], "duration"),
+    (["run", "--preset", "paper-social", "--out", "/no/such/dir/x.npz"], "does not exist"),
+])
+def test_bad_arguments_get_clear_errors(args, message, tmp_path):
+    p = cli(*args, cwd=tmp_path)
+    assert p.returncode == 2
+    assert message in p.stderr
+
+
+def test_presets_and_schema():
+    p = cli("presets")
+    assert p.returncode == 0
+    names = [line.split()[0] for line in p.stdout.splitlines()]
+    assert {"paper-social", "paper-nonsocial", "loop", "circle"} <= set(names)
+    s = cli("schema")
+    assert s.returncode == 0
+    schema = json.loads(s.stdout)
+    assert "uavs" in schema["properties"]
