@@ -1,0 +1,180 @@
+"""Pure edits of a scenario *draft* (the plain dict of ``Scenario.model_dump(mode="json")``).
+
+The GUI never builds a Scenario itself: each control maps to one of these functions, the
+session applies it to its draft under a lock, and a worker validates the draft through the
+core's pydantic models. Every function returns a new dict and leaves its input untouched.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from formation_playground.graph import TOPOLOGIES, topology
+
+Draft = dict[str, Any]
+Edge = tuple[int, int]
+
+#: The GUI offers one checkbox per possible edge only up to this many UAVs (n(n-1)/2 each).
+MAX_UAVS_WITH_EDGE_CHECKBOXES = 8
+#: UAV count range offered by the GUI.
+MIN_UAVS, MAX_UAVS = 1, 200
+
+
+def _copy(draft: Draft) -> Draft:
+    return copy.deepcopy(draft)
+
+
+def n_uavs(draft: Draft) -> int:
+    return len(draft["uavs"])
+
+
+def position_edges(draft: Draft) -> list[Edge]:
+    return _normalise(draft.get("position_edges") or [])
+
+
+def velocity_edges(draft: Draft) -> list[Edge]:
+    """The effective velocity edges: a null ``velocity_edges`` means "same as positions"."""
+    v = draft.get("velocity_edges")
+    return position_edges(draft) if v is None else _normalise(v)
+
+
+def _normalise(edges: list) -> list[Edge]:
+    return sorted({(min(int(i), int(j)), max(int(i), int(j))) for i, j in edges})
+
+
+def _graph_key(graph: str) -> str:
+    if graph not in ("position", "velocity"):
+        raise ValueError(f"graph must be 'position' or 'velocity', not {graph!r}")
+    return f"{graph}_edges"
+
+
+def _with_edges(draft: Draft, graph: str, edges: list[Edge]) -> Draft:
+    out = _copy(draft)
+    if graph == "position" and out.get("velocity_edges") is None:
+        # Keep the velocity graph where it was: editing A must not silently edit B.
+        out["velocity_edges"] = [list(e) for e in position_edges(draft)]
+    out[_graph_key(graph)] = [list(e) for e in _normalise(edges)]
+    return out
+
+
+def set_edge(draft: Draft, graph: str, i: int, j: int, present: bool) -> Draft:
+    """Add or remove the undirected edge (i, j) of the position or velocity graph."""
+    edges = set(position_edges(draft) if graph == "position" else velocity_edges(draft))
+    e = (min(i, j), max(i, j))
+    if present:
+        edges.add(e)
+    else:
+        edges.discard(e)
+    return _with_edges(draft, graph, sorted(edges))
+
+
+def set_topology(draft: Draft, graph: str, kind: str) -> Draft:
+    """Replace one graph ("position", "velocity") or both ("both") by a standard topology."""
+    if kind not in TOPOLOGIES:
+        raise ValueError(f"unknown topology {kind!r}")
+    edges = topology(kind, n_uavs(draft))
+    if graph == "both":
+        out = _copy(draft)
+        out["position_edges"] = [list(e) for e in edges]
+        out["velocity_edges"] = None
+        return out
+    return _with_edges(draft, graph, edges)
+
+
+def detect_topology(edges: list[Edge], n: int) -> str | None:
+    """The standard topology these edges form, or None."""
+    current = _normalise(edges)
+    for kind in TOPOLOGIES:
+        if _normalise(topology(kind, n)) == current:
+            return kind
+    return None
+
+
+def set_uav_field(draft: Draft, uav: int | None, field: str, value: float) -> Draft:
+    """Set ``alpha``, ``beta`` or ``mass`` of one UAV (``uav=None``: of every UAV)."""
+    if field not in ("alpha", "beta", "mass"):
+        raise ValueError(f"not a per-UAV field: {field!r}")
+    out = _copy(draft)
+    targets = range(n_uavs(out)) if uav is None else [uav]
+    for i in targets:
+        out["uavs"][i][field] = float(value)
+    return out
+
+
+def set_k(draft: Draft, k: tuple[float, float, float]) -> Draft:
+    """The attitude gains (k1, k2, k3) of (20) for every UAV (per-UAV overrides are cleared)."""
+    out = _copy(draft)
+    out["controller"]["k"] = [float(x) for x in k]
+    for u in out["uavs"]:
+        if u.get("controller"):
+            u["controller"]["k"] = None
+    return out
+
+
+def set_k_omega(draft: Draft, value: float) -> Draft:
+    """K_omega = value * I for every UAV (per-UAV overrides are cleared)."""
+    out = _copy(draft)
+    out["controller"]["K_omega"] = [float(value)] * 3
+    for u in out["uavs"]:
+        if u.get("controller"):
+            u["controller"]["K_omega"] = None
+    return out
+
+
+def set_sigma(draft: Draft, kind: str, k0: float, kinf: float) -> Draft:
+    """One sigma for every term of (14): bounded (k0, kinf) or linear (k0)."""
+    if kind == "bounded":
+        sigma: dict[str, Any] = {"kind": "bounded", "k0": float(k0), "kinf": float(kinf)}
+    elif kind == "linear":
+        sigma = {"kind": "linear", "k0": float(k0)}
+    else:
+        raise ValueError(f"sigma kind must be 'bounded' or 'linear', not {kind!r}")
+    out = _copy(draft)
+    c = out["controller"]
+    c["sigma"] = sigma
+    for key in ("sigma_position", "sigma_velocity", "sigma_position_edge", "sigma_velocity_edge"):
+        c[key] = None
+    for u in out["uavs"]:
+        if u.get("controller"):
+            u["controller"]["sigma_position"] = None
+            u["controller"]["sigma_velocity"] = None
+    return out
+
+
+def resize(draft: Draft, n: int) -> Draft:
+    """``n`` UAVs: drop the last ones or append copies of the last UAV, continuing its shape
+    pattern; graphs that were a standard topology stay that topology, others lose the edges
+    to removed UAVs and link new UAVs in a chain."""
+    if not MIN_UAVS <= n <= MAX_UAVS:
+        raise ValueError(f"UAV count must be in [{MIN_UAVS}, {MAX_UAVS}]")
+    old = n_uavs(draft)
+    out = _copy(draft)
+    uavs = out["uavs"][:n]
+    while len(uavs) < n:
+        last = uavs[-1]
+        step = [1.0, 1.0, 0.0]
+        if len(uavs) >= 2:
+            step = [b - a for a, b in zip(uavs[-2]["shape"], last["shape"], strict=True)]
+            if max(abs(s) for s in step) < 1e-9:
+                step = [1.0, 1.0, 0.0]
+        new = _copy(last)
+        new["shape"] = [s + d for s, d in zip(last["shape"], step, strict=True)]
+        new["initial"] = None
+        new["label"] = None
+        uavs.append(new)
+    out["uavs"] = uavs
+    for key, edges in (("position_edges", position_edges(draft)), ("velocity_edges", None)):
+        if key == "velocity_edges":
+            if draft.get("velocity_edges") is None:
+                out[key] = None
+                continue
+            edges = velocity_edges(draft)
+        kind = detect_topology(edges, old)
+        if kind is not None:
+            new_edges = topology(kind, n)
+        else:
+            new_edges = [e for e in edges if max(e) < n]
+            new_edges += [(i - 1, i) for i in range(old, n)]
+        out[key] = [list(e) for e in _normalise(new_edges)]
+    return out

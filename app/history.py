@@ -1,0 +1,71 @@
+"""Sliding windows of the plotted signals, sampled on simulation time (pure ring buffers)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .snapshot import Snapshot, formation_disagreement
+
+#: Above this many UAVs the per-UAV plots show the max and mean instead of one line per UAV.
+MAX_PER_UAV_SERIES = 10
+
+
+class PlotHistory:
+    """The last ``capacity`` samples of t, disagreement, |p_e,i|, f_i and angle(R~_i)."""
+
+    def __init__(self, n: int, capacity: int = 400) -> None:
+        self.n = n
+        self.capacity = capacity
+        self.count = 0
+        self._t = np.zeros(capacity)
+        self._disagreement = np.zeros(capacity)
+        self._tracking = np.zeros((capacity, n))
+        self._thrust = np.zeros((capacity, n))
+        self._angle = np.zeros((capacity, n))
+
+    def add(self, snap: Snapshot) -> None:
+        k = self.count % self.capacity
+        self._t[k] = snap.t
+        self._disagreement[k] = formation_disagreement(snap.p_e)
+        self._tracking[k] = np.linalg.norm(snap.p_e, axis=1)
+        self._thrust[k] = snap.thrust
+        self._angle[k] = np.degrees(snap.attitude_error)
+        self.count += 1
+
+    def clear(self) -> None:
+        self.count = 0
+
+    def _ordered(self, a: np.ndarray) -> np.ndarray:
+        if self.count <= self.capacity:
+            return a[: self.count]
+        k = self.count % self.capacity
+        return np.concatenate([a[k:], a[:k]])
+
+    @property
+    def t(self) -> np.ndarray:
+        return self._ordered(self._t)
+
+    @property
+    def disagreement(self) -> np.ndarray:
+        return self._ordered(self._disagreement)
+
+    @property
+    def tracking(self) -> np.ndarray:
+        return self._ordered(self._tracking)
+
+    @property
+    def thrust(self) -> np.ndarray:
+        return self._ordered(self._thrust)
+
+    @property
+    def attitude_angle(self) -> np.ndarray:
+        return self._ordered(self._angle)
+
+
+def per_uav_series(values: np.ndarray, n: int) -> tuple[list[str], list[np.ndarray]]:
+    """Series names and columns for a (T, n) signal: one per UAV, or max/mean for many."""
+    if n <= MAX_PER_UAV_SERIES:
+        return [f"UAV {i + 1}" for i in range(n)], [values[:, i] for i in range(n)]
+    if len(values) == 0:
+        return ["max", "mean"], [values[:, 0], values[:, 0]] if values.ndim == 2 else []
+    return ["max", "mean"], [values.max(axis=1), values.mean(axis=1)]

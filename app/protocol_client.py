@@ -1,0 +1,64 @@
+"""A headless viser tab: a websocket client speaking viser's protocol (tests, load tests).
+
+It connects with the ``viser-v<version>`` subprotocol, counts the frames the server sends
+(without decoding them) and sends client messages (GUI updates, button clicks, any message
+type by name) as msgpack, the way the browser client does.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import msgspec.msgpack
+import viser
+from websockets.exceptions import ConnectionClosed
+from websockets.sync.client import connect
+
+
+class ProtocolClient:
+    def __init__(self, url: str, timeout: float = 10.0) -> None:
+        ws_url = url.replace("http://", "ws://")
+        self.ws = connect(
+            ws_url,
+            subprotocols=[f"viser-v{viser.__version__}"],
+            open_timeout=timeout,
+            max_size=None,
+        )
+        self.frames = 0
+        self.bytes = 0
+        self.last_frame = time.monotonic()
+        self.closed = False
+        self._thread = threading.Thread(target=self._read, daemon=True)
+        self._thread.start()
+        # Viser counts a tab as connected after its first camera message.
+        self.send(
+            "ViewerCameraMessage", wxyz=(1.0, 0.0, 0.0, 0.0), position=(-9.0, -7.0, -7.0),
+            fov=1.0, near=0.01, far=1000.0, image_height=600, image_width=800,
+            look_at=(0.0, 0.0, 0.0), up_direction=(0.0, 0.0, -1.0),
+        )  # fmt: skip
+
+    def _read(self) -> None:
+        try:
+            for message in self.ws:
+                self.frames += 1
+                self.bytes += len(message)
+                self.last_frame = time.monotonic()
+        except (ConnectionClosed, OSError):
+            pass
+        self.closed = True
+
+    def send(self, type_name: str, **fields: Any) -> None:
+        self.ws.send(msgspec.msgpack.encode({"type": type_name, **fields}))
+
+    def set_value(self, handle: Any, value: Any) -> None:
+        """What a tab sends when the user moves a slider, ticks a box or picks an option."""
+        self.send("GuiUpdateMessage", uuid=handle._impl.uuid, updates={"value": value})
+
+    def click(self, handle: Any) -> None:
+        self.send("GuiUpdateMessage", uuid=handle._impl.uuid, updates={"value": True})
+
+    def close(self) -> None:
+        self.ws.close()
+        self._thread.join(timeout=5)

@@ -1,0 +1,109 @@
+"""The playground server: a ViserServer, one Session per tab (or one shared), cleanup on close."""
+
+from __future__ import annotations
+
+import threading
+
+import viser
+
+from formation_playground import Scenario
+
+from .security import disable_share_url, exposure_warning
+from .session import Session
+from .session_view import SessionView
+
+
+class Playground:
+    """Build with ``port=0`` in tests; ``self.port`` is the port actually bound."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        host: str = "127.0.0.1",
+        port: int = 8080,
+        shared: bool = False,
+        dt: float = 0.02,
+    ) -> None:
+        self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
+        self.requested_port = port
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.port = self.server.get_port()
+        self.share_refusal = disable_share_url(self.server)
+        self.server.scene.set_up_direction("-z")
+        self._lock = threading.Lock()
+        self.views: dict[int, SessionView] = {}
+        self.shared_view: SessionView | None = None
+        if shared:
+            session = Session(scenario, dt=dt, name="shared")
+            self.shared_view = SessionView(
+                session,
+                self.server.gui,
+                self.server.scene,
+                cameras=lambda: [c.camera for c in self.server.get_clients().values()],
+                atomic=self.server.atomic,
+            )
+            session.start()
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+
+    @property
+    def port_moved(self) -> bool:
+        return self.requested_port != 0 and self.port != self.requested_port
+
+    @property
+    def url(self) -> str:
+        host = "localhost" if self.host in ("0.0.0.0", "::") else self.host
+        return f"http://{host}:{self.port}"
+
+    def messages(self) -> list[str]:
+        """What the CLI prints at start: the URL, a moved port, an exposure warning."""
+        out = [f"formation-playground: serving {self.scenario.name!r} at {self.url}"]
+        if self.port_moved:
+            out.append(
+                f"warning: port {self.requested_port} is taken; using port {self.port} instead"
+            )
+        warning = exposure_warning(self.host)
+        if warning:
+            out.append(warning)
+        mode = "one shared simulation for every tab" if self.shared else "one simulation per tab"
+        out.append(f"sessions: {mode}")
+        return out
+
+    # ---- sessions ----------------------------------------------------------------------------
+    def session_for(self, client_id: int) -> Session | None:
+        if self.shared_view is not None:
+            return self.shared_view.session
+        with self._lock:
+            view = self.views.get(client_id)
+        return None if view is None else view.session
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        if self.shared_view is not None:
+            self.shared_view.place_camera(client.camera)
+            return
+        session = Session(self.scenario, dt=self.dt, name=f"tab{client.client_id}")
+        view = SessionView(
+            session, client.gui, client.scene, cameras=lambda: [client.camera],
+            atomic=client.atomic,
+        )  # fmt: skip
+        client.scene.set_up_direction("-z")
+        view.place_camera(client.camera)
+        with self._lock:
+            self.views[client.client_id] = view
+        session.start()
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            view = self.views.pop(client.client_id, None)
+        if view is not None:
+            view.session.close()
+
+    def close(self) -> None:
+        with self._lock:
+            views, self.views = list(self.views.values()), {}
+        for view in views:
+            view.session.close()
+        if self.shared_view is not None:
+            self.shared_view.session.close()
+        self.server.stop()

@@ -1,0 +1,90 @@
+"""What the render layer needs from one instant of the simulation, as plain arrays (pure).
+
+The sim thread builds a Snapshot; the scene, plots and status readouts only ever see these,
+never the Simulation, so rendering holds no simulation logic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from formation_playground import Scenario, State
+
+Array = np.ndarray
+
+
+def attitude_error_angle(R_tilde: Array) -> Array:
+    """The rotation angle of R~ (radians): arccos((tr R~ - 1)/2), no Euler angles."""
+    tr = np.trace(R_tilde, axis1=-2, axis2=-1)
+    return np.arccos(np.clip((tr - 1.0) / 2.0, -1.0, 1.0))
+
+
+def formation_disagreement(p_e: Array) -> float:
+    """max_ij |p_e,i - p_e,j|: zero exactly when the UAVs are in formation (whatever the
+    common offset from the references). O(n^2) only for small n; for large n the max pairwise
+    distance is bounded via the bounding box diagonal's exact pairwise max over a subsample."""
+    n = len(p_e)
+    if n < 2:
+        return 0.0
+    if n <= 300:
+        d = p_e[:, None, :] - p_e[None, :, :]
+        return float(np.sqrt((d * d).sum(-1)).max())
+    # Farthest point from the centroid, then farthest from that one: a 2-approximation is not
+    # honest, so do the exact max in chunks (still cheap at these sizes).
+    best = 0.0
+    for start in range(0, n, 256):
+        d = p_e[start : start + 256, None, :] - p_e[None, :, :]
+        best = max(best, float(np.sqrt((d * d).sum(-1)).max()))
+    return best
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    t: float
+    position: Array  # (n, 3) NED
+    attitude: Array  # (n, 3, 3) body -> inertial
+    reference_position: Array  # (n, 3)
+    reference_attitude: Array  # (n, 3, 3)
+    formation_position: Array  # (3,)
+    formation_attitude: Array  # (3, 3)
+    thrust: Array  # (n,) N
+    mass: Array  # (n,)
+    p_e: Array  # (n, 3)
+    attitude_error: Array  # (n,) rad
+    position_edges: Array  # (E, 2)
+    velocity_edges: Array  # (E', 2)
+    gravity: float
+
+    @property
+    def n(self) -> int:
+        return len(self.position)
+
+    @property
+    def thrust_vector(self) -> Array:
+        """The thrust force direction -R e3 (up in NED is -z), scaled by f / (m g)."""
+        scale = self.thrust / (self.mass * self.gravity)
+        return -self.attitude[:, :, 2] * scale[:, None]
+
+
+def build(scenario: Scenario, state: State, evaluation: object) -> Snapshot:
+    """A Snapshot from the core's public state and evaluation (arrays are copied)."""
+    ev = evaluation
+    c, ref, frame = ev.control, ev.reference, ev.frame  # type: ignore[attr-defined]
+    return Snapshot(
+        t=float(state.t),
+        position=np.array(state.position, dtype=float),
+        attitude=np.array(state.attitude, dtype=float),
+        reference_position=np.array(ref.position, dtype=float),
+        reference_attitude=np.array(ref.attitude, dtype=float),
+        formation_position=np.array(frame.position[0], dtype=float),
+        formation_attitude=np.array(frame.rotation[0], dtype=float),
+        thrust=np.array(c.thrust, dtype=float),
+        mass=np.array([u.mass for u in scenario.uavs], dtype=float),
+        p_e=np.array(c.p_e, dtype=float),
+        attitude_error=attitude_error_angle(np.asarray(c.attitude_error)),
+        position_edges=np.array(scenario.position_edges, dtype=int).reshape(-1, 2),
+        velocity_edges=np.array(scenario.effective_velocity_edges, dtype=int).reshape(-1, 2),
+        gravity=float(scenario.gravity),
+    )

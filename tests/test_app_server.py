@@ -1,0 +1,188 @@
+"""Server-level tests: a real Playground on port 0, driven by headless protocol tabs.
+
+Every GUI change goes over the websocket as the browser sends it, and the assertions read
+the server-side Session. Waits poll with generous timeouts; nothing asserts on speed.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+from formation_playground.app.protocol_client import ProtocolClient
+from formation_playground.app.server import Playground
+from formation_playground.app.session_view import SessionView
+
+from formation_playground import load_preset
+
+TIMEOUT = 60.0
+
+
+def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT) -> object:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"timed out waiting for: {what}")
+
+
+@pytest.fixture
+def playground() -> Iterator[Playground]:
+    pg = Playground(load_preset("paper-social"), port=0)
+    yield pg
+    pg.close()
+
+
+def open_tab(pg: Playground) -> tuple[ProtocolClient, SessionView]:
+    before = set(pg.views)
+    client = ProtocolClient(pg.url)
+    ids = wait_until(lambda: set(pg.views) - before, "a session for the new tab")
+    view = pg.views[next(iter(ids))]  # type: ignore[arg-type]
+    wait_until(lambda: view.session.status.t > 0.1, "the simulation to run")
+    return client, view
+
+
+def settled(view: SessionView) -> None:
+    wait_until(view.session.settled, "the session to apply the change")
+
+
+def test_alpha_slider_changes_the_dynamics(playground: Playground) -> None:
+    client, view = open_tab(playground)
+    session = view.session
+    client.set_value(view.panel.alpha_all, 3.0)
+    wait_until(lambda: session.scenario.uavs[0].alpha == 3.0, "alpha = 3 in the running sim")
+    assert all(u.alpha == 3.0 for u in session.scenario.uavs)
+    # Same state, two alphas: the closed loop's virtual input differs.
+    u_e: dict[float, np.ndarray] = {}
+    for alpha in (3.0, 0.5):
+        client.set_value(view.panel.alpha_all, alpha)
+        wait_until(lambda a=alpha: session.scenario.uavs[4].alpha == a, f"alpha = {alpha}")
+        session.pause()
+        settled(view)
+        box: list[np.ndarray] = []
+        session.call(lambda sim, box=box: box.append(sim.evaluation.control.u_e.copy()))
+        wait_until(lambda box=box: box, "the control input")
+        u_e[alpha] = box[0]
+        session.resume()
+    assert not np.allclose(u_e[3.0], u_e[0.5])
+    client.close()
+
+
+def test_edge_checkbox_removes_an_edge(playground: Playground) -> None:
+    client, view = open_tab(playground)
+    session = view.session
+    assert [2, 3] in [list(e) for e in session.scenario.position_edges]
+    client.set_value(view.panel.edge_boxes[("position", 2, 3)], False)
+    wait_until(
+        lambda: (2, 3) not in {tuple(e) for e in session.scenario.position_edges},
+        "edge 3-4 removed from graph A",
+    )
+    assert (2, 3) in {tuple(e) for e in session.scenario.effective_velocity_edges}
+    assert not session.certificate.position_graph_connected
+    assert "not connected" in view.panel.guarantee_md.content
+    client.close()
+
+
+def test_preset_switch_loads_and_resets(playground: Playground) -> None:
+    client, view = open_tab(playground)
+    session = view.session
+    wait_until(lambda: session.status.t > 0.5, "some simulated time")
+    client.set_value(view.panel.preset, "paper-nonsocial")
+    wait_until(lambda: session.scenario.name == "paper-nonsocial", "the preset to load")
+    assert session.status.t < 0.5 + 1e-9 or session.scenario.uavs[0].alpha == 3.0
+    assert session.scenario.uavs[0].alpha == 3.0
+    wait_until(lambda: view.panel.alpha_all.value == 3.0, "the alpha slider to follow the preset")
+    cert = session.certificate
+    assert list(np.flatnonzero(~cert.saturation_ok)) == [1, 2, 3]
+    assert "Not certified" in view.panel.guarantee_md.content
+    assert "UAV 2, 3, 4" in view.panel.guarantee_md.content  # 1-based in the UI
+    client.close()
+
+
+def test_reset_button_goes_back_to_t0(playground: Playground) -> None:
+    client, view = open_tab(playground)
+    wait_until(lambda: view.session.status.t > 0.5, "some simulated time")
+    client.set_value(view.panel.speed, "1/8×")
+    client.click(view.panel.reset_button)
+    wait_until(lambda: view.session.status.t < 0.3, "t back near 0")
+    client.close()
+
+
+def test_invalid_k_is_rejected_with_a_message(playground: Playground) -> None:
+    client, view = open_tab(playground)
+    client.set_value(view.panel.k[0], 1.0)  # k1 = k2 = 1: not distinct
+    wait_until(lambda: "Rejected" in view.panel.message_md.content, "a visible rejection")
+    assert "distinct" in view.panel.message_md.content
+    assert view.session.scenario.controller.k == (0.9, 1.0, 1.1)
+    t = view.session.status.t
+    wait_until(lambda: view.session.status.t > t + 0.2, "the simulation to keep running")
+    client.close()
+
+
+def test_divergence_pauses_only_that_session(playground: Playground) -> None:
+    a, view_a = open_tab(playground)
+    b, view_b = open_tab(playground)
+    a.set_value(view_a.panel.sigma_kind, "linear")
+    a.set_value(view_a.panel.sigma_k0, 5.0)
+    wait_until(lambda: view_a.session.scenario.controller.sigma.kind == "linear", "linear sigma")
+    wait_until(lambda: view_a.session.scenario.controller.sigma.k0 == 5.0, "k0 = 5")
+    a.set_value(view_a.panel.kick_vector, (0.0, 0.0, 20.0))
+    a.click(view_a.panel.kick_button)
+    wait_until(lambda: view_a.session.status.diverged, "the session to pause on divergence")
+    status = view_a.session.status
+    assert not status.running
+    assert "diverged at t =" in status.diverged
+    assert "Press Reset" in view_a.panel.status_md.content
+    tb = view_b.session.status.t
+    wait_until(lambda: view_b.session.status.t > tb + 0.3, "the other tab to keep running")
+    a.click(view_a.panel.reset_button)
+    wait_until(lambda: not view_a.session.status.diverged, "reset clears the divergence")
+    a.close()
+    b.close()
+
+
+def test_tabs_are_isolated_and_freed(playground: Playground) -> None:
+    a, view_a = open_tab(playground)
+    b, view_b = open_tab(playground)
+    a.set_value(view_a.panel.beta_all, 2.0)
+    wait_until(lambda: view_a.session.scenario.uavs[0].beta == 2.0, "beta in tab A")
+    assert view_b.session.scenario.uavs[0].beta != 2.0
+    a.close()
+    wait_until(lambda: not view_a.session.alive, "tab A's sim thread to stop")
+    assert len(playground.views) == 1
+    b.close()
+
+
+def test_share_url_request_does_nothing(playground: Playground) -> None:
+    client, _ = open_tab(playground)
+    client.send("ShareUrlRequest")
+    wait_until(lambda: playground.share_refusal.refused >= 1, "the request to be refused")
+    assert playground.server._share_tunnel is None
+    assert playground.server.request_share_url() is None
+    assert playground.server._share_tunnel is None
+    client.close()
+
+
+def test_exports_run_headless(playground: Playground, tmp_path) -> None:
+    from formation_playground import Scenario, simulate
+
+    client, view = open_tab(playground)
+    client.set_value(view.panel.alpha_all, 2.5)
+    wait_until(lambda: view.session.scenario.uavs[0].alpha == 2.5, "alpha = 2.5")
+    text = view.session.export_json()
+    scenario = Scenario.model_validate_json(text)
+    assert scenario.uavs[0].alpha == 2.5
+    result = simulate(scenario, duration=0.2)
+    assert result.p_e.shape[1] == 5
+    wait_until(lambda: len(view.session._recent) > 3, "recorded samples")
+    data = view.session.export_npz()
+    path = tmp_path / "recent.npz"
+    path.write_bytes(data)
+    with np.load(path) as npz:
+        assert npz["position"].shape[1:] == (5, 3)
+        assert Scenario.model_validate_json(str(npz["scenario"])).uavs[0].alpha == 2.5
+    client.close()
