@@ -23,22 +23,34 @@ def fleet(seed):
         a = rng.standard_normal((3, 3)) * 0.002 * m
         inertia = np.diag(d) + 0.5 * (a + a.T)
         inertia = inertia + np.eye(3) * max(0.0, 1e-3 - np.linalg.eigvalsh(inertia).min())
-        uavs.append({
-            "mass": m, "inertia": inertia.tolist(),
-            "alpha": float(rng.uniform(0.3, 1.0)), "beta": float(rng.uniform(0.3, 1.0)),
-            "shape": (3.0 * np.array([np.cos(2 * np.pi * i / N), np.sin(2 * np.pi * i / N), 0]))
-            .tolist(),
-            "initial": {"position": rng.uniform(-20, 20, 3).tolist(),
-                        "velocity": rng.uniform(-4, 4, 3).tolist(),
-                        "attitude": attitudes[i].tolist(),
-                        "angular_velocity": rng.uniform(-4, 4, 3).tolist()},
-        })
+        uavs.append(
+            {
+                "mass": m,
+                "inertia": inertia.tolist(),
+                "alpha": float(rng.uniform(0.3, 1.0)),
+                "beta": float(rng.uniform(0.3, 1.0)),
+                "shape": (
+                    3.0 * np.array([np.cos(2 * np.pi * i / N), np.sin(2 * np.pi * i / N), 0])
+                ).tolist(),
+                "initial": {
+                    "position": rng.uniform(-20, 20, 3).tolist(),
+                    "velocity": rng.uniform(-4, 4, 3).tolist(),
+                    "attitude": attitudes[i].tolist(),
+                    "angular_velocity": rng.uniform(-4, 4, 3).tolist(),
+                },
+            }
+        )
     return scenario(
-        uavs=uavs, position_edges=[[i, (i + 1) % N] for i in range(N)],
+        uavs=uavs,
+        position_edges=[[i, (i + 1) % N] for i in range(N)],
         formation={"kind": "line", "velocity": [1.0, 0.5, 0.0]},
-        controller={"sigma": {"kind": "bounded", "k0": 1.0, "kinf": 1.0},
-                    "K_omega": [0.2, 0.2, 0.2], "k": [1.0, 1.2, 1.4]},
-        duration=60.0, output_dt=0.1,
+        controller={
+            "sigma": {"kind": "bounded", "k0": 1.0, "kinf": 1.0},
+            "K_omega": [0.2, 0.2, 0.2],
+            "k": [1.0, 1.2, 1.4],
+        },
+        duration=60.0,
+        output_dt=0.1,
         integrator={"method": "dop853", "rtol": 1e-7, "atol": 1e-9},
         metrics={"formation_tolerance": 0.05, "tracking_tolerance": 0.05},
     )

@@ -14,7 +14,10 @@ from formation_playground.simulation import ARRAYS
 def cli(*args, cwd=None):
     return subprocess.run(
         [sys.executable, "-m", "formation_playground.cli", *args],
-        capture_output=True, text=True, cwd=cwd, timeout=600,
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=600,
     )
 
 
@@ -69,12 +72,15 @@ def test_diverging_run_stops_with_time_and_uav_and_writes_nothing(tmp_path):
     assert not out.exists() and list(tmp_path.iterdir()) == [f]
 
 
-@pytest.mark.parametrize(("args", "message"), [
-    (["run", "--preset", "nope"], "no preset 'nope'"),
-    (["run", "missing.json"], "No such file"),
-    (["run", "--preset", "paper-social", "--duration", "-1"], "duration"),
-    (["run", "--preset", "paper-social", "--out", "/no/such/dir/x.npz"], "does not exist"),
-])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["run", "--preset", "nope"], "no preset 'nope'"),
+        (["run", "missing.json"], "No such file"),
+        (["run", "--preset", "paper-social", "--duration", "-1"], "duration"),
+        (["run", "--preset", "paper-social", "--out", "/no/such/dir/x.npz"], "does not exist"),
+    ],
+)
 def test_bad_arguments_get_clear_errors(args, message, tmp_path):
     p = cli(*args, cwd=tmp_path)
     assert p.returncode == 2

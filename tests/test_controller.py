@@ -19,26 +19,58 @@ def rich(**changes):
     large position and velocity errors."""
     s = scenario(
         uavs=[
-            {"mass": 0.6, "inertia": [[0.03, 0.004, 0.0], [0.004, 0.02, 0.001], [0.0, 0.001, 0.05]],
-             "alpha": 0.7, "beta": 1.2, "shape": [1.0, 0.0, 0.0],
-             "initial": {"position": [6.0, -2.0, -3.0], "velocity": [1.0, 2.0, 0.0]}},
-            {"mass": 1.4, "inertia": [0.05, 0.06, 0.09], "alpha": 0.2, "beta": 0.4,
-             "shape": [0.0, 1.5, 0.0], "controller": {"sigma_position": {"kind": "bounded",
-             "k0": 2.0, "kinf": 0.5}, "K_omega": [0.3, 0.2, 0.25], "k": [1.1, 0.8, 1.4]}},
-            {"mass": 2.1, "inertia": [0.1, 0.1, 0.2], "alpha": 1.5, "beta": 0.0,
-             "shape": [-1.0, -1.0, 0.2], "initial": {"velocity": [-2.0, 0.0, 1.0]}},
-            {"mass": 0.9, "inertia": [0.02, 0.03, 0.04], "alpha": 0.0, "beta": 0.8,
-             "shape": [0.5, -1.5, 0.0], "initial": {"position": [3.0, 3.0, 1.0]}},
+            {
+                "mass": 0.6,
+                "inertia": [[0.03, 0.004, 0.0], [0.004, 0.02, 0.001], [0.0, 0.001, 0.05]],
+                "alpha": 0.7,
+                "beta": 1.2,
+                "shape": [1.0, 0.0, 0.0],
+                "initial": {"position": [6.0, -2.0, -3.0], "velocity": [1.0, 2.0, 0.0]},
+            },
+            {
+                "mass": 1.4,
+                "inertia": [0.05, 0.06, 0.09],
+                "alpha": 0.2,
+                "beta": 0.4,
+                "shape": [0.0, 1.5, 0.0],
+                "controller": {
+                    "sigma_position": {"kind": "bounded", "k0": 2.0, "kinf": 0.5},
+                    "K_omega": [0.3, 0.2, 0.25],
+                    "k": [1.1, 0.8, 1.4],
+                },
+            },
+            {
+                "mass": 2.1,
+                "inertia": [0.1, 0.1, 0.2],
+                "alpha": 1.5,
+                "beta": 0.0,
+                "shape": [-1.0, -1.0, 0.2],
+                "initial": {"velocity": [-2.0, 0.0, 1.0]},
+            },
+            {
+                "mass": 0.9,
+                "inertia": [0.02, 0.03, 0.04],
+                "alpha": 0.0,
+                "beta": 0.8,
+                "shape": [0.5, -1.5, 0.0],
+                "initial": {"position": [3.0, 3.0, 1.0]},
+            },
         ],
         position_edges=[[0, 1], [1, 2], [2, 3]],
         velocity_edges=[[0, 2], [1, 3], [0, 3]],
-        formation={"kind": "circle", "radius": 5.0, "angular_velocity": 0.6,
-                   "breathing": {"amplitude": 0.3, "period": 2.5},
-                   "heading": {"kind": "pin", "body_axis": "x", "direction": [1.0, 0.0, 0.0]}},
-        controller={"sigma": {"kind": "bounded", "k0": 1.5, "kinf": 0.8},
-                    "sigma_velocity_edge": {"kind": "bounded", "k0": 1.0, "kinf": 0.6},
-                    "K_omega": [[0.4, 0.05, 0.0], [0.05, 0.3, 0.0], [0.0, 0.0, 0.35]],
-                    "k": [0.9, 1.0, 1.2]},
+        formation={
+            "kind": "circle",
+            "radius": 5.0,
+            "angular_velocity": 0.6,
+            "breathing": {"amplitude": 0.3, "period": 2.5},
+            "heading": {"kind": "pin", "body_axis": "x", "direction": [1.0, 0.0, 0.0]},
+        },
+        controller={
+            "sigma": {"kind": "bounded", "k0": 1.5, "kinf": 0.8},
+            "sigma_velocity_edge": {"kind": "bounded", "k0": 1.0, "kinf": 0.6},
+            "K_omega": [[0.4, 0.05, 0.0], [0.05, 0.3, 0.0], [0.0, 0.0, 0.35]],
+            "k": [0.9, 1.0, 1.2],
+        },
     )
     return with_changes(s, **changes) if changes else s
 
@@ -48,10 +80,15 @@ def aligned_scenario(s, twist=None):
     model = s.model()
     st = aligned(model, s.initial_state(model), twist)
     uavs = [
-        {**u.model_dump(), "initial": {"position": st.position[i].tolist(),
-                                       "velocity": st.velocity[i].tolist(),
-                                       "attitude": st.attitude[i].tolist(),
-                                       "angular_velocity": st.angular_velocity[i].tolist()}}
+        {
+            **u.model_dump(),
+            "initial": {
+                "position": st.position[i].tolist(),
+                "velocity": st.velocity[i].tolist(),
+                "attitude": st.attitude[i].tolist(),
+                "angular_velocity": st.angular_velocity[i].tolist(),
+            },
+        }
         for i, u in enumerate(s.uavs)
     ]
     return with_changes(s, uavs=uavs)
@@ -61,8 +98,13 @@ def test_attitude_error_stays_at_identity_from_an_aligned_start(backend):
     """J omega~' = -K omega~ + sum k_j e_j x R~^T e_j holds exactly (Theorem 6), so from R~ = I,
     omega~ = 0 nothing can move R~, whatever the position errors do. Any error in omega_d or
     omega_d' (u_e', u_e'' through the graph, two hops) shows up as drift."""
-    s = aligned_scenario(rich(duration=4.0, output_dt=0.05,
-                              integrator={"method": "dop853", "rtol": 1e-11, "atol": 1e-12}))
+    s = aligned_scenario(
+        rich(
+            duration=4.0,
+            output_dt=0.05,
+            integrator={"method": "dop853", "rtol": 1e-11, "atol": 1e-12},
+        )
+    )
     r = simulate(s)
     assert np.abs(r.attitude_error[0] - E).max() < 1e-12
     # the positions really move a lot meanwhile ...
@@ -97,8 +139,9 @@ def generic_state(s, seed, rate=1.0):
     model = s.model()
     rng = np.random.default_rng(seed)
     st = s.initial_state(model)
-    return model, st.replace(attitude=random_rotations(st.n, rng),
-                             angular_velocity=rate * rng.standard_normal((st.n, 3)))
+    return model, st.replace(
+        attitude=random_rotations(st.n, rng), angular_velocity=rate * rng.standard_normal((st.n, 3))
+    )
 
 
 def test_attitude_error_dynamics_hold_exactly_at_a_generic_state():
@@ -118,8 +161,7 @@ def test_attitude_error_dynamics_hold_exactly_at_a_generic_state():
 
     cm, c0, cp = (evaluate(model, x).control for x in _around(model, st, 1e-4))
     d_rt = (cp.attitude_error - cm.attitude_error) / 2e-4
-    assert np.allclose(vee(np.swapaxes(c0.attitude_error, 1, 2) @ d_rt), c0.omega_error,
-                       atol=1e-6)
+    assert np.allclose(vee(np.swapaxes(c0.attitude_error, 1, 2) @ d_rt), c0.omega_error, atol=1e-6)
 
 
 def test_omega_d_is_the_body_rate_of_R_d_along_the_closed_loop():
@@ -142,8 +184,9 @@ def test_attitude_lyapunov_function_never_increases():
     model = s.model()
     rng = np.random.default_rng(6)
     st = s.initial_state(model)
-    st = st.replace(attitude=random_rotations(st.n, rng),
-                    angular_velocity=2.0 * rng.standard_normal((st.n, 3)))
+    st = st.replace(
+        attitude=random_rotations(st.n, rng), angular_velocity=2.0 * rng.standard_normal((st.n, 3))
+    )
     sim = Simulation(s, dt=0.002)
     sim.set_state(st)
     values = []
@@ -171,8 +214,10 @@ def test_actual_virtual_input_equals_desired_when_attitude_is_aligned():
 
 TWISTS = [np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])]
 FAST_ATTITUDE = {
-    "uavs": [{"inertia": [0.02, 0.02, 0.04], "shape": [0.0, 0.0, 0.0]},
-             {"inertia": [0.02, 0.02, 0.04], "shape": [1.0, 0.0, 0.0]}],
+    "uavs": [
+        {"inertia": [0.02, 0.02, 0.04], "shape": [0.0, 0.0, 0.0]},
+        {"inertia": [0.02, 0.02, 0.04], "shape": [1.0, 0.0, 0.0]},
+    ],
     "position_edges": [[0, 1]],
     "controller": {"K_omega": [0.1, 0.1, 0.1], "k": [0.5, 0.8, 1.2]},
 }
@@ -182,9 +227,15 @@ FAST_ATTITUDE = {
 def test_unstable_equilibria_stay_put_exactly(twist):
     """R~ in E_c \\ {I} with omega~ = 0 is invariant: sum_j k_j e_j x R~^T e_j = 0 there. Being
     unstable, it amplifies rounding errors (here about e^{6.5 t}), so the run is kept short."""
-    s = aligned_scenario(scenario(**FAST_ATTITUDE, duration=2.0, output_dt=0.1,
-                                  integrator={"method": "dop853", "rtol": 1e-11, "atol": 1e-12}),
-                         TWISTS[twist])
+    s = aligned_scenario(
+        scenario(
+            **FAST_ATTITUDE,
+            duration=2.0,
+            output_dt=0.1,
+            integrator={"method": "dop853", "rtol": 1e-11, "atol": 1e-12},
+        ),
+        TWISTS[twist],
+    )
     r = simulate(s)
     assert np.abs(r.attitude_error - TWISTS[twist]).max() < 1e-8
     if TWISTS[twist][2, 2] < 0:  # body z flipped: the thrust points up, the UAVs fall away
@@ -196,9 +247,15 @@ def test_unstable_equilibria_stay_put_exactly(twist):
 @pytest.mark.parametrize("twist", range(3))
 def test_unstable_equilibria_recover_when_perturbed(twist):
     perturbed = TWISTS[twist] @ exp(np.array([1e-3, -1e-3, 1e-3]))
-    s = aligned_scenario(scenario(**FAST_ATTITUDE, duration=25.0, output_dt=0.1,
-                                  integrator={"method": "dop853", "rtol": 1e-8, "atol": 1e-10}),
-                         perturbed)
+    s = aligned_scenario(
+        scenario(
+            **FAST_ATTITUDE,
+            duration=25.0,
+            output_dt=0.1,
+            integrator={"method": "dop853", "rtol": 1e-8, "atol": 1e-10},
+        ),
+        perturbed,
+    )
     r = simulate(s)
     angle = np.arccos(np.clip((np.trace(r.attitude_error, axis1=2, axis2=3) - 1) / 2, -1, 1))
     assert np.all(angle[0] > 3.1)
@@ -223,20 +280,35 @@ def test_thrust_stays_above_epsilon_when_the_saturation_bound_holds(seed, backen
     rng = np.random.default_rng(seed)
     n = 5
     kinf = 1.2
-    uavs = [{"mass": float(rng.uniform(0.5, 2.0)), "inertia": [0.02, 0.02, 0.04],
-             "alpha": float(rng.uniform(0.1, 1.5)), "beta": float(rng.uniform(0.1, 1.5)),
-             "shape": rng.uniform(-2, 2, 3).tolist(),
-             "initial": {"position": rng.uniform(-15, 15, 3).tolist(),
-                         "velocity": rng.uniform(-5, 5, 3).tolist(),
-                         "attitude": random_rotations(1, rng)[0].tolist(),
-                         "angular_velocity": rng.uniform(-3, 3, 3).tolist()}}
-            for _ in range(n)]
-    s = scenario(uavs=uavs, position_edges=[[i, i + 1] for i in range(n - 1)],
-                 velocity_edges=[[0, 2], [2, 4], [1, 3], [3, 0]],
-                 formation={"kind": "line", "velocity": [1.0, 0.0, 0.0]},
-                 controller={"sigma": {"kind": "bounded", "k0": 1.0, "kinf": kinf},
-                             "K_omega": [0.1, 0.1, 0.1], "k": [0.5, 0.8, 1.2]},
-                 duration=6.0, output_dt=0.02)
+    uavs = [
+        {
+            "mass": float(rng.uniform(0.5, 2.0)),
+            "inertia": [0.02, 0.02, 0.04],
+            "alpha": float(rng.uniform(0.1, 1.5)),
+            "beta": float(rng.uniform(0.1, 1.5)),
+            "shape": rng.uniform(-2, 2, 3).tolist(),
+            "initial": {
+                "position": rng.uniform(-15, 15, 3).tolist(),
+                "velocity": rng.uniform(-5, 5, 3).tolist(),
+                "attitude": random_rotations(1, rng)[0].tolist(),
+                "angular_velocity": rng.uniform(-3, 3, 3).tolist(),
+            },
+        }
+        for _ in range(n)
+    ]
+    s = scenario(
+        uavs=uavs,
+        position_edges=[[i, i + 1] for i in range(n - 1)],
+        velocity_edges=[[0, 2], [2, 4], [1, 3], [3, 0]],
+        formation={"kind": "line", "velocity": [1.0, 0.0, 0.0]},
+        controller={
+            "sigma": {"kind": "bounded", "k0": 1.0, "kinf": kinf},
+            "K_omega": [0.1, 0.1, 0.1],
+            "k": [0.5, 0.8, 1.2],
+        },
+        duration=6.0,
+        output_dt=0.02,
+    )
     eps = hand_epsilon(s)
     assert np.all(eps > 0)
     cert = certify(s)
@@ -261,8 +333,10 @@ def test_paper_certificate_non_social_middle_uavs_not_certified():
 
 def test_linear_sigma_with_a_big_offset_diverges_and_is_reported(backend):
     s = scenario(
-        uavs=[{"shape": [0.0, 0.0, 0.0], "initial": {"position": [0.0, 0.0, -10.0]}},
-              {"shape": [1.0, 0.0, 0.0]}],
+        uavs=[
+            {"shape": [0.0, 0.0, 0.0], "initial": {"position": [0.0, 0.0, -10.0]}},
+            {"shape": [1.0, 0.0, 0.0]},
+        ],
         position_edges=[[0, 1]],
         controller={"sigma": {"kind": "linear", "k0": 5.0}},
     )

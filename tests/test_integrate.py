@@ -13,13 +13,25 @@ from support import scenario, with_changes
 def tumbling():
     rng = np.random.default_rng(2)
     s = scenario(
-        uavs=[{"inertia": [0.02, 0.03, 0.05], "shape": [0, 0, 0],
-               "initial": {"position": [2.0, -1.0, 1.0],
-                           "attitude": random_rotations(1, rng)[0].tolist(),
-                           "angular_velocity": [3.0, -2.0, 1.0]}},
-              {"inertia": [0.04, 0.03, 0.05], "shape": [1, 0, 0],
-               "initial": {"attitude": random_rotations(1, rng)[0].tolist(),
-                           "angular_velocity": [-1.0, 4.0, 0.5]}}],
+        uavs=[
+            {
+                "inertia": [0.02, 0.03, 0.05],
+                "shape": [0, 0, 0],
+                "initial": {
+                    "position": [2.0, -1.0, 1.0],
+                    "attitude": random_rotations(1, rng)[0].tolist(),
+                    "angular_velocity": [3.0, -2.0, 1.0],
+                },
+            },
+            {
+                "inertia": [0.04, 0.03, 0.05],
+                "shape": [1, 0, 0],
+                "initial": {
+                    "attitude": random_rotations(1, rng)[0].tolist(),
+                    "angular_velocity": [-1.0, 4.0, 0.5],
+                },
+            },
+        ],
         position_edges=[[0, 1]],
         controller={"K_omega": [0.1, 0.1, 0.1], "k": [0.5, 0.8, 1.2]},
         duration=1.0,
@@ -30,7 +42,7 @@ def tumbling():
 def run_rkmk4(s, dt, t_end):
     model = s.model()
     st = s.initial_state(model)
-    for _ in range(int(round(t_end / dt))):
+    for _ in range(round(t_end / dt)):
         st = rkmk4_step(model, st, dt)
     return st
 
@@ -46,9 +58,13 @@ def test_rkmk4_converges_with_order_4():
     errors = []
     for dt in (0.02, 0.01, 0.005):
         st = run_rkmk4(s, dt, 0.5)
-        errors.append(max(np.abs(st.attitude - exact.attitude).max(),
-                          np.abs(st.angular_velocity - exact.angular_velocity).max(),
-                          np.abs(st.position - exact.position).max()))
+        errors.append(
+            max(
+                np.abs(st.attitude - exact.attitude).max(),
+                np.abs(st.angular_velocity - exact.angular_velocity).max(),
+                np.abs(st.position - exact.position).max(),
+            )
+        )
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
     assert np.all(orders > 3.6), orders
 
@@ -58,10 +74,16 @@ def test_rk4_and_dop853_agree(preset_like, backend):
     if preset_like == "tumbling":
         s = with_changes(tumbling(), duration=2.0, output_dt=0.05)
     else:
-        s = scenario(formation={"kind": "circle", "radius": 4.0, "angular_velocity": 0.5},
-                     uavs=[{"shape": [0, 0, 0], "initial": {"position": [3.0, 1.0, -2.0]}},
-                           {"shape": [1, 0, 0]}, {"shape": [0, 1, 0]}],
-                     duration=3.0, output_dt=0.05)
+        s = scenario(
+            formation={"kind": "circle", "radius": 4.0, "angular_velocity": 0.5},
+            uavs=[
+                {"shape": [0, 0, 0], "initial": {"position": [3.0, 1.0, -2.0]}},
+                {"shape": [1, 0, 0]},
+                {"shape": [0, 1, 0]},
+            ],
+            duration=3.0,
+            output_dt=0.05,
+        )
     a = simulate(with_changes(s, integrator={"method": "rk4", "dt": 0.002}))
     b = simulate(with_changes(s, integrator={"method": "dop853", "rtol": 1e-10, "atol": 1e-12}))
     assert a.t.shape == b.t.shape and np.allclose(a.t, b.t)
@@ -72,8 +94,9 @@ def test_rk4_and_dop853_agree(preset_like, backend):
 
 
 def test_rk4_step_is_reduced_to_divide_the_output_interval():
-    s = with_changes(scenario(), duration=0.2, output_dt=0.05,
-                     integrator={"method": "rk4", "dt": 0.003})
+    s = with_changes(
+        scenario(), duration=0.2, output_dt=0.05, integrator={"method": "rk4", "dt": 0.003}
+    )
     r = simulate(s)
     assert r.stats["dt"] == pytest.approx(0.05 / 17)
     assert np.allclose(r.t, np.arange(0, 0.2001, 0.05))
@@ -86,8 +109,9 @@ def test_evaluation_is_consistent_with_dynamics_5():
     st = s.initial_state(model)
     ev = evaluate(model, st)
     m = model.plant.mass[:, None]
-    assert np.allclose(ev.rate.acceleration,
-                       [0, 0, 9.81] - ev.control.thrust[:, None] / m * st.attitude[:, :, 2])
+    assert np.allclose(
+        ev.rate.acceleration, [0, 0, 9.81] - ev.control.thrust[:, None] / m * st.attitude[:, :, 2]
+    )
     j = model.plant.inertia
     jw = np.einsum("nij,nj->ni", j, st.angular_velocity)
     lhs = np.einsum("nij,nj->ni", j, ev.rate.angular_acceleration)

@@ -9,8 +9,9 @@ from formation_playground.metrics import compute, disagreement, settling_time
 
 def test_disagreement_is_the_largest_pairwise_distance():
     p = np.random.default_rng(0).standard_normal((7, 6, 3))
-    brute = [max(np.linalg.norm(x[i] - x[j]) for i, j in itertools.combinations(range(6), 2))
-             for x in p]
+    brute = [
+        max(np.linalg.norm(x[i] - x[j]) for i, j in itertools.combinations(range(6), 2)) for x in p
+    ]
     assert np.allclose(disagreement(p), brute)
 
 

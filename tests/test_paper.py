@@ -39,20 +39,35 @@ def consensus_model(weight: float, duration: float, dt: float) -> np.ndarray:
     p0 = np.zeros((N, 3))
     p0[4] = SHAPE5 - START  # p_e = rho_r - rho
     ts = np.arange(0.0, duration + 1e-9, dt)
-    sol = solve_ivp(rhs, (0.0, duration), np.concatenate([p0.ravel(), np.zeros(3 * N)]),
-                    t_eval=ts, rtol=1e-10, atol=1e-12)
+    sol = solve_ivp(
+        rhs,
+        (0.0, duration),
+        np.concatenate([p0.ravel(), np.zeros(3 * N)]),
+        t_eval=ts,
+        rtol=1e-10,
+        atol=1e-12,
+    )
     return sol.y[: 3 * N].T.reshape(-1, N, 3)
 
 
 def aligned_variant(name: str, duration: float):
-    s = with_changes(load_preset(name), duration=duration, output_dt=0.05,
-                     integrator={"method": "dop853", "rtol": 1e-10, "atol": 1e-12})
+    s = with_changes(
+        load_preset(name),
+        duration=duration,
+        output_dt=0.05,
+        integrator={"method": "dop853", "rtol": 1e-10, "atol": 1e-12},
+    )
     model = s.model()
     st = aligned(model, s.initial_state(model))
     uavs = [
-        {**u.model_dump(), "initial": {"position": st.position[i].tolist(),
-                                       "attitude": st.attitude[i].tolist(),
-                                       "angular_velocity": st.angular_velocity[i].tolist()}}
+        {
+            **u.model_dump(),
+            "initial": {
+                "position": st.position[i].tolist(),
+                "attitude": st.attitude[i].tolist(),
+                "angular_velocity": st.angular_velocity[i].tolist(),
+            },
+        }
         for i, u in enumerate(s.uavs)
     ]
     return with_changes(s, uavs=uavs)

@@ -120,7 +120,9 @@ def test_uav_started_on_its_reference_stays_on_it(name, backend):
     """With zero errors at t = 0, u_e = 0 and f = f_r, tau = tau_r: the reference is a solution
     of the closed loop (6) = (5), so the errors stay at integration-error level."""
     s = with_changes(
-        make(FORMATIONS[name]), duration=3.0, output_dt=0.1,
+        make(FORMATIONS[name]),
+        duration=3.0,
+        output_dt=0.1,
         integrator={"method": "dop853", "rtol": 1e-10, "atol": 1e-12},
     )
     r = simulate(s)

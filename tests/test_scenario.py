@@ -37,7 +37,10 @@ REJECTIONS = [
         {"uavs": uav(1, initial={"attitude": [[1, 0, 0], [0, 1, 0], [0, 0, -1]]})},
         "det R = -1",
     ),
-    ({"uavs": uav(2, inertia=[1.0, -0.1, 1.0])}, "uavs.2.inertia: inertia must be positive definite"),
+    (
+        {"uavs": uav(2, inertia=[1.0, -0.1, 1.0])},
+        "uavs.2.inertia: inertia must be positive definite",
+    ),
     (
         {"uavs": uav(0, inertia=[[1, 0.5, 0], [0, 1, 0], [0, 0, 1]])},
         "uavs.0.inertia: inertia must be symmetric",
@@ -45,18 +48,31 @@ REJECTIONS = [
     ({"position_edges": [[0, 1], [1, 3]]}, "position_edges[1] = [1, 3]: UAV 3 does not exist"),
     ({"velocity_edges": [[0, 5]]}, "velocity_edges[0] = [0, 5]: UAV 5 does not exist"),
     ({"position_edges": [[0, 1], [2, 2]]}, "position_edges[1] = [2, 2]: self-loop"),
-    ({"controller": {"k": [1.0, 1.0, 1.1]}}, "controller.k: k = [1.0, 1.0, 1.1]: k1, k2, k3 must be distinct"),
+    (
+        {"controller": {"k": [1.0, 1.0, 1.1]}},
+        "controller.k: k = [1.0, 1.0, 1.1]: k1, k2, k3 must be distinct",
+    ),
     ({"controller": {"k": [1.0, -1.0, 1.1]}}, "every k_j must be positive"),
-    ({"controller": {"K_omega": [1.0, 0.0, 1.0]}}, "controller.K_omega: K_omega must be positive definite"),
+    (
+        {"controller": {"K_omega": [1.0, 0.0, 1.0]}},
+        "controller.K_omega: K_omega must be positive definite",
+    ),
     (
         {"uavs": uav(1, controller={"k": [2.0, 2.0, 2.0]})},
         "uavs.1.controller.k: k = [2.0, 2.0, 2.0]: k1, k2, k3 must be distinct",
     ),
     (
         # r Omega^2 = g: the reference thrust vanishes at the top of the loop
-        {"formation": {"kind": "loop", "radius": 9.81 / 4, "angular_velocity": 2.0,
-                       "heading": {"kind": "pin", "body_axis": "y", "direction": [0, 1, 0]}},
-         "uavs": [{"shape": [0, 0, 0]}], "position_edges": []},
+        {
+            "formation": {
+                "kind": "loop",
+                "radius": 9.81 / 4,
+                "angular_velocity": 2.0,
+                "heading": {"kind": "pin", "body_axis": "y", "direction": [0, 1, 0]},
+            },
+            "uavs": [{"shape": [0, 0, 0]}],
+            "position_edges": [],
+        },
         "formation: the reference thrust of UAV 0 drops to",
     ),
     (
@@ -81,7 +97,7 @@ def test_bad_scenarios_name_the_field_and_the_reason(changes, message):
 
 
 def test_bad_json_is_reported():
-    with pytest.raises(ScenarioError, match="bad.json: not valid JSON"):
+    with pytest.raises(ScenarioError, match=r"bad\.json: not valid JSON"):
         Scenario.from_json("{", source="bad.json")
 
 
@@ -102,8 +118,13 @@ def test_defaults_and_missing_initial_mean_on_reference():
 
 
 def test_inertia_as_vector_or_matrix_and_overrides():
-    s = load(uavs=uav(1, inertia=[[2, 0.1, 0], [0.1, 3, 0], [0, 0, 4]],
-                      controller={"K_omega": [5, 6, 7], "k": [1, 2, 3]}))
+    s = load(
+        uavs=uav(
+            1,
+            inertia=[[2, 0.1, 0], [0.1, 3, 0], [0, 0, 4]],
+            controller={"K_omega": [5, 6, 7], "k": [1, 2, 3]},
+        )
+    )
     p, g = s.plant(), s.gains()
     assert np.array_equal(p.inertia[0], np.eye(3))
     assert np.array_equal(p.inertia[1], [[2, 0.1, 0], [0.1, 3, 0], [0, 0, 4]])
@@ -132,8 +153,14 @@ def test_warnings_void_the_guarantee_but_are_not_errors():
 
 def test_every_preset_loads_round_trips_and_is_a_shipped_json_file():
     names = preset_names()
-    for required in ("paper-nonsocial", "paper-social", "heterogeneous", "circle", "loop",
-                     "upside-down"):
+    for required in (
+        "paper-nonsocial",
+        "paper-social",
+        "heterogeneous",
+        "circle",
+        "loop",
+        "upside-down",
+    ):
         assert required in names
     for name in names:
         s = load_preset(name)
@@ -147,20 +174,36 @@ def test_heterogeneous_preset_really_is_heterogeneous():
     masses = {u.mass for u in s.uavs}
     assert len(masses) == s.n
     inertia = s.plant().inertia
-    assert np.abs(inertia - np.diagonal(inertia, axis1=1, axis2=2)[:, :, None] * np.eye(3)).max() > 0
+    assert (
+        np.abs(inertia - np.diagonal(inertia, axis1=1, axis2=2)[:, :, None] * np.eye(3)).max() > 0
+    )
 
 
 def test_contract_field_names_are_in_the_json_schema():
     schema = Scenario.model_json_schema()
     props = schema["properties"]
-    for key in ("name", "description", "gravity", "uavs", "position_edges", "velocity_edges",
-                "formation", "controller", "duration", "output_dt", "integrator"):
+    for key in (
+        "name",
+        "description",
+        "gravity",
+        "uavs",
+        "position_edges",
+        "velocity_edges",
+        "formation",
+        "controller",
+        "duration",
+        "output_dt",
+        "integrator",
+    ):
         assert key in props
     uav_props = schema["$defs"]["Uav"]["properties"]
     for key in ("mass", "inertia", "alpha", "beta", "shape", "initial"):
         assert key in uav_props
     assert set(schema["$defs"]["Initial"]["properties"]) == {
-        "position", "velocity", "attitude", "angular_velocity"
+        "position",
+        "velocity",
+        "attitude",
+        "angular_velocity",
     }
     assert {"sigma", "K_omega", "k"} <= set(schema["$defs"]["ControllerSpec"]["properties"])
     assert {"method", "dt", "rtol", "atol"} <= set(schema["$defs"]["IntegratorSpec"]["properties"])

@@ -8,8 +8,12 @@ from support import with_changes
 
 
 def test_stepping_matches_simulate_with_rk4(backend):
-    s = with_changes(load_preset("paper-social"), duration=1.0, output_dt=0.1,
-                     integrator={"method": "rk4", "dt": 0.005})
+    s = with_changes(
+        load_preset("paper-social"),
+        duration=1.0,
+        output_dt=0.1,
+        integrator={"method": "rk4", "dt": 0.005},
+    )
     r = simulate(s)
     sim = Simulation(s, dt=0.005)
     sim.step(200)
@@ -43,8 +47,9 @@ def test_reset_kick_and_uav_count_change():
     sim.reset()
     assert sim.t == 0.0
     assert np.array_equal(sim.state.position, s.initial_state().position)
-    fewer = with_changes(s, uavs=[u.model_dump() for u in s.uavs[:3]],
-                         position_edges=[[0, 1], [1, 2]])
+    fewer = with_changes(
+        s, uavs=[u.model_dump() for u in s.uavs[:3]], position_edges=[[0, 1], [1, 2]]
+    )
     sim.update(fewer)
     assert sim.state.n == 3
     with pytest.raises(IndexError):

@@ -8,8 +8,12 @@ from formation_playground.so3 import orthogonality_error, vee
 
 def direction(t):
     """A smooth unit-vector curve with f_3 > 0, as a function of t, written out explicitly."""
-    v = np.array([[0.6 * np.sin(1.3 * t), 0.4 * np.cos(0.7 * t), 1.0 + 0.2 * np.sin(t)],
-                  [-0.9 * np.cos(2.0 * t), 0.8 * np.sin(0.5 * t + 1), 0.3 + 0.1 * t * t]])
+    v = np.array(
+        [
+            [0.6 * np.sin(1.3 * t), 0.4 * np.cos(0.7 * t), 1.0 + 0.2 * np.sin(t)],
+            [-0.9 * np.cos(2.0 * t), 0.8 * np.sin(0.5 * t + 1), 0.3 + 0.1 * t * t],
+        ]
+    )
     return v / np.linalg.norm(v, axis=1, keepdims=True)
 
 
@@ -34,7 +38,7 @@ def test_rotation_takes_e3_to_f_and_is_minimal_tilt():
 
 def test_body_rate_18_matches_finite_difference_of_R_d():
     for t in (0.0, 0.8, 2.1):
-        f, df, ddf = jet(t)
+        f, df, _ddf = jet(t)
         h = 1e-5
         dr = (tilt.rotation(direction(t + h)) - tilt.rotation(direction(t - h))) / (2 * h)
         fd_omega = vee(np.swapaxes(tilt.rotation(f), 1, 2) @ dr)
