@@ -1,0 +1,84 @@
+"""formation-playground sweep [--preset NAME | FILE.json] (--grid GRID.json | axes) --out DIR"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..study import options
+
+NAME = "sweep"
+HELP = "run a scenario over a grid of α, β, topologies and σ bounds; table and trade-off figures"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    options.add_scenario(p, default_preset="paper-social")
+    g = p.add_argument_group("grid (comma-separated lists; or all of it in --grid)")
+    g.add_argument("--grid", metavar="GRID.json", help="the grid as JSON (see docs/study.md)")
+    g.add_argument("--scale", metavar="LIST", help="multiply every α_i and β_i together by")
+    g.add_argument("--alpha-beta", metavar="LIST", help="set α_i = β_i = value")
+    g.add_argument("--alpha", metavar="LIST", help="set every α_i (separately from β)")
+    g.add_argument("--beta", metavar="LIST", help="set every β_i (separately from α)")
+    g.add_argument("--topology", metavar="LIST", help="chain, ring, star, complete, none")
+    g.add_argument("--sigma-bound", metavar="LIST", help="bound of every σ, m/s², or 'linear'")
+    g.add_argument("--duration", type=float, metavar="T", help="override the duration, s")
+    g.add_argument("--output-dt", type=float, metavar="DT", help="override the sampling, s")
+    p.add_argument("--out", required=True, metavar="DIR", help="results folder (resumable)")
+    p.add_argument("--no-figures", action="store_true", help="write the table only")
+    options.add_executor(p)
+
+
+AXES = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..scenario import ScenarioError
+    from ..study import figures
+    from ..study.grid import Grid, GridError
+    from ..study.sweep import run_sweep, summary
+
+    given = {a: options.split_list(getattr(args, a)) for a in AXES}
+    given = {a: v for a, v in given.items() if v is not None}
+    for name in ("duration", "output_dt"):
+        if getattr(args, name) is not None:
+            given[name] = getattr(args, name)
+    try:
+        if args.grid:
+            if given:
+                flags = ", ".join("--" + k.replace("_", "-") for k in given)
+                raise GridError(
+                    f"--grid: give the grid in the file or as flags, not both ({flags})"
+                )
+            grid = Grid.from_file(args.grid)
+        else:
+            grid = Grid.parse(given, source="arguments")
+        scenario = options.load_scenario(args)
+    except (GridError, ScenarioError, KeyError, OSError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    out = options.out_folder(args.out)
+    if out is None:
+        return 2
+    try:
+        executor = options.executor(args)
+    except (RuntimeError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"{scenario.name}: {grid.size} points on {executor.description}", file=sys.stderr)
+    try:
+        sweep = run_sweep(scenario, grid, out, executor, progress=not args.quiet)
+    except GridError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        close = getattr(executor, "close", None)
+        if close is not None:
+            close()
+    r = sweep.report
+    print(f"{r.computed} points run in {r.seconds:.1f} s, {r.reused} reused from {out}")
+    print(summary(sweep.rows))
+    print(f"wrote {sweep.table}")
+    if not args.no_figures:
+        print(f"wrote {figures.tradeoff(sweep.rows, out / 'tradeoff.png')}")
+        print(f"wrote {figures.formation_time(sweep.rows, out / 'formation_time.png')}")
+    return 0

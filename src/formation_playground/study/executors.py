@@ -1,0 +1,115 @@
+"""Where the tasks of a batch run: in this process, on local processes, or on Dask.
+
+Every executor has one method, ``imap_unordered(fn, args)``, which yields ``fn(arg)`` for each
+argument as soon as it finishes, in completion order. ``fn`` must be a picklable top-level
+function and each argument picklable (plain data): the same task then runs unchanged in a
+child process or on a remote Dask worker. Results are keyed by the caller, so the completion
+order never shows in a table.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, Protocol
+
+
+class Executor(Protocol):
+    """Runs ``fn`` over ``args`` and yields the results as they complete."""
+
+    description: str
+
+    def imap_unordered(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]: ...
+
+
+class InProcess:
+    """Runs tasks one after another in this process: for debugging and for --workers 1."""
+
+    description = "in this process"
+
+    def imap_unordered(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]:
+        for arg in args:
+            yield fn(arg)
+
+
+class LocalProcesses:
+    """A ``ProcessPoolExecutor`` of ``workers`` processes (default: the CPU count).
+
+    At most ``2 * workers`` tasks are queued at a time, so a 10 000-task batch neither holds
+    10 000 pickled arguments in memory nor loses much work to cancellation when interrupted.
+    """
+
+    def __init__(self, workers: int | None = None) -> None:
+        if workers is not None and workers < 1:
+            raise ValueError(f"workers must be at least 1, got {workers}")
+        self.workers = workers or os.cpu_count() or 1
+        self.description = f"{self.workers} local processes"
+
+    def imap_unordered(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]:
+        pending: set[Future[Any]] = set()
+        todo = iter(args)
+        pool = ProcessPoolExecutor(max_workers=self.workers)
+        try:
+            for arg in todo:
+                pending.add(pool.submit(fn, arg))
+                if len(pending) >= 2 * self.workers:
+                    break
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in done:
+                    # Top up the queue before yielding, so workers stay busy while the caller
+                    # writes the result.
+                    for arg in todo:
+                        pending.add(pool.submit(fn, arg))
+                        break
+                    yield future.result()
+        finally:
+            # On an interruption (an exception or the generator being closed) drop the queued
+            # tasks instead of running them to the end.
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+class Dask:
+    """An existing Dask distributed cluster, reached through its scheduler address.
+
+    The workers need formation-playground installed (the same version as here). Tasks are
+    submitted with ``pure=False`` so that Dask never merges two tasks with equal arguments.
+    """
+
+    def __init__(self, address: str) -> None:
+        try:
+            from distributed import Client
+        except ImportError as exc:  # pragma: no cover - depends on the installation
+            raise RuntimeError(
+                "--scheduler needs the 'distributed' package: "
+                "pip install 'formation-playground[cluster]'"
+            ) from exc
+        try:
+            self.client = Client(address, timeout="20s")
+        except OSError as exc:
+            raise RuntimeError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
+        workers = len(self.client.scheduler_info().get("workers", {}))
+        self.description = f"Dask scheduler {address} ({workers} workers)"
+
+    def imap_unordered(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]:
+        from distributed import as_completed
+
+        futures = self.client.map(fn, list(args), pure=False)
+        try:
+            for future in as_completed(futures):
+                yield future.result()
+        finally:
+            self.client.cancel([f for f in futures if not f.done()])
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def make_executor(scheduler: str | None = None, workers: int | None = None) -> Executor:
+    """Dask when a scheduler address is given; otherwise local processes (1 worker: in-process)."""
+    if scheduler:
+        return Dask(scheduler)
+    if workers == 1:
+        return InProcess()
+    return LocalProcesses(workers)

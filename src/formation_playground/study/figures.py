@@ -1,0 +1,320 @@
+"""The study figures, drawn with matplotlib's Agg backend (no display needed).
+
+Every function takes plain data (a Result, or table rows) and writes one PNG atomically.
+NED convention: z points down, so the figures plot altitude = -z ("up" is up on the page).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..guarantee import certify
+from ..metrics import disagreement
+from ..simulation import Result
+from .store import Row, savefig_atomic
+
+DPI = 100
+
+
+def _colors(n: int) -> list[Any]:
+    cmap = plt.get_cmap("tab10")
+    return [cmap(i % 10) for i in range(n)]
+
+
+def _save(fig: Figure, path: str | Path) -> Path:
+    try:
+        return savefig_atomic(fig, path, dpi=DPI, bbox_inches="tight")
+    finally:
+        plt.close(fig)
+
+
+def trajectories(result: Result, title: str, path: str | Path) -> Path:
+    """The paper's Fig. 1/2: spatial trajectories of the UAVs (solid) and of their references
+    (dashed) in 3-D with altitude -z; then each UAV's offset from its own reference in the
+    formation frame, p_i - p_r,i = -p_e,i (7a), from above and from the side. There each
+    reference is the origin: UAVs that leave it to meet a disturbed neighbour first (social
+    behaviour) move away from 0 before all return together."""
+    pos, ref = result.position, result.reference_position
+    offset = -result.p_e  # p_i - p_r,i in F; NED, so altitude offset is -offset_z
+    n = pos.shape[1]
+    colors = _colors(n)
+    fig = plt.figure(figsize=(16, 5.2))
+    grid = fig.add_gridspec(1, 3, width_ratios=(1.5, 1, 1), wspace=0.25)
+    ax3 = fig.add_subplot(grid[0], projection="3d")
+    top, side = fig.add_subplot(grid[1]), fig.add_subplot(grid[2])
+    for i in range(n):
+        c, label = colors[i], result.scenario.uavs[i].label or f"UAV {i + 1}"
+        ax3.plot(pos[:, i, 0], pos[:, i, 1], -pos[:, i, 2], color=c, lw=1.6, label=label)
+        ax3.plot(ref[:, i, 0], ref[:, i, 1], -ref[:, i, 2], color=c, lw=0.9, ls="--")
+        ax3.scatter(pos[0, i, 0], pos[0, i, 1], -pos[0, i, 2], color=c, s=18, marker="o")
+        for ax, (a, b, sign) in ((top, (0, 1, 1.0)), (side, (0, 2, -1.0))):
+            ax.plot(offset[:, i, a], sign * offset[:, i, b], color=c, lw=1.4, label=label)
+            ax.plot(offset[0, i, a], sign * offset[0, i, b], "o", color=c, ms=4)
+    ax3.set_xlabel("x (north), m")
+    ax3.set_ylabel("y (east), m")
+    ax3.zaxis.set_rotate_label(False)
+    ax3.set_zlabel("alt.\n−z, m", labelpad=12)
+    ax3.view_init(elev=22, azim=-62)
+    ax3.set_title("inertial (solid: UAV, dashed: its reference, dot: start)", fontsize=9)
+    ax3.legend(fontsize=7, loc="upper left")
+    top.set_xlabel("x offset, m")
+    top.set_ylabel("y offset, m")
+    top.set_title("offset from own reference p_i − p_r,i, from above (+: reference)", fontsize=9)
+    side.set_xlabel("x offset, m")
+    side.set_ylabel("altitude offset (−z), m")
+    side.set_title("offset from own reference, from the side", fontsize=9)
+    for ax in (top, side):
+        ax.plot([0], [0], "k+", ms=12)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def error_curves(results: Mapping[str, Result], path: str | Path) -> Path:
+    """Per run (a column each): |p_e,i| over time, the formation disagreement max_ij
+    |p_e,i - p_e,j|, and the thrust f_i with the certified floor ε_i of Proposition 15."""
+    runs = list(results.items())
+    fig, axes = plt.subplots(
+        3, len(runs), figsize=(5.5 * len(runs), 8.5), sharex="col", squeeze=False
+    )
+    for col, (title, r) in enumerate(runs):
+        n = r.p_e.shape[1]
+        colors = _colors(n)
+        err = np.linalg.norm(r.p_e, axis=-1)
+        ax = axes[0, col]
+        for i in range(n):
+            ax.plot(r.t, err[:, i], color=colors[i], lw=1.3, label=f"UAV {i + 1}")
+        ax.set_ylabel("‖p_e,i‖, m")
+        ax.set_title(title)
+        ax.legend(fontsize=7, ncol=2)
+        ax = axes[1, col]
+        ax.plot(r.t, disagreement(r.p_e), color="k", lw=1.3)
+        tol = r.scenario.metrics.formation_tolerance
+        ax.axhline(tol, color="gray", ls=":", lw=1, label=f"tolerance {tol:g} m")
+        if r.metrics.formation_time is not None:
+            ax.axvline(r.metrics.formation_time, color="tab:green", ls="--", lw=1, label="formed")
+        ax.set_yscale("log")
+        ax.set_ylabel("max_ij ‖p_e,i − p_e,j‖, m")
+        ax.legend(fontsize=7)
+        ax = axes[2, col]
+        for i in range(n):
+            ax.plot(r.t, r.thrust[:, i], color=colors[i], lw=1.1)
+        eps = certify(r.scenario).epsilon
+        for i in range(n):
+            if eps[i] > 0:
+                ax.axhline(eps[i], color=colors[i], ls="--", lw=0.8)
+        uncertified = int(np.sum(eps <= 0))
+        note = (
+            f"dashed: ε_i (Prop. 15); {uncertified} UAV(s) not certified"
+            if uncertified
+            else ("dashed: ε_i, the guaranteed floor (Prop. 15)")
+        )
+        ax.axhline(0, color="red", lw=0.8)
+        ax.set_ylabel("thrust f_i, N")
+        ax.set_xlabel("t, s")
+        ax.set_title(note, fontsize=8)
+        ax.set_ylim(bottom=min(0.0, float(r.thrust.min())) - 0.5)
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+# ---- sweep ----------------------------------------------------------------------------------
+def _groups(rows: Sequence[Row]) -> dict[str, list[Row]]:
+    """Rows grouped by the non-gain axes (topology, σ bound), for one curve each."""
+    groups: dict[str, list[Row]] = {}
+    for r in rows:
+        parts = []
+        if r.get("topology"):
+            parts.append(str(r["topology"]))
+        if r.get("sigma_bound") is not None:
+            b = r["sigma_bound"]
+            parts.append("σ linear" if b == "linear" else f"σ ≤ {b}")
+        groups.setdefault(", ".join(parts) or "sweep", []).append(r)
+    return groups
+
+
+def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
+    """The trade-off curve: the social measure against the tracking time, one curve per
+    topology and σ bound, each point labelled by its α (= β when scaled together)."""
+    fig, ax = plt.subplots(figsize=(7, 5))
+    failed = 0
+    for (name, rs), color in zip(_groups(rows).items(), _colors(len(_groups(rows))), strict=True):
+        ok = [r for r in rs if r["status"] == "ok" and r["tracking_time"] is not None]
+        failed += len(rs) - len(ok)
+        ok.sort(key=lambda r: (r["alpha"], r["beta"]))
+        x = [r["tracking_time"] for r in ok]
+        y = [r["social"] for r in ok]
+        ax.plot(x, y, "o-", color=color, label=name, ms=5)
+        for r in ok:
+            ax.annotate(
+                f"α={r['alpha']:.2g}" + ("" if r["alpha"] == r["beta"] else f",β={r['beta']:.2g}"),
+                (r["tracking_time"], r["social"]),
+                fontsize=7,
+                xytext=(3, 3),
+                textcoords="offset points",
+            )
+    ax.set_xlabel("tracking time (max_i ‖p_e,i‖ settles), s")
+    ax.set_ylabel("social measure: mean departure from own reference, m")
+    note = f" ({failed} points diverged or never settled: not drawn)" if failed else ""
+    ax.set_title("Tracking vs formation keeping" + note, fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def formation_time(rows: Sequence[Row], path: str | Path) -> Path:
+    """The formation time against α and against β, one curve per topology and σ bound."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    groups = _groups(rows)
+    for (name, rs), color in zip(groups.items(), _colors(len(groups)), strict=True):
+        for ax, gain in zip(axes, ("alpha", "beta"), strict=True):
+            ok = sorted(
+                (r for r in rs if r["status"] == "ok" and r["formation_time"] is not None),
+                key=lambda r: r[gain],
+            )
+            ax.plot(
+                [r[gain] for r in ok],
+                [r["formation_time"] for r in ok],
+                "o-",
+                color=color,
+                label=name,
+            )
+            bad = [r for r in rs if r["status"] != "ok" or r["formation_time"] is None]
+            if bad:
+                ax.plot([r[gain] for r in bad], [0] * len(bad), "x", color=color, ms=8)
+    for ax, sym in zip(axes, ("α", "β"), strict=True):
+        ax.set_xscale("log")
+        ax.set_xlabel(f"{sym} (mean over UAVs)")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_ylabel("formation time, s (x at 0: never formed / diverged)")
+    axes[1].legend(fontsize=8)
+    fig.suptitle("Formation time against the weights on the own reference")
+    return _save(fig, path)
+
+
+# ---- Monte Carlo ------------------------------------------------------------------------------
+def montecarlo(rows: Sequence[Row], path: str | Path) -> Path:
+    """Histograms of settling time and of minimum thrust (design vs linear baseline), and where
+    the samples fail: initial tilt against initial offset, by outcome."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3))
+    design = [r for r in rows if r["variant"] == "design"]
+    linear = [r for r in rows if r["variant"] == "linear"]
+    ax = axes[0]
+    for rs, label, color in ((design, "design", "tab:blue"), (linear, "linear σ", "tab:red")):
+        times = [r["tracking_time"] for r in rs if r["converged"]]
+        if rs:
+            ax.hist(
+                times,
+                bins=20,
+                alpha=0.6,
+                color=color,
+                label=f"{label}: {len(times)}/{len(rs)} converged",
+            )
+    ax.set_xlabel("settling time (tracking time), s")
+    ax.set_ylabel("samples")
+    ax.legend(fontsize=8)
+    ax.set_title("Settling time", fontsize=10)
+    ax = axes[1]
+    for rs, label, color in ((design, "design", "tab:blue"), (linear, "linear σ", "tab:red")):
+        ok = [r["min_thrust"] for r in rs if r["status"] == "ok"]
+        lost = sum(1 for r in rs if not r["thrust_positive"])
+        if rs:
+            ax.hist(
+                ok,
+                bins=20,
+                alpha=0.6,
+                color=color,
+                label=f"{label}: thrust lost in {lost}/{len(rs)}",
+            )
+    eps = [r["min_epsilon"] for r in design if np.isfinite(r["min_epsilon"])]
+    if eps and min(eps) > 0:
+        ax.axvline(
+            min(eps), color="k", ls="--", lw=1, label=f"certified floor ε = {min(eps):.2f} N"
+        )
+    ax.axvline(0, color="red", lw=1)
+    ax.set_xlabel("minimum thrust over the run and the UAVs, N")
+    ax.legend(fontsize=8)
+    ax.set_title("Minimum thrust (diverged runs have none)", fontsize=10)
+    ax = axes[2]
+    for rs, name, marker in ((design, "design", "o"), (linear, "linear σ", "x")):
+        for outcome, color in (
+            ("converged", "tab:green"),
+            ("not converged", "tab:orange"),
+            ("diverged", "tab:red"),
+        ):
+            sel = [r for r in rs if _outcome(r) == outcome]
+            if sel:
+                ax.scatter(
+                    [r["max_position_offset"] for r in sel],
+                    [r["max_initial_tilt_deg"] for r in sel],
+                    marker=marker,
+                    color=color,
+                    s=22,
+                    alpha=0.7,
+                    label=f"{name}: {outcome} ({len(sel)})",
+                )
+    ax.axhline(90, color="gray", ls=":", lw=1)
+    ax.set_xlabel("largest initial position offset, m")
+    ax.set_ylabel("largest initial tilt from the reference, deg")
+    ax.set_title("Where runs fail (above 90°: upside down)", fontsize=10)
+    ax.legend(fontsize=7)
+    for a in axes:
+        a.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def _outcome(r: Row) -> str:
+    if r["status"] != "ok":
+        return "diverged"
+    return "converged" if r["converged"] else "not converged"
+
+
+# ---- baseline -------------------------------------------------------------------------------
+def baseline(traces: Sequence[Any], title: str, path: str | Path) -> Path:
+    """One column per trace (``baseline.Trace``): thrust f_i, the vertical component f_d3 of the
+    desired thrust direction, and |u_e,i| against the capacity f_r,i^min/m_i; a divergence is
+    marked where the run stops."""
+    fig, axes = plt.subplots(
+        3, len(traces), figsize=(5.5 * len(traces), 8.5), sharex=True, squeeze=False
+    )
+    for col, tr in enumerate(traces):
+        n = tr.thrust.shape[1]
+        colors = _colors(n)
+        for i in range(n):
+            axes[0, col].plot(tr.t, tr.thrust[:, i], color=colors[i], lw=1.1, label=f"UAV {i + 1}")
+            axes[1, col].plot(tr.t, tr.fd3[:, i], color=colors[i], lw=1.1)
+            axes[2, col].plot(tr.t, tr.u_e[:, i], color=colors[i], lw=1.1)
+            axes[2, col].axhline(tr.capacity[i], color=colors[i], ls="--", lw=0.7)
+        axes[0, col].axhline(0, color="red", lw=0.8)
+        axes[1, col].axhline(0, color="red", lw=0.8)
+        if tr.failure is not None:
+            f = tr.failure
+            for ax in axes[:, col]:
+                ax.axvline(f.t, color="red", ls=":", lw=1.2)
+            axes[1, col].plot([f.t], [tr.fd3[-1, f.uav]], "x", color="red", ms=10, mew=2)
+            status = f"diverged at t = {f.t:.2f} s (UAV {f.uav + 1}: f_d3 ≤ 0)"
+        else:
+            status = f"flew to the end; min f = {tr.thrust.min():.2f} N"
+        axes[0, col].set_title(f"{tr.label}\n{status}", fontsize=10)
+        axes[0, col].set_ylabel("thrust f_i, N")
+        axes[1, col].set_ylabel("f_d,i3 (needs > 0)")
+        axes[2, col].set_ylabel("‖u_e,i‖, m/s² (dashed: f_r,min/m)")
+        axes[2, col].set_yscale("log")
+        axes[2, col].set_xlabel("t, s")
+        axes[0, col].legend(fontsize=7, ncol=2)
+    for ax in axes.ravel():
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    return _save(fig, path)

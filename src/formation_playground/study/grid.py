@@ -1,0 +1,156 @@
+"""The sweep grid: a validated specification, its points and the scenario of each point.
+
+A grid has up to three axes, combined as a Cartesian product in this order:
+
+1. gains, one of: ``scale`` (α_i and β_i multiplied together), ``alpha_beta`` (α_i = β_i = value),
+   or ``alpha`` and/or ``beta`` (set separately; both given: their product);
+2. ``topology``: graphs for both A and B (chain, ring, star, complete, none);
+3. ``sigma_bound``: every σ bounded by the value (m/s^2), or ``"linear"`` for the unsaturated
+   baseline.
+
+It also may override ``duration`` and ``output_dt`` of the scenario. Example (JSON)::
+
+    {"alpha_beta": [0.333, 1, 3], "topology": ["chain", "complete"], "sigma_bound": [1, 2]}
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ..graph import TOPOLOGIES
+from ..scenario import Scenario
+from ..scenario import format_errors as scenario_format_errors
+from . import variants
+
+#: A grid larger than this is almost certainly a typo (use several sweeps for more).
+MAX_POINTS = 100_000
+
+Topology = Literal["chain", "ring", "star", "complete", "none"]
+assert set(TOPOLOGIES) == set(Topology.__args__)  # one list of topologies, kept in step
+Gain = Annotated[float, Field(ge=0, le=1e3)]
+Scale = Annotated[float, Field(gt=0, le=1e3)]
+SigmaBound = Literal["linear"] | Annotated[float, Field(gt=0, le=1e3)]
+
+
+class GridError(ValueError):
+    """A grid that cannot be swept; the message names each bad field."""
+
+
+class Grid(BaseModel):
+    """The axes of a sweep; every list non-empty and without repeats."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    scale: list[Scale] | None = Field(None, min_length=1, description="α_i, β_i multiplied by")
+    alpha_beta: list[Gain] | None = Field(None, min_length=1, description="α_i = β_i = value")
+    alpha: list[Gain] | None = Field(None, min_length=1, description="α_i = value")
+    beta: list[Gain] | None = Field(None, min_length=1, description="β_i = value")
+    topology: list[Topology] | None = Field(None, min_length=1, description="graph A = B")
+    sigma_bound: list[SigmaBound] | None = Field(
+        None, min_length=1, description="every σ bounded by value (m/s^2), or 'linear'"
+    )
+    duration: float | None = Field(None, gt=0, le=1e5, description="override, s")
+    output_dt: float | None = Field(None, gt=0, description="override, s")
+
+    @model_validator(mode="after")
+    def _check(self) -> Grid:
+        for name in ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound"):
+            values = getattr(self, name)
+            if values is not None and len(set(values)) != len(values):
+                raise ValueError(f"{name}: repeated values {values}")
+        gain_modes = [
+            name
+            for name, given in (
+                ("scale", self.scale is not None),
+                ("alpha_beta", self.alpha_beta is not None),
+                ("alpha/beta", self.alpha is not None or self.beta is not None),
+            )
+            if given
+        ]
+        if len(gain_modes) > 1:
+            raise ValueError(
+                "gains: give only one of scale, alpha_beta, or alpha/beta "
+                f"(got {', '.join(gain_modes)})"
+            )
+        if not self.axes():
+            raise ValueError(
+                "the grid is empty: give at least one of scale, alpha_beta, alpha, beta, "
+                "topology, sigma_bound"
+            )
+        if self.size > MAX_POINTS:
+            raise ValueError(f"the grid has {self.size} points, more than {MAX_POINTS}")
+        return self
+
+    def axes(self) -> dict[str, list[Any]]:
+        """The non-empty axes, in product order."""
+        names = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound")
+        return {n: list(getattr(self, n)) for n in names if getattr(self, n) is not None}
+
+    @property
+    def size(self) -> int:
+        size = 1
+        for values in self.axes().values():
+            size *= len(values)
+        return size
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every point as {axis: value}, in a fixed order (the table's order)."""
+        axes = self.axes()
+        return [dict(zip(axes, combo, strict=True)) for combo in itertools.product(*axes.values())]
+
+    # ---- construction with clear errors -------------------------------------------------
+    @classmethod
+    def parse(cls, data: object, source: str = "grid") -> Grid:
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise GridError(format_errors(exc, source)) from exc
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> Grid:
+        try:
+            data = json.loads(Path(path).read_text())
+        except json.JSONDecodeError as exc:
+            raise GridError(f"{path}: not valid JSON: {exc}") from exc
+        return cls.parse(data, source=str(path))
+
+
+def format_errors(exc: ValidationError, source: str) -> str:
+    """One line per bad field. A value that fits no member of a union (a σ bound that is
+    neither a number nor 'linear') gives one line with every reason, not one per member."""
+    reasons: dict[str, list[str]] = {}
+    for err in exc.errors():
+        parts = [p for p in err["loc"] if isinstance(p, int) or str(p).isidentifier()]
+        loc = ".".join(str(p) for p in parts) or "(top level)"
+        msg = err["msg"].removeprefix("Value error, ")
+        if msg not in reasons.setdefault(loc, []):
+            reasons[loc].append(msg)
+    lines = [f"{source}: invalid sweep grid"]
+    lines += [f"  {loc}: {'; or '.join(msgs)}" for loc, msgs in reasons.items()]
+    return "\n".join(lines)
+
+
+def point_scenario(base: Scenario, grid: Grid, point: dict[str, Any]) -> Scenario:
+    """The scenario of one grid point; GridError (naming the point) if it is not valid."""
+    edits = [variants.set_run(grid.duration, grid.output_dt)]
+    if any(k in point for k in ("scale", "alpha_beta", "alpha", "beta")):
+        ab = point.get("alpha_beta")
+        edits.append(
+            variants.set_gains(
+                alpha=point.get("alpha", ab), beta=point.get("beta", ab), scale=point.get("scale")
+            )
+        )
+    if "topology" in point:
+        edits.append(variants.set_topology(point["topology"]))
+    if "sigma_bound" in point:
+        edits.append(variants.set_sigma(point["sigma_bound"]))
+    label = ", ".join(f"{k}={v}" for k, v in point.items())
+    try:
+        return variants.derive(base, *edits, name=f"{base.name} [{label}]")
+    except ValidationError as exc:
+        raise GridError(f"grid point {label}: " + scenario_format_errors(exc, "scenario")) from exc

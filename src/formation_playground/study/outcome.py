@@ -1,0 +1,80 @@
+"""One simulation as a flat row of numbers: what the sweep and Monte Carlo tables hold.
+
+A run that diverges (``DivergenceError``: e.g. the desired thrust direction leaving f_d3 > 0
+with a linear σ) is a result, not a crash: its row has ``status = "diverged"`` with the time,
+the UAV and the reason, and empty metrics.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..closed_loop import DivergenceError
+from ..guarantee import certify
+from ..scenario import Scenario
+from ..simulation import simulate
+from .store import Row
+
+#: Columns of an outcome row, in table order (``seconds``, the wall time, is kept in the
+#: results file only: it differs from machine to machine, the tables must not).
+COLUMNS = (
+    "status",
+    "failure_time",
+    "failure_uav",
+    "failure_reason",
+    "formation_time",
+    "tracking_time",
+    "social",
+    "min_thrust",
+    "min_thrust_uav",
+    "thrust_positive",
+    "min_epsilon",
+    "certified",
+    "max_error",
+    "final_error",
+    "final_attitude_error_deg",
+)
+
+
+def attitude_angle_deg(r: np.ndarray) -> np.ndarray:
+    """Rotation angle of each R (..., 3, 3), in degrees: 0 at R = I, 180 upside down."""
+    cos = np.clip((np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    return np.degrees(np.arccos(cos))
+
+
+def simulate_row(scenario: Scenario) -> Row:
+    """Run ``scenario`` and summarise it; never raises for a diverging run."""
+    cert = certify(scenario)
+    row: Row = dict.fromkeys(COLUMNS)
+    row["min_epsilon"] = float(np.min(cert.epsilon))
+    row["certified"] = cert.certified
+    start = time.perf_counter()
+    try:
+        result = simulate(scenario)
+    except DivergenceError as exc:
+        row.update(
+            status="diverged",
+            failure_time=float(exc.t),
+            failure_uav=int(exc.uav),
+            failure_reason=exc.reason,
+            thrust_positive=False,
+        )
+    else:
+        m = result.metrics
+        min_thrust = np.asarray(m.min_thrust)
+        row.update(
+            status="ok",
+            formation_time=m.formation_time,
+            tracking_time=m.tracking_time,
+            social=m.social,
+            min_thrust=float(min_thrust.min()),
+            min_thrust_uav=int(min_thrust.argmin()),
+            thrust_positive=bool(min_thrust.min() > 0),
+            max_error=float(max(m.max_error)),
+            final_error=float(max(m.final_error)),
+            final_attitude_error_deg=float(attitude_angle_deg(result.attitude_error[-1]).max()),
+        )
+    row["seconds"] = time.perf_counter() - start
+    return row

@@ -1,0 +1,123 @@
+"""A parameter sweep: one run per grid point, a table of metrics and the trade-off figures.
+
+Files in the output folder:
+
+- ``points.jsonl``: the append-only results file (one line per finished point, keyed by a hash
+  of the point and its scenario); it is what makes an interrupted sweep resume;
+- ``sweep.csv``: the table, one row per grid point in grid order, failures included; written
+  atomically once every point is done;
+- ``tradeoff.png`` and ``formation_time.png`` (when figures are asked for).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..scenario import Scenario
+from .batch import BatchReport, Task, run_batch
+from .executors import Executor
+from .grid import Grid, point_scenario
+from .outcome import COLUMNS, simulate_row
+from .store import ResultStore, Row, csv_text, task_key, write_atomic
+
+RESULTS_FILE = "points.jsonl"
+TABLE_FILE = "sweep.csv"
+#: Grid axes as table columns; ``alpha`` and ``beta`` hold the values actually flown (the mean
+#: over UAVs when they differ), whichever way the grid set them.
+POINT_COLUMNS = ("index", "key", "scale", "topology", "sigma_bound", "alpha", "beta")
+TABLE_COLUMNS = POINT_COLUMNS + COLUMNS
+
+
+def sweep_point(scenario_json: str) -> Row:
+    """The task of one point (top level, so that processes and Dask workers can run it)."""
+    return simulate_row(Scenario.model_validate_json(scenario_json))
+
+
+@dataclass(frozen=True)
+class Sweep:
+    rows: list[Row]  # table rows in grid order
+    report: BatchReport
+    table: Path
+
+
+def plan(base: Scenario, grid: Grid) -> tuple[list[Row], list[Task]]:
+    """The table's point columns and the task of each grid point (validated up front, so a bad
+    point fails before anything runs)."""
+    heads, tasks = [], []
+    for index, point in enumerate(grid.points()):
+        scenario = point_scenario(base, grid, point)
+        dump = scenario.model_dump(mode="json")
+        key = task_key({"point": point, "scenario": dump})
+        heads.append(
+            {
+                "index": index,
+                "key": key,
+                "scale": point.get("scale"),
+                "topology": point.get("topology"),
+                "sigma_bound": point.get("sigma_bound"),
+                "alpha": float(np.mean([u.alpha for u in scenario.uavs])),
+                "beta": float(np.mean([u.beta for u in scenario.uavs])),
+            }
+        )
+        tasks.append(Task(key, scenario.model_dump_json()))
+    return heads, tasks
+
+
+def run_sweep(
+    base: Scenario,
+    grid: Grid,
+    out_dir: str | Path,
+    executor: Executor,
+    progress: bool = True,
+    on_row: Callable[[str, Row], None] | None = None,
+) -> Sweep:
+    """Run every unfinished point of ``grid`` on ``executor``; write and return the table."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    heads, tasks = plan(base, grid)
+    store = ResultStore(out / RESULTS_FILE)
+    report = run_batch(
+        tasks, sweep_point, store, executor, label="sweep", progress=progress, on_row=on_row
+    )
+    rows = [{**head, **report.rows[head["key"]]} for head in heads]
+    table = write_atomic(out / TABLE_FILE, csv_text(rows, TABLE_COLUMNS))
+    return Sweep(rows=rows, report=report, table=table)
+
+
+def summary(rows: list[Row]) -> str:
+    """A few lines for the terminal: counts of outcomes and the extremes of the trade-off."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    lines = [f"{len(rows)} points: {len(ok)} ran to the end, {len(rows) - len(ok)} diverged"]
+    for r in rows:
+        if r["status"] != "ok":
+            lines.append(
+                f"  point {r['index']} ({_label(r)}): diverged at t = {r['failure_time']:.3f} s, "
+                f"UAV {r['failure_uav']}: {r['failure_reason']}"
+            )
+    if ok:
+        social = max(ok, key=lambda r: r["social"])
+        lines.append(
+            f"  most social: point {social['index']} ({_label(social)}), {social['social']:.3f} m"
+        )
+        timed = [r for r in ok if r["tracking_time"] is not None]
+        if timed:
+            fast = min(timed, key=lambda r: r["tracking_time"])
+            lines.append(
+                f"  fastest tracking: point {fast['index']} ({_label(fast)}), "
+                f"{fast['tracking_time']:.2f} s"
+            )
+    return "\n".join(lines)
+
+
+def _label(row: dict[str, Any]) -> str:
+    parts = [f"α={row['alpha']:.3g}", f"β={row['beta']:.3g}"]
+    if row.get("topology"):
+        parts.append(str(row["topology"]))
+    if row.get("sigma_bound") is not None:
+        parts.append(f"σ {row['sigma_bound']}")
+    return ", ".join(parts)
