@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import DOP853
 
+from . import backend
 from .closed_loop import Evaluation, Model, check, evaluate
 from .dynamics import StateRate
 from .jets import Array
@@ -41,6 +42,10 @@ def _advance(s: State, r0: Array, dt: float, k: StateRate, theta: Array) -> Stat
 
 def rkmk4_step(model: Model, state: State, dt: float, first: Evaluation | None = None) -> State:
     """One RKMK4 step of length dt; ``first`` may pass the evaluation at ``state`` if known."""
+    if backend.fast():
+        from . import kernel_bridge
+
+        return kernel_bridge.rkmk4_step(model, state, dt)
     r0 = state.attitude
     k1 = (first or evaluate(model, state)).rate
     d1 = k1.body_rate
@@ -115,6 +120,9 @@ def adaptive(
     checked for divergence."""
     n = model.n
     stats = Stats() if stats is None else stats
+    if backend.fast():
+        yield from _adaptive_kernel(model, state, sample_times, rtol, atol, progress, stats)
+        return
 
     def fun(t: float, y: Array) -> Array:
         s = unpack(t, y, n)
@@ -150,3 +158,29 @@ def adaptive(
         check(unpack(solver.t, solver.y, n), None)
         if progress is not None:
             progress(solver.t)
+
+
+def _adaptive_kernel(
+    model: Model,
+    state: State,
+    sample_times: Array,
+    rtol: float,
+    atol: float,
+    progress: Callable[[float], None] | None,
+    stats: Stats,
+) -> Iterator[tuple[State, Evaluation]]:
+    """:func:`adaptive` on the numba kernel: the whole run is compiled, then replayed."""
+    from . import kernel_bridge
+
+    rec, st, error = kernel_bridge.run_adaptive(model, state, sample_times, rtol, atol, progress)
+    stats.steps, stats.evaluations, stats.max_drift = (
+        st["steps"],
+        st["evaluations"],
+        st["max_drift"],
+    )
+    for i in range(len(rec.t)):
+        s = State(float(rec.t[i]), rec.position[i], rec.velocity[i], rec.attitude[i],
+                  rec.angular_velocity[i])  # fmt: skip
+        yield s, evaluate(model, s)
+    if error is not None:
+        raise error

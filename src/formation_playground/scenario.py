@@ -15,6 +15,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from . import backend
 from . import formation as fm
 from .closed_loop import Model
 from .controller import Gains, Sigma
@@ -185,14 +186,12 @@ class LineFormation(_Formation):
         return fm.Line(np.array(self.velocity, float), np.array(self.origin, float))
 
 
-class CircleFormation(_Formation):
-    kind: Literal["circle"] = "circle"
-    center: Vec3 = Field((0.0, 0.0, -5.0), description="m; the circle is horizontal")
-    radius: float = Field(5.0, gt=0, description="m")
-    angular_velocity: float = Field(0.3, description="Omega, rad/s, non-zero; R_f turns with it")
-    phase: float = Field(0.0, description="rad")
+class _Periodic(_Formation):
+    """A frame centre going round a circle of ``radius`` at a constant rate."""
 
-    @field_validator("angular_velocity")
+    radius: float = Field(5.0, gt=0, description="m")
+
+    @field_validator("angular_velocity", check_fields=False)
     @classmethod
     def _nonzero(cls, v: float) -> float:
         if v == 0:
@@ -200,29 +199,24 @@ class CircleFormation(_Formation):
         return v
 
     def motion(self) -> fm.FrameMotion:
-        c = np.array(self.center, float)
-        return fm.Circle(c, self.radius, self.angular_velocity, self.phase)
+        args = (np.array(self.center, float), self.radius, self.angular_velocity, self.phase)
+        return fm.Circle(*args) if self.kind == "circle" else fm.Loop(*args)
 
 
-class LoopFormation(_Formation):
+class CircleFormation(_Periodic):
+    kind: Literal["circle"] = "circle"
+    center: Vec3 = Field((0.0, 0.0, -5.0), description="m; the circle is horizontal")
+    angular_velocity: float = Field(0.3, description="Omega, rad/s, non-zero; R_f turns with it")
+    phase: float = Field(0.0, description="rad")
+
+
+class LoopFormation(_Periodic):
     kind: Literal["loop"] = "loop"
     center: Vec3 = Field((0.0, 0.0, -10.0), description="m; the loop is in the x-z plane")
-    radius: float = Field(5.0, gt=0, description="m")
     angular_velocity: float = Field(
         2.0, description="Omega, rad/s; radius Omega^2 > g keeps the thrust positive at the top"
     )
     phase: float = Field(0.0, description="rad; 0 starts at the bottom")
-
-    @field_validator("angular_velocity")
-    @classmethod
-    def _nonzero(cls, v: float) -> float:
-        if v == 0:
-            raise ValueError("angular_velocity must be non-zero")
-        return v
-
-    def motion(self) -> fm.FrameMotion:
-        c = np.array(self.center, float)
-        return fm.Loop(c, self.radius, self.angular_velocity, self.phase)
 
 
 FormationSpec = Annotated[
@@ -429,6 +423,10 @@ def reference_thrust_per_mass(scenario: Scenario) -> tuple[np.ndarray, np.ndarra
     """Per UAV over the sample times: min |g e3 - rho_r''| (= f_r,i^min / m_i), the time of
     that minimum, and the smallest heading clearance (distance from the heading singularity)."""
     model = scenario.reference_model()
+    if backend.fast():
+        from . import kernel_bridge
+
+        return kernel_bridge.reference_extrema(model, reference_sample_times(scenario))
     best = np.full(scenario.n, np.inf)
     when = np.zeros(scenario.n)
     clearance = np.full(scenario.n, np.inf)

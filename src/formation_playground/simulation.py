@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import integrate, metrics
+from . import backend, integrate, metrics
 from .closed_loop import DivergenceError, Evaluation, Model, check, evaluate
 from .guarantee import certify
 from .jets import Array
@@ -126,17 +126,21 @@ class Recorder:
 
     def result(self, scenario: Scenario, stats: dict[str, float] | None = None) -> Result:
         """The Result of the recorded samples, with metrics computed over them."""
-        arrays = self.arrays()
-        cert = certify(scenario)
-        m = metrics.compute(
-            arrays["t"],
-            arrays["p_e"],
-            arrays["thrust"],
-            cert.epsilon,
-            scenario.metrics.formation_tolerance,
-            scenario.metrics.tracking_tolerance,
-        )
-        return Result(scenario=scenario, metrics=m, stats=stats or {}, **arrays)
+        return _result(scenario, self.arrays(), stats)
+
+
+def _result(scenario: Scenario, arrays: dict[str, Array], stats: dict[str, float] | None) -> Result:
+    """A Result from arrays named as ARRAYS, with metrics computed over them."""
+    cert = certify(scenario)
+    m = metrics.compute(
+        arrays["t"],
+        arrays["p_e"],
+        arrays["thrust"],
+        cert.epsilon,
+        scenario.metrics.formation_tolerance,
+        scenario.metrics.tracking_tolerance,
+    )
+    return Result(scenario=scenario, metrics=m, stats=stats or {}, **arrays)
 
 
 def simulate(
@@ -159,6 +163,8 @@ def simulate(
     rec = Recorder()
     stats: dict[str, float] = {}
     spec = scenario.integrator
+    if backend.fast():
+        return _simulate_kernel(scenario, model, state, times, t_end, progress)
     if spec.method == "dop853":
         st = integrate.Stats()
         report = None if progress is None else (lambda t: progress(t, t_end))
@@ -166,9 +172,7 @@ def simulate(
             rec.add(s, ev)
         stats = {"steps": st.steps, "evaluations": st.evaluations, "max_drift": st.max_drift}
     else:
-        per_sample = max(1, int(np.ceil(scenario.output_dt / spec.dt - 1e-9)))
-        dt = scenario.output_dt / per_sample
-        steps = round(times[-1] / dt)
+        per_sample, dt, steps = _fixed_steps(scenario, times)
         for k, (s, ev) in enumerate(integrate.fixed_step(model, state, dt, steps)):
             if k % per_sample == 0:
                 rec.add(s, ev)
@@ -176,6 +180,39 @@ def simulate(
                     progress(s.t, t_end)
         stats = {"steps": steps, "evaluations": 4 * steps, "dt": dt}
     return rec.result(scenario, stats)
+
+
+def _fixed_steps(scenario: Scenario, times: Array) -> tuple[int, float, int]:
+    """RKMK4 steps per output sample, the step (dt reduced to divide output_dt), the count."""
+    per_sample = max(1, int(np.ceil(scenario.output_dt / scenario.integrator.dt - 1e-9)))
+    dt = scenario.output_dt / per_sample
+    return per_sample, dt, round(times[-1] / dt)
+
+
+def _simulate_kernel(
+    scenario: Scenario,
+    model: Model,
+    state: State,
+    times: Array,
+    t_end: float,
+    progress: Callable[[float, float], None] | None,
+) -> Result:
+    """simulate() with the whole run compiled (numba backend); the same samples and checks."""
+    from . import kernel_bridge
+
+    spec = scenario.integrator
+    report = None if progress is None else (lambda t: progress(t, t_end))
+    if spec.method == "dop853":
+        rec, stats, error = kernel_bridge.run_adaptive(
+            model, state, times, spec.rtol, spec.atol, report
+        )
+        if error is not None:
+            raise error
+    else:
+        per_sample, dt, steps = _fixed_steps(scenario, times)
+        rec = kernel_bridge.run_fixed(model, state, dt, steps, per_sample, report)
+        stats = {"steps": steps, "evaluations": 4 * steps, "dt": dt}
+    return _result(scenario, rec._asdict(), stats)
 
 
 class Simulation:
@@ -223,6 +260,8 @@ class Simulation:
     def step(self, steps: int = 1) -> State:
         """Advance ``steps`` RKMK4 steps of ``dt``. Raises DivergenceError and keeps the last
         good state if the run leaves the controller's domain."""
+        if backend.fast():
+            return self._step_kernel(steps)
         state = self._state
         for _ in range(steps):
             ev = self.evaluation if state is self._state else evaluate(self._model, state)
@@ -235,6 +274,19 @@ class Simulation:
                 raise
             state = new
             self._state, self._evaluation = state, None
+        return self._state
+
+    def _step_kernel(self, steps: int) -> State:
+        """step() with the steps and their checks compiled (numba backend)."""
+        from . import kernel_bridge
+
+        try:
+            self._state = kernel_bridge.step(self._model, self._state, self.dt, steps)
+        except DivergenceError as exc:
+            self._state = exc.state  # type: ignore[attr-defined]
+            raise
+        finally:
+            self._evaluation = None
         return self._state
 
     # ---- changing ----------------------------------------------------------------------------
