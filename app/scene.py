@@ -90,9 +90,13 @@ class FormationScene:
         self.options = options or ViewOptions()
         self.vertices, self.faces = quadrotor.load()
         self.n = 0
+        self.follow = True
         scene.set_up_direction("-z")
+        # Everything hangs under /world, so following the formation is one offset per frame
+        # instead of a camera fight with the user's orbit controls.
+        self.world = scene.add_frame("/world", show_axes=False)
         scene.add_grid(
-            "/ground",
+            "/world/ground",
             width=200.0,
             height=200.0,
             plane="xy",
@@ -101,8 +105,12 @@ class FormationScene:
             infinite_grid=True,
             position=(0.0, 0.0, 2.0),  # 2 m below the z = 0 flight level (NED: +z is down)
         )
-        self.frame_axes = scene.add_frame("/formation_frame", axes_length=0.8, axes_radius=0.03)
-        self.frame_label = scene.add_label("/formation_frame/label", "F", position=(0, 0, -0.3))
+        self.frame_axes = scene.add_frame(
+            "/world/formation_frame", axes_length=0.8, axes_radius=0.03
+        )
+        self.frame_label = scene.add_label(
+            "/world/formation_frame/label", "F", position=(0, 0, -0.3)
+        )
 
     # ---- structure -------------------------------------------------------------------------
     def _build(self, n: int) -> None:
@@ -111,29 +119,29 @@ class FormationScene:
         ident = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
         zeros = np.zeros((n, 3))
         self.bodies = s.add_batched_meshes_simple(
-            "/uavs", self.vertices, self.faces, ident, zeros, batched_colors=c, side="double",
+            "/world/uavs", self.vertices, self.faces, ident, zeros, batched_colors=c, side="double",
             cast_shadow=False, receive_shadow=False,
         )  # fmt: skip
         ghost = (0.45 * c + 0.55 * BACKGROUND).astype(np.uint8)
         self.ghosts = s.add_batched_meshes_simple(
-            "/references", self.vertices, self.faces, ident, zeros, batched_colors=ghost,
+            "/world/references", self.vertices, self.faces, ident, zeros, batched_colors=ghost,
             opacity=0.35, side="double", cast_shadow=False, receive_shadow=False,
             visible=self.options.ghosts,
         )  # fmt: skip
         dummy = np.zeros((1, 2, 3))
         self.position_edges = s.add_line_segments(
-            "/graph/position", dummy, POSITION_EDGE_COLOR, thickness=0.05
+            "/world/graph/position", dummy, POSITION_EDGE_COLOR, thickness=0.05
         )
         self.velocity_edges = s.add_line_segments(
-            "/graph/velocity", dummy, VELOCITY_EDGE_COLOR, thickness=0.02
+            "/world/graph/velocity", dummy, VELOCITY_EDGE_COLOR, thickness=0.02
         )
-        self.trails = s.add_line_segments("/trails", dummy, (200, 200, 200), thickness=0.02)
+        self.trails = s.add_line_segments("/world/trails", dummy, (200, 200, 200), thickness=0.02)
         self.thrust = s.add_arrows(
-            "/thrust", np.zeros((n, 2, 3)), (220, 30, 30), shaft_radius=0.02, head_radius=0.05,
-            visible=self.options.thrust_arrows,
+            "/world/thrust", np.zeros((n, 2, 3)), (220, 30, 30), shaft_radius=0.02,
+            head_radius=0.05, visible=self.options.thrust_arrows,
         )  # fmt: skip
         self.labels = [
-            s.add_label(f"/labels/{i}", f"UAV {i + 1}", position=(0, 0, 0))
+            s.add_label(f"/world/labels/{i}", f"UAV {i + 1}", position=(0, 0, 0))
             for i in range(min(n, MAX_LABELS))
         ]
         self.trail = np.zeros((TRAIL_POINTS, n, 3))
@@ -151,6 +159,11 @@ class FormationScene:
                 label.visible = options.labels
 
     # ---- drawing ---------------------------------------------------------------------------
+    def set_follow(self, follow: bool) -> None:
+        self.follow = follow
+        if not follow:
+            self.world.position = (0.0, 0.0, 0.0)
+
     def render(self, snap: Snapshot) -> None:
         if snap.n != self.n:
             self._build(snap.n)
@@ -163,6 +176,8 @@ class FormationScene:
             self.trail_t = snap.t
         opts = self.options
         with self.atomic():
+            if self.follow:  # the formation's centroid stays where the camera looks
+                self.world.position = -snap.position.mean(axis=0)
             self.bodies.batched_positions = snap.position
             self.bodies.batched_wxyzs = wxyz(snap.attitude)
             if opts.ghosts:
@@ -195,10 +210,3 @@ class FormationScene:
             handle.points = seg
         if handle.visible != visible:
             handle.visible = visible
-
-
-def follow_camera(camera: viser.CameraHandle, shift: np.ndarray) -> None:
-    """Move the camera and its target by ``shift``, keeping the user's orbit around it."""
-    with contextlib.suppress(Exception):  # a closing client has no camera any more
-        camera.look_at = np.asarray(camera.look_at) + shift
-        camera.position = np.asarray(camera.position) + shift

@@ -6,11 +6,16 @@ import threading
 
 import viser
 
-from formation_playground import Scenario
+from formation_playground import Scenario, Simulation
 
 from .security import disable_share_url, exposure_warning
 from .session import Session
 from .session_view import SessionView
+
+
+def warm_up(scenario: Scenario, dt: float) -> None:
+    """One step before serving, so a JIT backend compiles now and not in the first tab."""
+    Simulation(scenario, dt=dt).step(1)
 
 
 class Playground:
@@ -27,6 +32,7 @@ class Playground:
     ) -> None:
         self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
         self.requested_port = port
+        warm_up(scenario, dt)
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()
         self.share_refusal = disable_share_url(self.server)

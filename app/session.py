@@ -233,6 +233,11 @@ class Session:
         now = time.monotonic()
         last = now
         next_frame = next_plot = next_status = now
+        try:  # show the initial state before the first (possibly slow, JIT-compiling) step
+            self._publish_frame()
+            self._publish_status()
+        except Exception:
+            traceback.print_exc()
         while not self._stop.is_set():
             try:
                 self._drain_commands()

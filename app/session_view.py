@@ -20,12 +20,12 @@ from formation_playground import Certificate, Scenario
 
 from .gui import ControlPanel
 from .plots import PlotPanel
-from .scene import FormationScene, ViewOptions, follow_camera
+from .scene import FormationScene, ViewOptions
 from .session import Hooks, Session
 from .snapshot import Snapshot
 
 #: Where a new camera sits relative to the formation (NED: -z is up): behind, left, above.
-CAMERA_OFFSET = np.array([-9.0, -7.0, -7.0])
+CAMERA_OFFSET = np.array([-6.0, -5.0, -4.5])
 
 
 class SessionView:
@@ -51,7 +51,7 @@ class SessionView:
             self.plots = PlotPanel(gui, session.scenario.n)
         self.plots.set_epsilon(session.certificate.epsilon)
         self.gizmo = scene.add_transform_controls(
-            "/drag", scale=0.9, disable_rotations=True, depth_test=False, visible=False
+            "/world/drag", scale=0.9, disable_rotations=True, depth_test=False, visible=False
         )
         self.gizmo.on_update(self._on_gizmo)
         session.hooks = Hooks(
@@ -69,13 +69,7 @@ class SessionView:
             i = self.panel.selected_uav()
             if i < snap.n:
                 self.gizmo.position = snap.position[i]
-        centroid = snap.position.mean(axis=0)
-        last, self._last_centroid = self._last_centroid, centroid
-        if self.follow and last is not None:
-            shift = centroid - last
-            if np.abs(shift).max() > 1e-6:
-                for camera in self.cameras():
-                    follow_camera(camera, shift)
+        self._last_centroid = snap.position.mean(axis=0)
 
     def _on_scenario(self, scenario: Scenario, certificate: Certificate, reset: bool) -> None:
         self.plots.set_epsilon(certificate.epsilon)
@@ -84,7 +78,7 @@ class SessionView:
     # ---- GUI-side events ---------------------------------------------------------------------
     def _on_view(self, options: ViewOptions, follow: bool) -> None:
         self.scene.set_options(options)
-        self.follow = follow
+        self.scene.set_follow(follow)
 
     def _on_drag_toggle(self, enabled: bool) -> None:
         self.gizmo.visible = enabled
@@ -104,11 +98,10 @@ class SessionView:
         self.session.hold(self.panel.selected_uav(), position)
 
     def place_camera(self, camera: viser.CameraHandle) -> None:
-        """Point a newly connected camera at the formation."""
-        centroid = self.session.scenario.initial_state().position.mean(axis=0)
-        if self._last_centroid is not None:
+        """Point a newly connected camera at the formation (at the origin while following)."""
+        centroid = np.zeros(3)
+        if not self.scene.follow and self._last_centroid is not None:
             centroid = self._last_centroid
         with contextlib.suppress(Exception):
-            camera.up_direction = (0.0, 0.0, -1.0)
-            camera.look_at = centroid
             camera.position = centroid + CAMERA_OFFSET
+            camera.look_at = centroid

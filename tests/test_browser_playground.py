@@ -1,0 +1,125 @@
+"""Real-browser test: Debian's chromium driven by Playwright against a live Playground.
+
+It moves the alpha slider, toggles an edge, switches preset and presses reset, and checks the
+server-side simulation after each; then opens a second tab and checks it has its own session.
+The screenshot goes to docs/playground.png and to the test's artifact directory.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+from formation_playground import load_preset
+from formation_playground.app.server import Playground
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+DOCS_SHOT = Path(__file__).resolve().parents[1] / "docs" / "playground.png"
+TIMEOUT = 90.0
+
+
+def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT) -> object:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for: {what}")
+
+
+def slider(page, label: str):
+    """Viser sliders have no accessible name: label -> its `for` container -> role=slider."""
+    container = page.locator("label", has_text=label).first.get_attribute("for")
+    return page.locator(f'[id="{container}"] [role="slider"]').first
+
+
+def new_view(pg: Playground, before: set[int]):
+    ids = wait_until(lambda: set(pg.views) - before, "a session for the new tab")
+    return pg.views[next(iter(ids))]  # type: ignore[arg-type]
+
+
+@pytest.fixture
+def artifact_dir(tmp_path: Path) -> Path:
+    path = Path(os.environ.get("PLAYGROUND_ARTIFACTS", tmp_path))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> None:
+    if not Path(CHROMIUM).exists():
+        print(f"SKIP REASON: {CHROMIUM} not found (CI installs it with apt in .ci/run)")
+        pytest.skip(f"{CHROMIUM} not found; install Debian's chromium to run this test")
+    from playwright.sync_api import sync_playwright
+
+    pg = Playground(load_preset("paper-social"), port=0)
+    try:
+        with sync_playwright() as p:
+            ctx = p.chromium.launch_persistent_context(
+                str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,
+                viewport={"width": 1400, "height": 900},
+            )  # fmt: skip
+            ctx.set_default_timeout(TIMEOUT * 1000)
+            page = ctx.pages[0] if ctx.pages else ctx.new_page()
+            page.goto(pg.url)
+            page.wait_for_selector("canvas")
+            page.get_by_role("button", name="Reset").wait_for()
+            view = new_view(pg, set())
+            session = view.session
+            wait_until(lambda: session.status.t > 0.2, "the simulation to run")
+
+            # alpha slider: arrow keys move it one step (0.01) from 1/3.
+            handle = slider(page, "α (all UAVs)")
+            handle.focus()
+            for _ in range(20):
+                handle.press("ArrowRight")
+            wait_until(lambda: session.scenario.uavs[0].alpha > 0.4, "alpha to rise")
+            assert all(u.alpha > 0.4 for u in session.scenario.uavs)
+
+            # an edge checkbox of graph A.
+            page.get_by_role("checkbox", name="A: 2–3").click()
+            wait_until(
+                lambda: (1, 2) not in {tuple(e) for e in session.scenario.position_edges},
+                "edge 2-3 removed from graph A",
+            )
+
+            # preset dropdown.
+            page.get_by_role("combobox", name="Preset").click()
+            page.get_by_role("option", name="paper-nonsocial").click()
+            wait_until(lambda: session.scenario.name == "paper-nonsocial", "the preset to load")
+            assert session.scenario.uavs[0].alpha == 3.0
+            wait_until(lambda: "Not certified" in view.panel.guarantee_md.content, "panel")
+
+            # reset.
+            wait_until(lambda: session.status.t > 1.0, "time to pass")
+            page.get_by_role("button", name="Reset").click()
+            wait_until(lambda: session.status.t < 0.8, "t back near 0 after Reset")
+
+            # a second tab gets its own simulation.
+            second = ctx.new_page()
+            second.goto(pg.url)
+            second.get_by_role("button", name="Reset").wait_for()
+            other = new_view(pg, {id_ for id_, v in pg.views.items() if v is view})
+            assert other.session is not session
+            assert other.session.scenario.name == "paper-social"
+            assert session.scenario.name == "paper-nonsocial"
+            second.close()
+            wait_until(lambda: len(pg.views) == 1, "the closed tab's session to be freed")
+
+            time.sleep(2.0)  # let the trails and plots fill for the screenshot
+            shot = artifact_dir / "playground.png"
+            page.screenshot(path=str(shot))
+            DOCS_SHOT.parent.mkdir(exist_ok=True)
+            shutil.copyfile(shot, DOCS_SHOT)
+            ctx.close()
+    finally:
+        pg.close()
