@@ -82,15 +82,15 @@ def test_reproducible_from_the_seed(first_run: Path, tmp_path: Path) -> None:
         load_preset("paper-social"), spec, tmp_path / "same", LocalProcesses(2), progress=False
     )
     assert read_table(tmp_path / "same") == read_table(first_run)
-    other = MonteCarloSpec.parse({**SPEC, "seed": 8, "baseline": False})
+    other = MonteCarloSpec.parse({**SPEC, "seed": 8, "samples": 1, "baseline": False})
     run_montecarlo(
         load_preset("paper-social"), other, tmp_path / "other", LocalProcesses(2), progress=False
     )
     design = [r for r in csv.DictReader(open(first_run / TABLE_FILE)) if r["variant"] == "design"]
     changed = list(csv.DictReader(open(tmp_path / "other" / TABLE_FILE)))
-    assert [r["max_initial_tilt_deg"] for r in design] != [
-        r["max_initial_tilt_deg"] for r in changed
-    ]
+    assert len(changed) == 1
+    assert changed[0]["max_initial_tilt_deg"] != design[0]["max_initial_tilt_deg"]
+    assert changed[0]["min_thrust"] != design[0]["min_thrust"]
     # Sample k does not depend on N: the first samples of a larger run are the same draws.
     small, large = MonteCarloSpec.parse(SPEC), MonteCarloSpec.parse({**SPEC, "samples": 50})
     assert np.array_equal(draw(small, 1, 5).attitude, draw(large, 1, 5).attitude)

@@ -43,6 +43,7 @@ def run_batch(
     store: ResultStore,
     executor: Executor,
     label: str = "batch",
+    unit: str = "points",
     progress: bool = True,
     on_row: Callable[[str, Row], None] | None = None,
 ) -> BatchReport:
@@ -60,7 +61,7 @@ def run_batch(
     bar = None
     if progress and todo:
         note = f" ({reused} already done)" if reused else ""
-        bar = Progress(len(todo), f"{label}{note}", unit="points")
+        bar = Progress(len(todo), f"{label}{note}", unit=unit)
         bar(0)
     done = 0
     for key, row in executor.imap_unordered(functools.partial(_keyed, fn), todo):

@@ -141,7 +141,7 @@ def _groups(rows: Sequence[Row]) -> dict[str, list[Row]]:
         if r.get("sigma_bound") is not None:
             b = r["sigma_bound"]
             parts.append("σ linear" if b == "linear" else f"σ ≤ {b}")
-        groups.setdefault(", ".join(parts) or "sweep", []).append(r)
+        groups.setdefault(", ".join(parts) or "scenario's graph and σ", []).append(r)
     return groups
 
 
@@ -156,7 +156,10 @@ def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
         ok.sort(key=lambda r: (r["alpha"], r["beta"]))
         x = [r["tracking_time"] for r in ok]
         y = [r["social"] for r in ok]
-        ax.plot(x, y, "o-", color=color, label=name, ms=5)
+        # A curve when the points lie along one parameter (α and β scaled together); an α x β
+        # grid is a cloud of points, and joining them would suggest an order that is not there.
+        along_one = len({r["alpha"] for r in ok}) == len({(r["alpha"], r["beta"]) for r in ok})
+        ax.plot(x, y, "o-" if along_one else "o", color=color, label=name, ms=5)
         for r in ok:
             ax.annotate(
                 f"α={r['alpha']:.2g}" + ("" if r["alpha"] == r["beta"] else f",β={r['beta']:.2g}"),
@@ -175,31 +178,41 @@ def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
 
 
 def formation_time(rows: Sequence[Row], path: str | Path) -> Path:
-    """The formation time against α and against β, one curve per topology and σ bound."""
+    """The formation time against α and against β, one curve per topology and σ bound (and per
+    value of the other gain, when the grid sets α and β separately)."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
     groups = _groups(rows)
-    for (name, rs), color in zip(groups.items(), _colors(len(groups)), strict=True):
-        for ax, gain in zip(axes, ("alpha", "beta"), strict=True):
+    for ax, gain, other in zip(axes, ("alpha", "beta"), ("beta", "alpha"), strict=True):
+        curves: dict[str, list[Row]] = {}
+        for name, rs in groups.items():
+            # One curve per value of the other gain only when it varies independently (an
+            # α x β grid); with α and β scaled together each α has one β and one curve.
+            pairs: dict[float, set[float]] = {}
+            for r in rs:
+                pairs.setdefault(r[gain], set()).add(r[other])
+            split = any(len(v) > 1 for v in pairs.values())
+            for r in rs:
+                sym = "β" if other == "beta" else "α"
+                key = f"{name}, {sym}={r[other]:.3g}" if split else name
+                curves.setdefault(key, []).append(r)
+        for (name, rs), color in zip(curves.items(), _colors(len(curves)), strict=True):
             ok = sorted(
                 (r for r in rs if r["status"] == "ok" and r["formation_time"] is not None),
                 key=lambda r: r[gain],
             )
-            ax.plot(
-                [r[gain] for r in ok],
-                [r["formation_time"] for r in ok],
-                "o-",
-                color=color,
-                label=name,
-            )
+            xs, ys = [r[gain] for r in ok], [r["formation_time"] for r in ok]
+            ax.plot(xs, ys, "o-", color=color, label=name)
             bad = [r for r in rs if r["status"] != "ok" or r["formation_time"] is None]
             if bad:
                 ax.plot([r[gain] for r in bad], [0] * len(bad), "x", color=color, ms=8)
-    for ax, sym in zip(axes, ("α", "β"), strict=True):
         ax.set_xscale("log")
-        ax.set_xlabel(f"{sym} (mean over UAVs)")
+        ticks = sorted({r[gain] for r in rows})
+        ax.set_xticks(ticks, [f"{v:.3g}" for v in ticks])
+        ax.minorticks_off()
+        ax.set_xlabel(f"{'α' if gain == 'alpha' else 'β'} (mean over UAVs)")
         ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
     axes[0].set_ylabel("formation time, s (x at 0: never formed / diverged)")
-    axes[1].legend(fontsize=8)
     fig.suptitle("Formation time against the weights on the own reference")
     return _save(fig, path)
 

@@ -239,7 +239,14 @@ def run_montecarlo(
     tasks = plan(base, spec)
     store = ResultStore(out / RESULTS_FILE)
     report = run_batch(
-        tasks, montecarlo_sample, store, executor, "montecarlo", progress=progress, on_row=on_row
+        tasks,
+        montecarlo_sample,
+        store,
+        executor,
+        "montecarlo",
+        unit="runs",
+        progress=progress,
+        on_row=on_row,
     )
     rows = [report.rows[t.key] for t in tasks]
     write_atomic(out / TABLE_FILE, csv_text(rows, TABLE_COLUMNS))

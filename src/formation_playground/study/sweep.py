@@ -60,12 +60,17 @@ def plan(base: Scenario, grid: Grid) -> tuple[list[Row], list[Task]]:
                 "scale": point.get("scale"),
                 "topology": point.get("topology"),
                 "sigma_bound": point.get("sigma_bound"),
-                "alpha": float(np.mean([u.alpha for u in scenario.uavs])),
-                "beta": float(np.mean([u.beta for u in scenario.uavs])),
+                "alpha": _mean([u.alpha for u in scenario.uavs]),
+                "beta": _mean([u.beta for u in scenario.uavs]),
             }
         )
         tasks.append(Task(key, scenario.model_dump_json()))
     return heads, tasks
+
+
+def _mean(values: list[float]) -> float:
+    """The value when all are equal (exactly, no rounding), else the mean."""
+    return values[0] if len(set(values)) == 1 else float(np.mean(values))
 
 
 def run_sweep(
