@@ -14,8 +14,11 @@ from .session_view import SessionView
 
 
 def warm_up(scenario: Scenario, dt: float) -> None:
-    """One step before serving, so a JIT backend compiles now and not in the first tab."""
-    Simulation(scenario, dt=dt).step(1)
+    """One step before anyone needs it, so a JIT backend compiles early."""
+    try:
+        Simulation(scenario, dt=dt).step(1)
+    except Exception as exc:  # the sessions report their own failures
+        print(f"formation-playground: warm-up step failed: {exc!r}")
 
 
 class Playground:
@@ -32,7 +35,9 @@ class Playground:
     ) -> None:
         self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
         self.requested_port = port
-        warm_up(scenario, dt)
+        # A JIT backend compiles on the first step (tens of seconds): do it now, in the
+        # background, so the URL is printed at once and tabs show the initial state meanwhile.
+        threading.Thread(target=warm_up, args=(scenario, dt), daemon=True, name="warm-up").start()
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.port = self.server.get_port()
         self.share_refusal = disable_share_url(self.server)

@@ -11,13 +11,13 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+
+from formation_playground import load_preset
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import Playground
 from formation_playground.app.session_view import SessionView
 
-from formation_playground import load_preset
-
-TIMEOUT = 60.0
+TIMEOUT = 150.0  # generous: the first step may JIT-compile the core for a minute
 
 
 def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT) -> object:
