@@ -186,3 +186,21 @@ def test_exports_run_headless(playground: Playground, tmp_path) -> None:
         assert npz["position"].shape[1:] == (5, 3)
         assert Scenario.model_validate_json(str(npz["scenario"])).uavs[0].alpha == 2.5
     client.close()
+
+
+def test_shared_mode_is_one_simulation_for_every_tab() -> None:
+    pg = Playground(load_preset("paper-social"), port=0, shared=True)
+    try:
+        a, b = ProtocolClient(pg.url), ProtocolClient(pg.url)
+        wait_until(lambda: len(pg.server.get_clients()) == 2, "two tabs")
+        view = pg.shared_view
+        assert view is not None and not pg.views
+        assert pg.session_for(0) is pg.session_for(1) is view.session
+        b.set_value(view.panel.alpha_all, 1.5)
+        wait_until(lambda: view.session.scenario.uavs[0].alpha == 1.5, "alpha from tab B")
+        a.close()
+        b.close()
+        t = view.session.status.t
+        wait_until(lambda: view.session.status.t > t + 0.2, "the shared sim to keep running")
+    finally:
+        pg.close()
