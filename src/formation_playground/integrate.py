@@ -15,7 +15,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.integrate import DOP853
 
 from . import backend
 from .closed_loop import Evaluation, Model, check, evaluate
@@ -132,6 +131,8 @@ def adaptive(
         return np.concatenate(
             [k.velocity.ravel(), k.acceleration.ravel(), dr.ravel(), k.angular_acceleration.ravel()]
         )
+
+    from scipy.integrate import DOP853  # here, not at the top: it is slow to import
 
     solver = DOP853(fun, state.t, pack(state), float(sample_times[-1]), rtol=rtol, atol=atol)
     index = 0

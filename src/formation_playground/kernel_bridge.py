@@ -192,7 +192,7 @@ def reference_extrema(ref: ReferenceModel, times: Array) -> tuple[Array, Array, 
 
 
 def _tableau() -> ks.Tableau:
-    from scipy.integrate._ivp import dop853_coefficients as c
+    from . import kernel_dop853 as c
 
     return ks.Tableau(_c(c.A), _c(c.B), _c(c.C), _c(c.E3), _c(c.E5), _c(c.D))
 

@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
@@ -78,7 +80,7 @@ class Result:
         fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".npz")
         try:
             with os.fdopen(fd, "wb") as fh:
-                np.savez_compressed(
+                _savez_compressed(
                     fh,
                     scenario=np.array(self.scenario.to_json()),
                     metrics=np.array(json.dumps(self.metrics.to_dict())),
@@ -89,6 +91,15 @@ class Result:
             Path(tmp).unlink(missing_ok=True)
             raise
         return path
+
+
+def _savez_compressed(fh: BinaryIO, **arrays: Array) -> None:
+    """np.savez_compressed with the fastest deflate level (1): the same npz format, half the
+    time for a few percent more bytes (it is most of the CLI's time after a run)."""
+    with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as z:
+        for name, value in arrays.items():
+            with z.open(f"{name}.npy", "w", force_zip64=True) as f:
+                np.lib.format.write_array(f, np.asanyarray(value), allow_pickle=False)
 
 
 class Recorder:

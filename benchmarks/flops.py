@@ -1,0 +1,115 @@
+"""Count the floating-point operations of one closed-loop evaluation per UAV.
+
+Runs the kernel's Python source (numba disabled) on arrays of counting floats: every +, -, *,
+/ and sqrt on a UAV's data counts one flop (x**k counts k - 1 products, a fractional power
+one). The count for 2N UAVs minus the count for N, divided by N, is the cost per UAV including
+its share of the edges (ring graph: one position edge and one velocity edge per UAV), without
+the per-evaluation work (frame motion) that does not grow with n.
+
+Usage: NUMBA_DISABLE_JIT=1 python benchmarks/flops.py  (benchmarks/run.py does this for you)
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import types
+
+import numpy as np
+
+assert os.environ.get("NUMBA_DISABLE_JIT") == "1", "run with NUMBA_DISABLE_JIT=1"
+
+COUNT = [0]
+
+
+class C(float):
+    """A float that counts the arithmetic done with it."""
+
+    def _op(self, other: object, f) -> C:
+        COUNT[0] += 1
+        return C(f(float(self), float(other)))
+
+    def __add__(self, o):
+        return self._op(o, lambda a, b: a + b)
+
+    def __radd__(self, o):
+        return self._op(o, lambda a, b: b + a)
+
+    def __sub__(self, o):
+        return self._op(o, lambda a, b: a - b)
+
+    def __rsub__(self, o):
+        return self._op(o, lambda a, b: b - a)
+
+    def __mul__(self, o):
+        return self._op(o, lambda a, b: a * b)
+
+    def __rmul__(self, o):
+        return self._op(o, lambda a, b: b * a)
+
+    def __truediv__(self, o):
+        return self._op(o, lambda a, b: a / b)
+
+    def __rtruediv__(self, o):
+        return self._op(o, lambda a, b: b / a)
+
+    def __neg__(self):
+        return C(-float(self))
+
+    def __pow__(self, k):
+        COUNT[0] += max(1, int(k) - 1) if float(k).is_integer() else 1
+        return C(float(self) ** float(k))
+
+
+def _sqrt(x: float) -> C:
+    COUNT[0] += 1
+    return C(math.sqrt(float(x)))
+
+
+def _obj(a: np.ndarray) -> np.ndarray:
+    out = np.empty(np.shape(a), dtype=object)
+    out.flat[:] = [C(x) for x in np.asarray(a, dtype=float).ravel()]
+    return out
+
+
+def per_uav_flops() -> float:
+    from formation_playground import Scenario
+    from formation_playground import kernel as k
+    from formation_playground import kernel_bridge as kb
+
+    k.math = types.SimpleNamespace(sqrt=_sqrt, sin=math.sin, cos=math.cos, copysign=math.copysign)
+    # scratch arrays made inside the kernel must hold counting floats too (a numpy float64
+    # operand would swallow the count)
+    k.np = types.SimpleNamespace(
+        **{name: getattr(np, name) for name in dir(np) if not name.startswith("__")}
+    )
+    k.np.zeros = lambda shape: _obj(np.zeros(shape))
+
+    def count(n: int) -> int:
+        ang = 2 * np.pi * np.arange(n) / n
+        uavs = [{"shape": [3 * np.cos(a), 3 * np.sin(a), 0.0]} for a in ang]
+        edges = [[i, (i + 1) % n] for i in range(n)]
+        s = Scenario.model_validate({"name": "ring", "uavs": uavs, "position_edges": edges})
+        model = s.model()
+        st = s.initial_state(model)
+        p = kb.pack(model)
+
+        rng = np.random.default_rng(0)
+        ws = k.Workspace(*(_obj(np.zeros(a.shape)) for a in p.ws))
+        loop = k.KernelLoop(*(_obj(a) if isinstance(a, np.ndarray) and a.dtype == float else a
+                              for a in p.loop))  # fmt: skip
+        ref = k.KernelReference(*(_obj(a) if isinstance(a, np.ndarray) else a for a in p.ref))
+        state = [_obj(st.position + rng.normal(size=(n, 3))), _obj(st.velocity), _obj(st.attitude),
+                 _obj(st.angular_velocity)]  # fmt: skip
+        COUNT[0] = 0
+        k.closed_loop(ref, loop, C(0.3), *state, ws)
+        return COUNT[0]
+
+    a, b = count(8), count(16)
+    return (b - a) / 8
+
+
+if __name__ == "__main__":
+    print(per_uav_flops())
+    sys.exit(0)
