@@ -45,6 +45,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (resumable)")
     p.add_argument("--no-figures", action="store_true", help="no histogram PNG")
     options.add_executor(p)
+    options.add_timeout(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -77,6 +78,9 @@ def run(args: argparse.Namespace) -> int:
     except (MonteCarloError, ScenarioError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if args.timeout < 0:
+        print("error: --timeout must be 0 (no limit) or more", file=sys.stderr)
+        return 2
     if args.worst < 0:
         print("error: --worst must be 0 or more", file=sys.stderr)
         return 2
@@ -92,7 +96,13 @@ def run(args: argparse.Namespace) -> int:
     print(f"{scenario.name}: {runs} runs on {executor.description}", file=sys.stderr)
     try:
         mc = run_montecarlo(
-            scenario, spec, out, executor, worst=args.worst, progress=not args.quiet
+            scenario,
+            spec,
+            out,
+            executor,
+            worst=args.worst,
+            progress=not args.quiet,
+            timeout=args.timeout or None,
         )
     except ValueError as exc:  # a derived scenario that does not validate
         print(f"error: {exc}", file=sys.stderr)

@@ -26,6 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (resumable)")
     p.add_argument("--no-figures", action="store_true", help="write the table only")
     options.add_executor(p)
+    options.add_timeout(p)
 
 
 AXES = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound")
@@ -56,6 +57,9 @@ def run(args: argparse.Namespace) -> int:
     except (GridError, ScenarioError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    if args.timeout < 0:
+        print("error: --timeout must be 0 (no limit) or more", file=sys.stderr)
+        return 2
     out = options.out_folder(args.out)
     if out is None:
         return 2
@@ -66,7 +70,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     print(f"{scenario.name}: {grid.size} points on {executor.description}", file=sys.stderr)
     try:
-        sweep = run_sweep(scenario, grid, out, executor, progress=not args.quiet)
+        sweep = run_sweep(
+            scenario, grid, out, executor, progress=not args.quiet, timeout=args.timeout or None
+        )
     except GridError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -33,6 +33,14 @@ class BatchReport:
     seconds: float
 
 
+def _finished(row: Row | None, timeout: float | None) -> bool:
+    if row is None:
+        return False
+    if row.get("status") != "timeout":
+        return True
+    return timeout is not None and timeout <= row.get("timeout", 0.0)
+
+
 def _keyed(fn: Callable[[Any], Row], task: Task) -> tuple[str, Row]:
     return task.key, fn(task.arg)
 
@@ -46,8 +54,12 @@ def run_batch(
     unit: str = "points",
     progress: bool = True,
     on_row: Callable[[str, Row], None] | None = None,
+    timeout: float | None = None,
 ) -> BatchReport:
     """Run every task whose key is not in ``store``; ``fn`` must be a top-level function.
+
+    A stored row with ``status = "timeout"`` counts as finished unless ``timeout`` (the wall
+    limit of this batch) is larger than the one it ran with: then it runs again.
 
     ``on_row(key, row)`` is called after each row is safely stored (a hook for callers and
     tests; an exception from it stops the batch, like an interruption would).
@@ -55,7 +67,7 @@ def run_batch(
     keys = [t.key for t in tasks]
     if len(set(keys)) != len(keys):
         raise ValueError("two tasks of a batch have the same key")
-    todo = [t for t in tasks if t.key not in store]
+    todo = [t for t in tasks if not _finished(store.rows.get(t.key), timeout)]
     reused = len(tasks) - len(todo)
     start = time.perf_counter()
     bar = None

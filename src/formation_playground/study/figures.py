@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import ticker
 from matplotlib.figure import Figure
 
 from ..guarantee import certify
@@ -148,9 +149,18 @@ def _groups(rows: Sequence[Row]) -> dict[str, list[Row]]:
 def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
     """The trade-off curve: the social measure against the tracking time, one curve per
     topology and σ bound, each point labelled by its α (= β when scaled together)."""
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = plt.subplots(figsize=(7.5, 5))
     failed = 0
-    for (name, rs), color in zip(_groups(rows).items(), _colors(len(_groups(rows))), strict=True):
+    groups = _groups(rows)
+
+    def spread(rs: list[Row]) -> float:
+        social = [r["social"] for r in rs if r["status"] == "ok" and r["tracking_time"]]
+        return max(social) - min(social) if social else -1.0
+
+    # Label the points of one curve only (the widest): the curves share the same gains, and
+    # labels on every curve pile up where the curves meet.
+    labelled = max(groups, key=lambda name: spread(groups[name]))
+    for (name, rs), color in zip(groups.items(), _colors(len(groups)), strict=True):
         ok = [r for r in rs if r["status"] == "ok" and r["tracking_time"] is not None]
         failed += len(rs) - len(ok)
         ok.sort(key=lambda r: (r["alpha"], r["beta"]))
@@ -160,7 +170,7 @@ def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
         # grid is a cloud of points, and joining them would suggest an order that is not there.
         along_one = len({r["alpha"] for r in ok}) == len({(r["alpha"], r["beta"]) for r in ok})
         ax.plot(x, y, "o-" if along_one else "o", color=color, label=name, ms=5)
-        for r in ok:
+        for r in ok if name == labelled else []:
             ax.annotate(
                 f"α={r['alpha']:.2g}" + ("" if r["alpha"] == r["beta"] else f",β={r['beta']:.2g}"),
                 (r["tracking_time"], r["social"]),
@@ -168,7 +178,11 @@ def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
                 xytext=(3, 3),
                 textcoords="offset points",
             )
-    ax.set_xlabel("tracking time (max_i ‖p_e,i‖ settles), s")
+    ax.set_xscale("log")
+    ax.xaxis.set_major_locator(ticker.LogLocator(subs=(1.0, 2.0, 5.0)))
+    ax.xaxis.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(ticker.NullFormatter())
+    ax.set_xlabel("tracking time (max_i ‖p_e,i‖ settles), s, log scale")
     ax.set_ylabel("social measure: mean departure from own reference, m")
     note = f" ({failed} points diverged or never settled: not drawn)" if failed else ""
     ax.set_title("Tracking vs formation keeping" + note, fontsize=10)
@@ -242,7 +256,7 @@ def montecarlo(rows: Sequence[Row], path: str | Path) -> Path:
     ax = axes[1]
     for rs, label, color in ((design, "design", "tab:blue"), (linear, "linear σ", "tab:red")):
         ok = [r["min_thrust"] for r in rs if r["status"] == "ok"]
-        lost = sum(1 for r in rs if not r["thrust_positive"])
+        lost = sum(1 for r in rs if r["thrust_positive"] is False)
         if rs:
             ax.hist(
                 ok,
@@ -266,6 +280,7 @@ def montecarlo(rows: Sequence[Row], path: str | Path) -> Path:
             ("converged", "tab:green"),
             ("not converged", "tab:orange"),
             ("diverged", "tab:red"),
+            ("timed out", "tab:purple"),
         ):
             sel = [r for r in rs if _outcome(r) == outcome]
             if sel:
@@ -289,6 +304,8 @@ def montecarlo(rows: Sequence[Row], path: str | Path) -> Path:
 
 
 def _outcome(r: Row) -> str:
+    if r["status"] == "timeout":
+        return "timed out"
     if r["status"] != "ok":
         return "diverged"
     return "converged" if r["converged"] else "not converged"

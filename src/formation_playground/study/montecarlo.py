@@ -33,7 +33,7 @@ from ..so3 import random_rotations
 from . import variants
 from .batch import BatchReport, Task, run_batch
 from .executors import Executor
-from .outcome import COLUMNS, simulate_row
+from .outcome import COLUMNS, DEFAULT_TIMEOUT, simulate_row
 from .store import ResultStore, Row, csv_text, task_key, write_atomic
 
 RESULTS_FILE = "samples.jsonl"
@@ -190,13 +190,13 @@ def converged(row: Row) -> bool:
     return row["status"] == "ok" and row["tracking_time"] is not None
 
 
-def montecarlo_sample(arg: tuple[str, str, int, Variant]) -> Row:
+def montecarlo_sample(arg: tuple[str, str, int, Variant, float | None]) -> Row:
     """The task of one sample (top level, so that processes and Dask workers can run it)."""
-    base_json, spec_json, index, variant = arg
+    base_json, spec_json, index, variant, timeout = arg
     base = Scenario.model_validate_json(base_json)
     spec = MonteCarloSpec.model_validate_json(spec_json)
     scenario = sample_scenario(base, spec, index, variant)
-    row = simulate_row(scenario)
+    row = simulate_row(scenario, timeout)
     row.update(sample_features(scenario), index=index, variant=variant)
     row["converged"] = converged(row)
     return row
@@ -210,13 +210,13 @@ class MonteCarlo:
     worst: list[Path]
 
 
-def plan(base: Scenario, spec: MonteCarloSpec) -> list[Task]:
+def plan(base: Scenario, spec: MonteCarloSpec, timeout: float | None) -> list[Task]:
     base_json, spec_json = base.model_dump_json(), spec.model_dump_json()
     base_dump = base.model_dump(mode="json")
     return [
         Task(
             task_key({"base": base_dump, "draw": spec.draw_key(), "index": k, "variant": v}),
-            (base_json, spec_json, k, v),
+            (base_json, spec_json, k, v, timeout),
         )
         for k in range(spec.samples)
         for v in spec.variants()
@@ -231,12 +231,15 @@ def run_montecarlo(
     worst: int = 5,
     progress: bool = True,
     on_row: Callable[[str, Row], None] | None = None,
+    timeout: float | None = DEFAULT_TIMEOUT,
 ) -> MonteCarlo:
+    """Run every unfinished sample (and its baseline) on ``executor``; write the table, the
+    summary, the worst cases and return them. ``timeout``: wall limit of one run, s."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     # Validate the derived scenarios once here, so a bad combination fails before any task.
     sample_scenario(base, spec, 0, "design")
-    tasks = plan(base, spec)
+    tasks = plan(base, spec, timeout)
     store = ResultStore(out / RESULTS_FILE)
     report = run_batch(
         tasks,
@@ -247,6 +250,7 @@ def run_montecarlo(
         unit="runs",
         progress=progress,
         on_row=on_row,
+        timeout=timeout,
     )
     rows = [report.rows[t.key] for t in tasks]
     write_atomic(out / TABLE_FILE, csv_text(rows, TABLE_COLUMNS))
@@ -274,12 +278,14 @@ def summarise(rows: list[Row], spec: MonteCarloSpec) -> dict[str, Any]:
     for variant in spec.variants():
         rs = [r for r in rows if r["variant"] == variant]
         ok = [r for r in rs if r["status"] == "ok"]
-        lost = [r for r in rs if not r["thrust_positive"]]
+        stalled = [r for r in rs if r["status"] == "timeout"]
+        lost = [r for r in rs if r["thrust_positive"] is False]  # None: unknown (timed out)
         out["variants"][variant] = {
             "runs": len(rs),
             "converged": sum(1 for r in rs if r["converged"]),
             "converged_fraction": sum(1 for r in rs if r["converged"]) / len(rs),
-            "diverged": len(rs) - len(ok),
+            "diverged": len(rs) - len(ok) - len(stalled),
+            "timeout": len(stalled),
             "thrust_lost": len(lost),
             "settling_time": _quantiles([r["tracking_time"] for r in rs if r["converged"]]),
             "min_thrust": _quantiles([r["min_thrust"] for r in ok]),
@@ -296,6 +302,7 @@ def summary_text(stats: dict[str, Any]) -> str:
         lines.append(
             f"  {name}: converged {s['converged']}/{s['runs']} ({s['converged_fraction']:.1%}), "
             f"diverged {s['diverged']}, positive thrust lost in {s['thrust_lost']}"
+            + (f", timed out {s['timeout']}" if s["timeout"] else "")
         )
         if s["settling_time"]:
             q = s["settling_time"]
@@ -319,6 +326,8 @@ def worst_rows(rows: list[Row], count: int) -> list[Row]:
     design = [r for r in rows if r["variant"] == "design"]
 
     def badness(r: Row) -> tuple[float, float, float]:
+        if r["status"] == "timeout":
+            return (3.0, 0.0, 0.0)
         if r["status"] != "ok":
             return (2.0, -r["failure_time"], 0.0)
         if not r["converged"]:
@@ -342,11 +351,13 @@ def write_worst(
     folder.mkdir(exist_ok=True)
     chosen = [(r, "design") for r in worst_rows(rows, count)]
     failures = [r for r in rows if r["variant"] == "linear" and r["status"] != "ok"]
+    failures.sort(key=lambda r: r["status"] != "timeout")  # stalled runs first: the rarest
     chosen += [(r, "linear") for r in failures[:count]]
     paths = []
     for r, variant in chosen:
         scenario = sample_scenario(base, spec, r["index"], variant)
-        tag = "linear-failure" if variant == "linear" else "worst"
+        tag = "linear-" + ("timeout" if r["status"] == "timeout" else "failure")
+        tag = tag if variant == "linear" else "worst"
         path = folder / f"{tag}-seed{spec.seed}-{r['index']:05d}.json"
         paths.append(write_atomic(path, scenario.to_json() + "\n"))
     return paths

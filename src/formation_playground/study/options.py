@@ -37,6 +37,19 @@ def add_executor(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress line")
 
 
+def add_timeout(p: argparse.ArgumentParser) -> None:
+    from .outcome import DEFAULT_TIMEOUT
+
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=DEFAULT_TIMEOUT,
+        metavar="S",
+        help=f"wall-time limit of one run, s (default {DEFAULT_TIMEOUT:g}; 0: none); a run that "
+        "stalls is recorded as 'timeout'",
+    )
+
+
 def load_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario named by --preset or FILE (raises ScenarioError, KeyError or OSError)."""
     from ..presets import load_preset

@@ -2,19 +2,22 @@
 
 A run that diverges (``DivergenceError``: e.g. the desired thrust direction leaving f_d3 > 0
 with a linear σ) is a result, not a crash: its row has ``status = "diverged"`` with the time,
-the UAV and the reason, and empty metrics.
+the UAV and the reason, and empty metrics. So is a run that stalls (``status = "timeout"``).
 """
 
 from __future__ import annotations
 
+import threading
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from ..closed_loop import DivergenceError
 from ..guarantee import certify
 from ..scenario import Scenario
-from ..simulation import simulate
+from ..simulation import Result, simulate
 from .store import Row
 
 #: Columns of an outcome row, in table order (``seconds``, the wall time, is kept in the
@@ -44,15 +47,58 @@ def attitude_angle_deg(r: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(cos))
 
 
-def simulate_row(scenario: Scenario) -> Row:
-    """Run ``scenario`` and summarise it; never raises for a diverging run."""
+#: Default wall-time limit of one run, s. A run can stall without diverging: near a thrust
+#: magnitude of zero (possible with a linear σ) the adaptive step shrinks without end and the
+#: run never returns. The limit turns that into a recorded failure instead of a hung batch.
+DEFAULT_TIMEOUT = 300.0
+
+
+class RunTimeoutError(RuntimeError):
+    """A run that returned no result within its wall-time limit."""
+
+
+def _call_with_timeout(fn: Callable[[], Result], timeout: float | None) -> Result:
+    """``fn()``, or RunTimeoutError after ``timeout`` seconds of wall time.
+
+    The run goes in a daemon thread: a stalled compiled kernel cannot be interrupted, but a
+    daemon thread does not keep its process alive, and the caller gets its answer on time.
+    (The stalled thread keeps one core busy until its process ends.)
+    """
+    if timeout is None:
+        return fn()
+    box: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            box["result"] = fn()
+        except BaseException as exc:  # re-raised in the caller's thread
+            box["error"] = exc
+
+    thread = threading.Thread(target=target, name="simulate", daemon=True)
+    thread.start()
+    thread.join(timeout)
+    if thread.is_alive():
+        raise RunTimeoutError(f"no result after {timeout:g} s of wall time")
+    if "error" in box:
+        raise box["error"]
+    return box["result"]
+
+
+def simulate_row(scenario: Scenario, timeout: float | None = DEFAULT_TIMEOUT) -> Row:
+    """Run ``scenario`` and summarise it; never raises for a diverging or stalled run.
+
+    ``status`` is ``ok``, ``diverged`` (DivergenceError: time, UAV, reason) or ``timeout``
+    (no result within ``timeout`` s of wall time; recorded with that limit in ``timeout``).
+    """
     cert = certify(scenario)
     row: Row = dict.fromkeys(COLUMNS)
     row["min_epsilon"] = float(np.min(cert.epsilon))
     row["certified"] = cert.certified
     start = time.perf_counter()
     try:
-        result = simulate(scenario)
+        result = _call_with_timeout(lambda: simulate(scenario), timeout)
+    except RunTimeoutError as exc:
+        row.update(status="timeout", failure_reason=str(exc), timeout=timeout)
     except DivergenceError as exc:
         row.update(
             status="diverged",

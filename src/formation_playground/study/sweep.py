@@ -22,7 +22,7 @@ from ..scenario import Scenario
 from .batch import BatchReport, Task, run_batch
 from .executors import Executor
 from .grid import Grid, point_scenario
-from .outcome import COLUMNS, simulate_row
+from .outcome import COLUMNS, DEFAULT_TIMEOUT, simulate_row
 from .store import ResultStore, Row, csv_text, task_key, write_atomic
 
 RESULTS_FILE = "points.jsonl"
@@ -33,9 +33,10 @@ POINT_COLUMNS = ("index", "key", "scale", "topology", "sigma_bound", "alpha", "b
 TABLE_COLUMNS = POINT_COLUMNS + COLUMNS
 
 
-def sweep_point(scenario_json: str) -> Row:
+def sweep_point(arg: tuple[str, float | None]) -> Row:
     """The task of one point (top level, so that processes and Dask workers can run it)."""
-    return simulate_row(Scenario.model_validate_json(scenario_json))
+    scenario_json, timeout = arg
+    return simulate_row(Scenario.model_validate_json(scenario_json), timeout)
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,9 @@ class Sweep:
     table: Path
 
 
-def plan(base: Scenario, grid: Grid) -> tuple[list[Row], list[Task]]:
+def plan(
+    base: Scenario, grid: Grid, timeout: float | None = DEFAULT_TIMEOUT
+) -> tuple[list[Row], list[Task]]:
     """The table's point columns and the task of each grid point (validated up front, so a bad
     point fails before anything runs)."""
     heads, tasks = [], []
@@ -64,7 +67,7 @@ def plan(base: Scenario, grid: Grid) -> tuple[list[Row], list[Task]]:
                 "beta": _mean([u.beta for u in scenario.uavs]),
             }
         )
-        tasks.append(Task(key, scenario.model_dump_json()))
+        tasks.append(Task(key, (scenario.model_dump_json(), timeout)))
     return heads, tasks
 
 
@@ -80,14 +83,24 @@ def run_sweep(
     executor: Executor,
     progress: bool = True,
     on_row: Callable[[str, Row], None] | None = None,
+    timeout: float | None = DEFAULT_TIMEOUT,
 ) -> Sweep:
-    """Run every unfinished point of ``grid`` on ``executor``; write and return the table."""
+    """Run every unfinished point of ``grid`` on ``executor``; write and return the table.
+
+    ``timeout`` is the wall-time limit of one run in s (None: no limit)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    heads, tasks = plan(base, grid)
+    heads, tasks = plan(base, grid, timeout)
     store = ResultStore(out / RESULTS_FILE)
     report = run_batch(
-        tasks, sweep_point, store, executor, label="sweep", progress=progress, on_row=on_row
+        tasks,
+        sweep_point,
+        store,
+        executor,
+        label="sweep",
+        progress=progress,
+        on_row=on_row,
+        timeout=timeout,
     )
     rows = [{**head, **report.rows[head["key"]]} for head in heads]
     table = write_atomic(out / TABLE_FILE, csv_text(rows, TABLE_COLUMNS))
@@ -97,13 +110,19 @@ def run_sweep(
 def summary(rows: list[Row]) -> str:
     """A few lines for the terminal: counts of outcomes and the extremes of the trade-off."""
     ok = [r for r in rows if r["status"] == "ok"]
-    lines = [f"{len(rows)} points: {len(ok)} ran to the end, {len(rows) - len(ok)} diverged"]
+    stalled = [r for r in rows if r["status"] == "timeout"]
+    lines = [
+        f"{len(rows)} points: {len(ok)} ran to the end, "
+        f"{len(rows) - len(ok) - len(stalled)} diverged, {len(stalled)} timed out"
+    ]
     for r in rows:
-        if r["status"] != "ok":
+        if r["status"] == "diverged":
             lines.append(
                 f"  point {r['index']} ({_label(r)}): diverged at t = {r['failure_time']:.3f} s, "
                 f"UAV {r['failure_uav']}: {r['failure_reason']}"
             )
+        elif r["status"] == "timeout":
+            lines.append(f"  point {r['index']} ({_label(r)}): {r['failure_reason']}")
     if ok:
         social = max(ok, key=lambda r: r["social"])
         lines.append(
