@@ -233,18 +233,20 @@ def formation_time(rows: Sequence[Row], path: str | Path) -> Path:
 
 # ---- Monte Carlo ------------------------------------------------------------------------------
 def montecarlo(rows: Sequence[Row], path: str | Path) -> Path:
-    """Histograms of settling time and of minimum thrust (design vs linear baseline), and where
-    the samples fail: initial tilt against initial offset, by outcome."""
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.3))
+    """Four panels: histograms of the settling time and of the minimum thrust (design and linear
+    baseline); the settling time against how hard the start was (initial tilt, or the position
+    offset when every start is upright); and when the linear baseline lost f_d3 > 0."""
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8.5))
     design = [r for r in rows if r["variant"] == "design"]
     linear = [r for r in rows if r["variant"] == "linear"]
-    ax = axes[0]
-    for rs, label, color in ((design, "design", "tab:blue"), (linear, "linear σ", "tab:red")):
+    variants_ = ((design, "design", "tab:blue"), (linear, "linear σ", "tab:red"))
+    ax = axes[0, 0]
+    for rs, label, color in variants_:
         times = [r["tracking_time"] for r in rs if r["converged"]]
         if rs:
             ax.hist(
                 times,
-                bins=20,
+                bins=25,
                 alpha=0.6,
                 color=color,
                 label=f"{label}: {len(times)}/{len(rs)} converged",
@@ -252,15 +254,15 @@ def montecarlo(rows: Sequence[Row], path: str | Path) -> Path:
     ax.set_xlabel("settling time (tracking time), s")
     ax.set_ylabel("samples")
     ax.legend(fontsize=8)
-    ax.set_title("Settling time", fontsize=10)
-    ax = axes[1]
-    for rs, label, color in ((design, "design", "tab:blue"), (linear, "linear σ", "tab:red")):
+    ax.set_title("Settling time of the converged runs", fontsize=10)
+    ax = axes[0, 1]
+    for rs, label, color in variants_:
         ok = [r["min_thrust"] for r in rs if r["status"] == "ok"]
         lost = sum(1 for r in rs if r["thrust_positive"] is False)
         if rs:
             ax.hist(
                 ok,
-                bins=20,
+                bins=25,
                 alpha=0.6,
                 color=color,
                 label=f"{label}: thrust lost in {lost}/{len(rs)}",
@@ -273,34 +275,66 @@ def montecarlo(rows: Sequence[Row], path: str | Path) -> Path:
     ax.axvline(0, color="red", lw=1)
     ax.set_xlabel("minimum thrust over the run and the UAVs, N")
     ax.legend(fontsize=8)
-    ax.set_title("Minimum thrust (diverged runs have none)", fontsize=10)
-    ax = axes[2]
-    for rs, name, marker in ((design, "design", "o"), (linear, "linear σ", "x")):
-        for outcome, color in (
-            ("converged", "tab:green"),
-            ("not converged", "tab:orange"),
-            ("diverged", "tab:red"),
-            ("timed out", "tab:purple"),
-        ):
-            sel = [r for r in rs if _outcome(r) == outcome]
-            if sel:
-                ax.scatter(
-                    [r["max_position_offset"] for r in sel],
-                    [r["max_initial_tilt_deg"] for r in sel],
-                    marker=marker,
-                    color=color,
-                    s=22,
-                    alpha=0.7,
-                    label=f"{name}: {outcome} ({len(sel)})",
-                )
-    ax.axhline(90, color="gray", ls=":", lw=1)
-    ax.set_xlabel("largest initial position offset, m")
-    ax.set_ylabel("largest initial tilt from the reference, deg")
-    ax.set_title("Where runs fail (above 90°: upside down)", fontsize=10)
+    ax.set_title("Minimum thrust (runs that diverged have none)", fontsize=10)
+    ax = axes[1, 0]
+    tilts = [r["max_initial_tilt_deg"] for r in design]
+    by_tilt = bool(tilts) and max(tilts) - min(tilts) > 1.0
+    feature = "max_initial_tilt_deg" if by_tilt else "max_position_offset"
+    settled = [r["tracking_time"] for r in design if r["converged"]]
+    top = 1.05 * max(settled) if settled else 1.0  # where the runs that never settled are drawn
+    for outcome, color in OUTCOME_COLORS:
+        sel = [r for r in design if _outcome(r) == outcome]
+        if sel:
+            y = [r["tracking_time"] if outcome == "converged" else top for r in sel]
+            ax.scatter(
+                [r[feature] for r in sel],
+                y,
+                color=color,
+                s=10,
+                alpha=0.6,
+                label=f"design: {outcome} ({len(sel)})",
+            )
+    if by_tilt:
+        ax.axvline(90, color="gray", ls=":", lw=1)
+    ax.set_xlabel(
+        "largest initial tilt from the reference, deg (> 90: upside down)"
+        if by_tilt
+        else "largest initial position offset, m"
+    )
+    ax.set_ylabel("settling time, s (top row: did not settle in the run)")
+    ax.set_title("How hard the start was", fontsize=10)
     ax.legend(fontsize=7)
-    for a in axes:
+    ax = axes[1, 1]
+    failed = [r for r in linear if r["status"] == "diverged"]
+    if linear:
+        ax.hist(
+            [r["failure_time"] for r in failed],
+            bins=25,
+            color="tab:red",
+            alpha=0.7,
+            label=f"linear σ: {len(failed)}/{len(linear)} diverged (f_d3 ≤ 0)",
+        )
+        survived = [r for r in linear if r["status"] == "ok"]
+        ax.set_title(
+            f"When the linear baseline failed ({len(survived)} flew to the end)", fontsize=10
+        )
+        ax.legend(fontsize=8)
+    else:
+        ax.set_title("No baseline run (use --baseline linear)", fontsize=10)
+    ax.set_xlabel("time of divergence, s")
+    ax.set_ylabel("samples")
+    for a in axes.ravel():
         a.grid(alpha=0.3)
+    fig.tight_layout()
     return _save(fig, path)
+
+
+OUTCOME_COLORS = (
+    ("converged", "tab:green"),
+    ("not converged", "tab:orange"),
+    ("diverged", "tab:red"),
+    ("timed out", "tab:purple"),
+)
 
 
 def _outcome(r: Row) -> str:
