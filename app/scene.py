@@ -20,6 +20,8 @@ import viser.transforms as vtf
 from . import quadrotor
 from .snapshot import Snapshot
 
+#: Bodies are drawn this much larger than life so a formation reads at a glance.
+BODY_SCALE = 1.5
 #: Per-UAV labels are drawn for at most this many UAVs (each is its own scene node).
 MAX_LABELS = 20
 TRAIL_POINTS = 50  # samples per trail
@@ -120,11 +122,13 @@ class FormationScene:
         zeros = np.zeros((n, 3))
         self.bodies = s.add_batched_meshes_simple(
             "/world/uavs", self.vertices, self.faces, ident, zeros, batched_colors=c, side="double",
-            cast_shadow=False, receive_shadow=False,
+            batched_scales=np.full(n, BODY_SCALE), material="toon3", cast_shadow=False,
+            receive_shadow=False,
         )  # fmt: skip
         ghost = (0.45 * c + 0.55 * BACKGROUND).astype(np.uint8)
         self.ghosts = s.add_batched_meshes_simple(
             "/world/references", self.vertices, self.faces, ident, zeros, batched_colors=ghost,
+            batched_scales=np.full(n, BODY_SCALE),
             opacity=0.35, side="double", cast_shadow=False, receive_shadow=False,
             visible=self.options.ghosts,
         )  # fmt: skip

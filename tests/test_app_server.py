@@ -106,9 +106,14 @@ def test_preset_switch_loads_and_resets(playground: Playground) -> None:
 def test_reset_button_goes_back_to_t0(playground: Playground) -> None:
     client, view = open_tab(playground)
     wait_until(lambda: view.session.status.t > 0.5, "some simulated time")
-    client.set_value(view.panel.speed, "1/8×")
+    client.click(view.panel.pause_button)
+    wait_until(lambda: not view.session.status.running, "paused")
+    t = view.session.status.t
+    client.click(view.panel.step_button)
+    wait_until(lambda: view.session.status.t > t, "one step")
+    assert view.session.status.t == pytest.approx(t + view.session.dt)
     client.click(view.panel.reset_button)
-    wait_until(lambda: view.session.status.t < 0.3, "t back near 0")
+    wait_until(lambda: view.session.status.t == 0.0, "t back to 0")
     client.close()
 
 

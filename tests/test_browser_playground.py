@@ -99,10 +99,14 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
             assert session.scenario.uavs[0].alpha == 3.0
             wait_until(lambda: "Not certified" in view.panel.guarantee_md.content, "panel")
 
-            # reset.
+            # pause, reset (paused, so t stays at 0 however loaded the machine is), resume.
             wait_until(lambda: session.status.t > 1.0, "time to pass")
-            page.get_by_role("button", name="Reset").click()
-            wait_until(lambda: session.status.t < 0.8, "t back near 0 after Reset")
+            page.get_by_role("button", name="Pause", exact=True).click()
+            wait_until(lambda: not session.status.running, "Pause to stop the simulation")
+            page.get_by_role("button", name="Reset", exact=True).click()
+            wait_until(lambda: session.status.t == 0.0, "t back to 0 after Reset")
+            page.get_by_role("button", name="Resume", exact=True).click()
+            wait_until(lambda: session.status.t > 0.1, "Resume to run again")
 
             # a second tab gets its own simulation.
             second = ctx.new_page()
@@ -123,3 +127,31 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
             ctx.close()
     finally:
         pg.close()
+
+
+def test_replay_html_opens_from_file(tmp_path: Path, artifact_dir: Path) -> None:
+    if not Path(CHROMIUM).exists():
+        print(f"SKIP REASON: {CHROMIUM} not found (CI installs it with apt in .ci/run)")
+        pytest.skip(f"{CHROMIUM} not found; install Debian's chromium to run this test")
+    from playwright.sync_api import sync_playwright
+
+    from formation_playground import simulate
+    from formation_playground.cli import main
+
+    npz, html = tmp_path / "run.npz", tmp_path / "replay.html"
+    simulate(load_preset("paper-social"), duration=2.0).save(npz)
+    assert main(["replay", str(npz), "--out", str(html)]) == 0
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS
+        )
+        ctx.set_default_timeout(TIMEOUT * 1000)
+        page = ctx.pages[0] if ctx.pages else ctx.new_page()
+        errors: list[str] = []
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+        page.goto(html.as_uri())
+        page.wait_for_selector("canvas")
+        time.sleep(2.0)
+        page.screenshot(path=str(artifact_dir / "replay.png"))
+        ctx.close()
+    assert not errors, errors
