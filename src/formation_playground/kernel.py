@@ -31,6 +31,9 @@ F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
 
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+# Small functions that take the tuples of arrays are inlined where they are called: passing a
+# tuple of arrays to a compiled call costs a reference-count update per array.
+inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 
 # Frame motions (formation.py) and heading rules (reference.py) as integer codes.
 LINE, CIRCLE, LOOP = 0, 1, 2
@@ -708,7 +711,7 @@ def closed_loop(
         )
 
 
-@jit
+@inline
 def divergence(
     pos: F64, vel: F64, att: F64, omg: F64, ws: Workspace | None
 ) -> tuple[int, int, float]:
@@ -826,7 +829,7 @@ def recording(samples: int, n: int) -> Recording:
     )  # fmt: skip
 
 
-@jit
+@inline
 def record(rec: Recording, row: int, t: float, pos, vel, att, omg, ws: Workspace) -> None:
     rec.t[row] = t
     rec.position[row] = pos
@@ -997,7 +1000,7 @@ def split(y: F64, n: int):
     )
 
 
-@jit
+@inline
 def rhs(ref: KernelReference, loop: KernelLoop, t: float, y: F64, out: F64, ws: Workspace):
     """y' for DOP853: (rho', rho'', R S(omega) (5c), omega')."""
     n = len(loop.mass)

@@ -7,6 +7,7 @@ integrate.py, simulation.py and scenario.py, which call them when the numba back
 
 from __future__ import annotations
 
+import threading
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -82,7 +83,8 @@ def pack_loop(model: Model) -> k.KernelLoop:
 class Packed:
     ref: k.KernelReference
     loop: k.KernelLoop
-    ws: k.Workspace  # scratch for single evaluations; copied out before it is returned
+    ws: k.Workspace  # scratch for evaluate() and step(); copied out before it is returned
+    lock: threading.Lock  # the kernels release the GIL: one thread at a time uses ws
 
 
 _PACKED: dict[int, Packed] = {}
@@ -93,7 +95,8 @@ def pack(model: Model) -> Packed:
     key = id(model)
     packed = _PACKED.get(key)
     if packed is None:
-        packed = Packed(pack_reference(model.reference), pack_loop(model), k.workspace(model.n))
+        ref, loop = pack_reference(model.reference), pack_loop(model)
+        packed = Packed(ref, loop, k.workspace(model.n), threading.Lock())
         _PACKED[key] = packed
         weakref.finalize(model, _PACKED.pop, key, None)
     return packed
@@ -140,8 +143,9 @@ def evaluation_from(ws: k.Workspace, s: State) -> Evaluation:
 def evaluate(model: Model, state: State) -> Evaluation:
     """closed_loop.evaluate on the kernel."""
     p = pack(model)
-    k.closed_loop(p.ref, p.loop, float(state.t), *_state_arrays(state), p.ws)
-    return evaluation_from(p.ws, state)
+    with p.lock:
+        k.closed_loop(p.ref, p.loop, float(state.t), *_state_arrays(state), p.ws)
+        return evaluation_from(p.ws, state)
 
 
 def raise_divergence(code: int, t: float, uav: int, value: float) -> None:
@@ -163,8 +167,8 @@ def rkmk4_step(model: Model, state: State, dt: float) -> State:
     """integrate.rkmk4_step on the kernel (one step, no divergence check)."""
     p = pack(model)
     pos, vel, att, omg = (np.array(a, dtype=float) for a in _state_arrays(state))
-    st = ks.stages(model.n)
-    ks.rkmk4_step(p.ref, p.loop, float(state.t), float(dt), pos, vel, att, omg, st, p.ws)
+    st, ws = ks.stages(model.n), k.workspace(model.n)
+    ks.rkmk4_step(p.ref, p.loop, float(state.t), float(dt), pos, vel, att, omg, st, ws)
     return State(state.t + dt, pos, vel, att, omg)
 
 
@@ -173,9 +177,10 @@ def step(model: Model, state: State, dt: float, steps: int) -> State:
     last good state attached as ``exc.state``."""
     p = pack(model)
     pos, vel, att, omg = (np.array(a, dtype=float) for a in _state_arrays(state))
-    code, t, t_fail, uav, value = ks.rkmk4_steps(
-        p.ref, p.loop, float(state.t), float(dt), int(steps), pos, vel, att, omg, p.ws
-    )
+    with p.lock:
+        code, t, t_fail, uav, value = ks.rkmk4_steps(
+            p.ref, p.loop, float(state.t), float(dt), int(steps), pos, vel, att, omg, p.ws
+        )
     good = State(t, pos, vel, att, omg)
     if code:
         try:
@@ -210,18 +215,18 @@ def run_adaptive(
 ) -> tuple[ks.Recording, dict[str, float], Exception | None]:
     """integrate.adaptive on the kernel: the recorded samples, the stats and the error that
     stopped the run early (None if it ran to the end; the recording then holds every sample)."""
-    p = pack(model)
+    p, ws = pack(model), k.workspace(model.n)
     times = _c(sample_times)
     sol = ks.dop853(18 * model.n)
     sol.y[:] = np.concatenate([a.ravel() for a in _state_arrays(state)])
-    ks.dop853_start(p.ref, p.loop, p.ws, sol, float(state.t), float(times[-1]), rtol, atol)
+    ks.dop853_start(p.ref, p.loop, ws, sol, float(state.t), float(times[-1]), rtol, atol)
     rec = ks.recording(len(times), model.n)
     tab = _tableau()
     index, error = 0, None
     while index < len(times):
         end = min(index + CHUNK, len(times))
         code, index, t, uav, value = ks.dop853_run(
-            p.ref, p.loop, p.ws, sol, tab, times, index, end, rtol, atol, rec
+            p.ref, p.loop, ws, sol, tab, times, index, end, rtol, atol, rec
         )
         if code:
             try:
@@ -249,14 +254,14 @@ def run_fixed(
     progress: Callable[[float], None] | None = None,
 ) -> ks.Recording:
     """integrate.fixed_step on the kernel, recording every ``every``-th state."""
-    p = pack(model)
+    p, ws = pack(model), k.workspace(model.n)
     pos, vel, att, omg = (np.array(a, dtype=float) for a in _state_arrays(state))
     rec = ks.recording(steps // every + 1, model.n)
     t = float(state.t)
     for k0 in range(0, steps + 1, CHUNK):
         k1 = min(k0 + CHUNK, steps + 1)
         code, t, uav, value = ks.rk4_run(
-            p.ref, p.loop, t, float(dt), k0, k1, steps, every, pos, vel, att, omg, p.ws, rec
+            p.ref, p.loop, t, float(dt), k0, k1, steps, every, pos, vel, att, omg, ws, rec
         )
         if code:
             raise_divergence(code, t, uav, value)
