@@ -103,6 +103,8 @@ class Playground:
         with self._lock:
             self.views[client.client_id] = view
         session.start()
+        if client.client_id not in self.server.get_clients():  # closed while we built it
+            self._disconnect(client)
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
