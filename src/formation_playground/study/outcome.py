@@ -47,9 +47,10 @@ def attitude_angle_deg(r: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(cos))
 
 
-#: Default wall-time limit of one run, s. A run can stall without diverging: near a thrust
-#: magnitude of zero (possible with a linear σ) the adaptive step shrinks without end and the
-#: run never returns. The limit turns that into a recorded failure instead of a hung batch.
+#: Default wall-time limit of one run, s. A run can stall without diverging: with a linear σ
+#: the thrust direction can cross f_d3 = 0 between two output samples (where DOP853 checks
+#: it), and near the singularity of (17b) the adaptive step shrinks without end. The limit
+#: turns that into a recorded failure instead of a hung batch.
 DEFAULT_TIMEOUT = 300.0
 
 
