@@ -209,3 +209,27 @@ def test_shared_mode_is_one_simulation_for_every_tab() -> None:
         wait_until(lambda: view.session.status.t > t + 0.2, "the shared sim to keep running")
     finally:
         pg.close()
+
+
+def test_dragging_the_gizmo_holds_the_selected_uav(playground: Playground) -> None:
+    client, view = open_tab(playground)
+    session = view.session
+    client.set_value(view.panel.selected, "5")
+    client.set_value(view.panel.drag, True)
+    wait_until(lambda: view.gizmo.visible, "the gizmo to show")
+    owner = view.scene.scene._owner_id
+    client.send("TransformControlsDragStartMessage", name="/world/drag", owner=owner)
+    target = (3.0, 9.0, -1.0)
+    client.send("TransformControlsUpdateMessage", name="/world/drag", wxyz=(1.0, 0.0, 0.0, 0.0),
+                position=target, owner=owner)  # fmt: skip
+
+    def held() -> bool:
+        box: list[np.ndarray] = []
+        session.call(lambda sim: box.append(sim.state.position[4].copy()))
+        wait_until(lambda: box, "the position")
+        return bool(np.allclose(box[0], target))
+
+    wait_until(held, "UAV 5 held at the gizmo")
+    client.send("TransformControlsDragEndMessage", name="/world/drag", owner=owner)
+    wait_until(lambda: not held(), "UAV 5 released")
+    client.close()
