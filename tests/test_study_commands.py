@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import distributed
 import pytest
 
 from formation_playground.cli import main
+from formation_playground.study import executors
 
 
 def test_sweep_bad_grid_flag_names_the_field(
@@ -54,3 +56,25 @@ def test_montecarlo_bad_spec(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     assert "mass: need 0 < min <= max" in capsys.readouterr().err
     assert main(["montecarlo", "-n", "0", "--out", str(tmp_path)]) == 2
     assert "samples" in capsys.readouterr().err
+
+
+def test_montecarlo_on_dask_is_one_extra_flag(tmp_path: Path) -> None:
+    args = ["montecarlo", "-n", "2", "--seed", "5", "--baseline", "linear", "--quiet"]
+    args += ["--duration", "1", "--output-dt", "0.1", "--no-figures"]
+    assert main([*args, "--workers", "1", "--out", str(tmp_path / "local")]) == 0
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        flag = ["--scheduler", cluster.scheduler_address]
+        assert main([*args, *flag, "--out", str(tmp_path / "dask")]) == 0
+    local = (tmp_path / "local" / "montecarlo.csv").read_text()
+    assert (tmp_path / "dask" / "montecarlo.csv").read_text() == local
+
+
+def test_unreachable_scheduler_is_a_clear_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(executors, "CONNECT_TIMEOUT", "2s")
+    args = ["sweep", "--alpha-beta", "1", "--out", str(tmp_path / "s")]
+    assert main([*args, "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in capsys.readouterr().err

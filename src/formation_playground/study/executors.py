@@ -70,6 +70,10 @@ class LocalProcesses:
             pool.shutdown(wait=True, cancel_futures=True)
 
 
+#: How long to wait for a Dask scheduler before giving up with a clear error.
+CONNECT_TIMEOUT = "20s"
+
+
 class Dask:
     """An existing Dask distributed cluster, reached through its scheduler address.
 
@@ -86,7 +90,7 @@ class Dask:
                 "pip install 'formation-playground[cluster]'"
             ) from exc
         try:
-            self.client = Client(address, timeout="20s")
+            self.client = Client(address, timeout=CONNECT_TIMEOUT)
         except OSError as exc:
             raise RuntimeError(f"cannot reach the Dask scheduler at {address}: {exc}") from exc
         workers = len(self.client.scheduler_info().get("workers", {}))
