@@ -241,7 +241,7 @@ def main() -> None:
     print("# formation-playground performance (issue 3)")
     print(f"machine: {m['cpu']}, {m['cores']} cores, {m['mhz']} MHz; {m['versions']}")
     print(f"load average at start: {m['load']} (other processes share the machine)")
-    print("times: best of", rep, "repeats; one thread\n")
+    print(f"times: least CPU time of {rep} or more repeats; one thread\n")
 
     # warm up: load (or build) the numba cache
     t0 = time.perf_counter()
@@ -284,12 +284,11 @@ def main() -> None:
 
     print("## 2. simulate(paper-social), 30 s: work-precision (error vs DOP853 rtol 1e-13)")
     rows, preset_wall = work_precision(rep + 2, quick)
-    print(f"{'method':<48} {'max |rho - rho_ref|':>20} {'wall':>10}")
+    print(f"{'method':<48} {'max |rho - rho_ref|':>20} {'CPU time':>10}")
     for name, err, wall in rows:
         print(f"{name:<48} {err:20.2e} {wall * 1e3:8.1f} ms")
     numpy_wall = rows[-1][2]
     preset_err = next(e for nm, e, _ in rows if nm.startswith("numba dop853 rtol 1e-08"))
-    fastest_ok = min((w for nm, e, w in rows if e < 1e-6 and nm.startswith("numba")), default=None)
     print(f"preset (rtol 1e-8): {preset_wall * 1e3:.1f} ms, error {preset_err:.1e} m; "
           f"numpy {numpy_wall:.2f} s: {numpy_wall / preset_wall:.0f}x\n")  # fmt: skip
 
@@ -344,11 +343,8 @@ def main() -> None:
          f"{100 / rtf[5]:.2f}% ({100 * paced:.2f}% paced at 30 Hz)",
          max(100 / rtf[5], 100 * paced) < 5, ""),
         ("2  simulate(paper-social) <= 50 ms within 1e-6 m",
-         f"preset {preset_wall * 1e3:.0f} ms (err {preset_err:.0e}); fastest < 1e-6: "
-         + (f"{fastest_ok * 1e3:.0f} ms" if fastest_ok else "none"),
-         fastest_ok is not None and fastest_ok <= 0.05 and preset_err < 1e-6,
-         f"{(fastest_ok or 1) / 0.05:.2f}x the budget" if not fastest_ok or fastest_ok > 0.05
-         else ""),
+         f"preset {preset_wall * 1e3:.0f} ms (error {preset_err:.0e} m)",
+         preset_wall <= 0.05 and preset_err < 1e-6, f"{preset_wall / 0.05:.2f}x the budget"),
         ("3  cold start <= 2 s", f"wall {min(cold):.2f} s best; CPU {min(cold_cpu):.2f} s",
          min(cold) <= 2.0, f"CPU {min(cold_cpu):.2f} s: the rest is waiting for a loaded machine"
          if min(cold_cpu) <= 2.0 else ""),
