@@ -265,3 +265,26 @@ def test_dop853_tableau_is_scipys():
 
     for name in ("A", "B", "C", "E3", "E5", "D"):
         assert np.array_equal(getattr(ours, name), getattr(scipy_tableau, name)), name
+
+
+def test_integrate_generators_agree():
+    """integrate.adaptive and integrate.fixed_step yield the same (state, evaluation) pairs."""
+    from formation_playground import integrate
+
+    s = _scenario("loop")
+    model = s.model()
+    state = s.initial_state(model)
+    times = np.linspace(0.0, 0.5, 11)
+    runs = {}
+    for b in backend.BACKENDS:
+        with backend.use(b):
+            adaptive = list(integrate.adaptive(model, state, times, 1e-9, 1e-11))
+            fixed = list(integrate.fixed_step(model, state, 0.01, 20))
+            runs[b] = (adaptive, fixed)
+    for (sa, ea), (sb, eb) in zip(
+        *(runs[b][0] + runs[b][1] for b in backend.BACKENDS), strict=True
+    ):
+        assert sa.t == pytest.approx(sb.t, abs=1e-14)
+        _assert_close(sa.position, sb.position, "position")
+        _assert_close(sa.attitude, sb.attitude, "attitude")
+        _assert_close(ea.control.torque, eb.control.torque, "torque")
