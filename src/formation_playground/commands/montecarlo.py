@@ -104,6 +104,13 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             timeout=args.timeout or None,
         )
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: every finished run is kept in {out / 'samples.jsonl'}; "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
     except ValueError as exc:  # a derived scenario that does not validate
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -73,6 +73,13 @@ def run(args: argparse.Namespace) -> int:
         sweep = run_sweep(
             scenario, grid, out, executor, progress=not args.quiet, timeout=args.timeout or None
         )
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: every finished run is kept in {out / 'points.jsonl'}; "
+            "run the same command again to resume",
+            file=sys.stderr,
+        )
+        return 130
     except GridError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
