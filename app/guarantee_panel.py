@@ -13,7 +13,7 @@ REMARK_16 = (
 
 
 def _mark(ok: bool) -> str:
-    return "✅" if ok else "❌"
+    return "✓" if ok else "✗ **fails**"  # plain glyphs: emoji fonts are often missing
 
 
 def _uavs(mask: np.ndarray) -> str:

@@ -61,15 +61,16 @@ class ControlPanel:
         scenario = session.scenario
         gui.configure_theme(show_share_button=False, control_width="large")
         self._build_run(scenario)
+        # The lesson is in the plots and the guarantee, so they come right after Run.
+        self.plots_folder = gui.add_folder("Plots")
+        self.guarantee = gui.add_folder("Guarantee (Proposition 15)")
+        with self.guarantee:
+            self.guarantee_md = gui.add_markdown(guarantee_panel.markdown(session.certificate))
         self._build_gains(scenario)
         self._build_graphs()
         self._build_disturb()
         self._build_view()
         self._build_export()
-        self.guarantee = gui.add_folder("Guarantee (Proposition 15)")
-        with self.guarantee:
-            self.guarantee_md = gui.add_markdown(guarantee_panel.markdown(session.certificate))
-        self.plots_folder = gui.add_folder("Plots")
         self.sync_from_draft(session.draft(), structure=True)
 
     # ---- guard ---------------------------------------------------------------------------

@@ -50,7 +50,7 @@ class Status:
 
     def text(self) -> str:
         if self.diverged:
-            return f"⛔ PAUSED: {self.diverged}. Press Reset."
+            return f"PAUSED: {self.diverged}. Press Reset."
         state = "running" if self.running else "paused"
         rtf = "–" if self.real_time_factor is None else f"{self.real_time_factor:.2f}×"
         line = f"t = {self.t:.2f} s · {state} · asked {self.speed:g}× · real-time factor {rtf}"

@@ -48,6 +48,18 @@ def new_view(pg: Playground, before: set[int]):
     return pg.views[next(iter(ids))]  # type: ignore[arg-type]
 
 
+def tidy_for_screenshot(page) -> None:
+    """Best effort: close the software-WebGL toast, fold the long Gains and Graphs folders."""
+    try:
+        toast = page.locator(".mantine-Notification-root button")
+        if toast.count():
+            toast.first.click(timeout=3000)
+        for name in ("Gains", "Graphs"):
+            page.get_by_text(name, exact=True).first.click(timeout=3000)
+    except Exception as exc:  # cosmetic only: never fail the test on it
+        print(f"screenshot tidy-up skipped: {exc}")
+
+
 @pytest.fixture
 def artifact_dir(tmp_path: Path) -> Path:
     path = Path(os.environ.get("PLAYGROUND_ARTIFACTS", tmp_path))
@@ -119,6 +131,7 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
             second.close()
             wait_until(lambda: len(pg.views) == 1, "the closed tab's session to be freed")
 
+            tidy_for_screenshot(page)
             time.sleep(2.0)  # let the trails and plots fill for the screenshot
             shot = artifact_dir / "playground.png"
             page.screenshot(path=str(shot))
