@@ -53,22 +53,24 @@ def settled(view: SessionView) -> None:
 def test_alpha_slider_changes_the_dynamics(playground: Playground) -> None:
     client, view = open_tab(playground)
     session = view.session
-    client.set_value(view.panel.alpha_all, 3.0)
-    wait_until(lambda: session.scenario.uavs[0].alpha == 3.0, "alpha = 3 in the running sim")
-    assert all(u.alpha == 3.0 for u in session.scenario.uavs)
-    # Same state, two alphas: the closed loop's virtual input differs.
+    client.click(view.panel.pause_button)
+    wait_until(lambda: not session.status.running, "paused")
+    # Same (paused) state, two alphas: the closed loop's virtual input u_e differs.
     u_e: dict[float, np.ndarray] = {}
+    times: list[float] = []
     for alpha in (3.0, 0.5):
         client.set_value(view.panel.alpha_all, alpha)
         wait_until(lambda a=alpha: session.scenario.uavs[4].alpha == a, f"alpha = {alpha}")
-        session.pause()
-        settled(view)
-        box: list[np.ndarray] = []
-        session.call(lambda sim, box=box: box.append(sim.evaluation.control.u_e.copy()))
+        assert all(u.alpha == alpha for u in session.scenario.uavs)
+        box: list[tuple[float, np.ndarray]] = []
+        session.call(lambda sim, box=box: box.append((sim.t, sim.evaluation.control.u_e.copy())))
         wait_until(lambda box=box: box, "the control input")
-        u_e[alpha] = box[0]
-        session.resume()
+        times.append(box[0][0])
+        u_e[alpha] = box[0][1]
+    assert times[0] == times[1]
     assert not np.allclose(u_e[3.0], u_e[0.5])
+    client.click(view.panel.resume_button)
+    wait_until(lambda: session.status.running, "running again")
     client.close()
 
 
@@ -91,9 +93,11 @@ def test_preset_switch_loads_and_resets(playground: Playground) -> None:
     client, view = open_tab(playground)
     session = view.session
     wait_until(lambda: session.status.t > 0.5, "some simulated time")
+    client.click(view.panel.pause_button)  # paused, a reset stays visible at t = 0
+    wait_until(lambda: not session.status.running, "paused")
     client.set_value(view.panel.preset, "paper-nonsocial")
     wait_until(lambda: session.scenario.name == "paper-nonsocial", "the preset to load")
-    assert session.status.t < 0.5 + 1e-9 or session.scenario.uavs[0].alpha == 3.0
+    wait_until(lambda: session.status.t == 0.0, "the preset to reset the run")
     assert session.scenario.uavs[0].alpha == 3.0
     wait_until(lambda: view.panel.alpha_all.value == 3.0, "the alpha slider to follow the preset")
     cert = session.certificate
