@@ -237,3 +237,22 @@ def test_dragging_the_gizmo_holds_the_selected_uav(playground: Playground) -> No
     client.send("TransformControlsDragEndMessage", name="/world/drag", owner=owner)
     wait_until(lambda: not held(), "UAV 5 released")
     client.close()
+
+
+def test_download_buttons_send_the_files(playground: Playground) -> None:
+    from formation_playground import Scenario
+
+    client, view = open_tab(playground)
+    sent: dict[str, bytes] = {}
+    for handle in playground.server.get_clients().values():
+        handle.send_file_download = (  # type: ignore[method-assign]
+            lambda name, content, **kw: sent.__setitem__(name, content)
+        )
+    client.click(view.panel.download_json)
+    wait_until(lambda: "paper-social.json" in sent, "the scenario download")
+    assert Scenario.model_validate_json(sent["paper-social.json"]).name == "paper-social"
+    wait_until(lambda: len(view.session._recent) > 2, "recorded samples")
+    client.click(view.panel.download_npz)
+    wait_until(lambda: "paper-social-recent.npz" in sent, "the run download")
+    assert sent["paper-social-recent.npz"][:2] == b"PK"  # an npz is a zip
+    client.close()
