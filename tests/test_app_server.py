@@ -256,3 +256,20 @@ def test_download_buttons_send_the_files(playground: Playground) -> None:
     wait_until(lambda: "paper-social-recent.npz" in sent, "the run download")
     assert sent["paper-social-recent.npz"][:2] == b"PK"  # an npz is a zip
     client.close()
+
+
+def test_uav_count_rebuilds_the_fleet_and_its_controls(playground: Playground) -> None:
+    client, view = open_tab(playground)
+    session = view.session
+    client.set_value(view.panel.count, 7)
+    wait_until(lambda: session.scenario.n == 7, "seven UAVs")
+    wait_until(lambda: len(view.panel.edge_boxes) == 2 * 21, "one checkbox per possible edge")
+    assert view.panel.selected.options == tuple(str(i) for i in range(1, 8))
+    wait_until(lambda: view.plots.n == 7, "plots for seven UAVs")
+    t = session.status.t
+    wait_until(lambda: session.status.t > t + 0.2, "the bigger fleet to fly")
+    client.set_value(view.panel.count, 30)
+    wait_until(lambda: session.scenario.n == 30, "thirty UAVs")
+    wait_until(lambda: not view.panel.edge_boxes, "no per-edge checkboxes for 30 UAVs")
+    assert session.certificate.position_graph_connected  # the chain grew with the fleet
+    client.close()
