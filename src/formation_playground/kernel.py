@@ -966,8 +966,8 @@ class Tableau(NamedTuple):
 
 
 class Dop853(NamedTuple):
-    """Solver state between calls. ``scalars``: t, h_abs, t_old (nan before the first step),
-    h_previous, steps, evaluations, max_drift, dense_ready."""
+    """Solver state between calls. ``scalars``: t, h_abs (nan until dop853_run starts), t_old
+    (nan before the first step), h_previous, steps, evaluations, max_drift, dense_ready."""
 
     y: F64  # (N,) = (rho, rho', R, omega) flattened as integrate.pack
     f: F64
@@ -986,7 +986,8 @@ ERROR_EXPONENT = -1.0 / 8.0  # error estimator of order 7
 
 def dop853(size: int) -> Dop853:
     e = np.empty
-    return Dop853(e(size), e(size), e(size), e((16, size)), e((7, size)), e(size), e(size), e(8))
+    scalars = np.full(8, np.nan)  # H_ABS stays nan until dop853_run starts the solver
+    return Dop853(e(size), e(size), e(size), e((16, size)), e((7, size)), e(size), e(size), scalars)
 
 
 @jit
@@ -1179,6 +1180,8 @@ def dop853_run(
     n = len(loop.mass)
     t_bound = times[-1]
     index = i0
+    if np.isnan(sc[H_ABS]):  # first call: y holds y0 and T the initial time
+        dop853_start(ref, loop, ws, sol, sc[T], t_bound, rtol, atol)
     while True:
         while index < i1 and times[index] <= sc[T]:
             ts = times[index]

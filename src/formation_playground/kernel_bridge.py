@@ -219,7 +219,7 @@ def run_adaptive(
     times = _c(sample_times)
     sol = ks.dop853(18 * model.n)
     sol.y[:] = np.concatenate([a.ravel() for a in _state_arrays(state)])
-    ks.dop853_start(p.ref, p.loop, ws, sol, float(state.t), float(times[-1]), rtol, atol)
+    sol.scalars[ks.T] = float(state.t)  # dop853_run starts the solver on its first call
     rec = ks.recording(len(times), model.n)
     tab = _tableau()
     index, error = 0, None
