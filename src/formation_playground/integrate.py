@@ -156,7 +156,11 @@ def adaptive(
         stats.steps += 1
         if solver.status == "failed":
             raise RuntimeError(f"DOP853 failed at t = {solver.t:.4f} s: {message}")
-        check(unpack(solver.t, solver.y, n), None)
+        # Every accepted step, not only the samples: a run that crosses f_d3 = 0 between two
+        # samples would otherwise stall in ever smaller steps near the singularity of (17b).
+        s = unpack(solver.t, solver.y, n)
+        check(s, None)
+        check(s, evaluate(model, s).control)
         if progress is not None:
             progress(solver.t)
 
