@@ -1211,8 +1211,10 @@ def dop853_run(
             return STOPPED, index, sc[T], -1, 0.0
         if not dop853_step(ref, loop, ws, sol, tab, t_bound, rtol, atol):
             return STEP_TOO_SMALL, index, sc[T], -1, 0.0
+        # every accepted step is checked, the thrust direction too: the step's last stage was
+        # evaluated at the new state, so ws holds its controller signals (integrate.adaptive)
         pos, vel, att, omg = split(sol.y, n)
-        code, uav, value = divergence(pos, vel, att, omg, None)
+        code, uav, value = divergence(pos, vel, att, omg, ws)
         if code != OK:
             return code, index, sc[T], uav, value
 
