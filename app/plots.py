@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 import viser
 
@@ -13,11 +15,15 @@ def _hex(rgb: np.ndarray) -> str:
     return "#" + "".join(f"{int(c):02x}" for c in rgb)
 
 
+PLACEHOLDER_T = np.array([0.0, 1e-3])
+
+
 class PlotPanel:
     """Three charts: formation/tracking errors, thrust with the eps floor, attitude error."""
 
-    def __init__(self, gui: viser.GuiApi, n: int) -> None:
+    def __init__(self, gui: viser.GuiApi, n: int, folder: object | None = None) -> None:
         self.gui = gui
+        self.folder = folder  # rebuilt charts (a new UAV count) go back into this folder
         self.n = 0
         self.epsilon = np.zeros(n)
         self.handles: list[viser.GuiUplotHandle] = []
@@ -40,7 +46,9 @@ class PlotPanel:
             h.remove()
         self.n = n
         names, _ = per_uav_series(np.zeros((1, n)), n)
-        empty = np.zeros(0)
+        # Measured with viser 1.1.1: a uPlot created with empty arrays never draws later
+        # updates, so each chart starts with two placeholder samples.
+        empty = np.zeros(2)
         scales = {"x": {"time": False}}
         common = {"aspect": 1.6, "scales": scales}
 
@@ -53,19 +61,20 @@ class PlotPanel:
             [f"f {k}" for k in names],
         )
         angle = self._series([], [f"∠R̃ {k}" for k in names])
-        self.handles = [
-            self.gui.add_uplot(
-                tuple([empty] * len(errors)), errors, title="Formation / tracking error (m)",
-                **common,
-            ),
-            self.gui.add_uplot(
-                tuple([empty] * len(thrust)), thrust, title="Thrust f_i (N)", **common
-            ),
-            self.gui.add_uplot(
-                tuple([empty] * len(angle)), angle, title="Attitude error angle of R̃ (deg)",
-                **common,
-            ),
-        ]  # fmt: skip
+
+        def placeholder(series: tuple[dict, ...]) -> tuple[np.ndarray, ...]:
+            return (PLACEHOLDER_T, *[empty] * (len(series) - 1))
+
+        charts = (
+            (errors, "Formation / tracking error (m)"),
+            (thrust, "Thrust f_i (N)"),
+            (angle, "Attitude error angle of R̃ (deg)"),
+        )
+        with self.folder if self.folder is not None else contextlib.nullcontext():  # type: ignore[attr-defined]
+            self.handles = [
+                self.gui.add_uplot(placeholder(series), series, title=title, **common)
+                for series, title in charts
+            ]
 
     def set_epsilon(self, epsilon: np.ndarray) -> None:
         self.epsilon = np.asarray(epsilon, dtype=float)
@@ -74,7 +83,7 @@ class PlotPanel:
         if history.n != self.n:
             self.rebuild(history.n)
         t = history.t
-        if len(t) == 0:
+        if len(t) < 2:
             return
         _, tracking = per_uav_series(history.tracking, history.n)
         _, thrust = per_uav_series(history.thrust, history.n)

@@ -47,8 +47,7 @@ class SessionView:
         self.panel = ControlPanel(
             gui, session, on_view=self._on_view, on_drag_toggle=self._on_drag_toggle
         )
-        with self.panel.plots_folder:
-            self.plots = PlotPanel(gui, session.scenario.n)
+        self.plots = PlotPanel(gui, session.scenario.n, folder=self.panel.plots_folder)
         self.plots.set_epsilon(session.certificate.epsilon)
         self.gizmo = scene.add_transform_controls(
             "/world/drag", scale=0.9, disable_rotations=True, depth_test=False, visible=False

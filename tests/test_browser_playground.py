@@ -56,6 +56,7 @@ def tidy_for_screenshot(page) -> None:
             toast.first.click(timeout=3000)
         for name in ("Gains", "Graphs"):
             page.get_by_text(name, exact=True).first.click(timeout=3000)
+        page.get_by_text("Plots", exact=True).first.scroll_into_view_if_needed(timeout=3000)
     except Exception as exc:  # cosmetic only: never fail the test on it
         print(f"screenshot tidy-up skipped: {exc}")
 
