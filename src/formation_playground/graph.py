@@ -1,12 +1,11 @@
 """Undirected communication graphs (section 3.3) as edge lists, and the sums over them.
 
-For an edge list [(i, j), ...] the incidence matrix D (n x E) has D[i, e] = 1 and D[j, e] = -1.
-Then D^T x holds the differences x_i - x_j per edge, and for an odd function sigma
+For an edge list [(i, j), ...] and an odd function sigma,
 
-    sum_j a_ij sigma(x_i - x_j) = D sigma(D^T x),
+    sum_j a_ij sigma(x_i - x_j) = sum over edges e = (i, j): +sigma(d_e) at i, -sigma(d_e) at j,
 
-because edge (i, j) adds sigma(x_i - x_j) to UAV i and sigma(x_j - x_i) = -sigma(x_i - x_j) to
-UAV j. The cost is O(|E|), never O(n^2).
+with d_e = x_i - x_j, because sigma(x_j - x_i) = -sigma(x_i - x_j). (In matrix form that is
+D sigma(D^T x) with the incidence matrix D.) The cost is O(|E|), never O(n^2).
 """
 
 from __future__ import annotations
@@ -14,7 +13,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 
@@ -24,7 +22,6 @@ class Graph:
 
     n: int
     edges: NDArray[np.int64]
-    incidence: sp.csr_matrix
 
     @staticmethod
     def from_edges(n: int, edges: object) -> Graph:
@@ -35,12 +32,7 @@ class Graph:
             if np.any(e[:, 0] == e[:, 1]):
                 raise ValueError("self-loop in edge list")
             e = np.unique(np.sort(e, axis=1), axis=0)
-        k = len(e)
-        rows = np.concatenate([e[:, 0], e[:, 1]])
-        cols = np.concatenate([np.arange(k), np.arange(k)])
-        vals = np.concatenate([np.ones(k), -np.ones(k)])
-        d = sp.csr_matrix((vals, (rows, cols)), shape=(n, k))
-        return Graph(n=n, edges=e, incidence=d)
+        return Graph(n=n, edges=e)
 
     def differences(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """x_i - x_j for every edge (i, j): (E, ...) from (n, ...)."""
@@ -48,7 +40,14 @@ class Graph:
 
     def accumulate(self, per_edge: NDArray[np.float64]) -> NDArray[np.float64]:
         """sum over edges of +value at i and -value at j: (n, 3) from (E, 3)."""
-        return np.asarray(self.incidence @ per_edge)
+        i, j = self.edges[:, 0], self.edges[:, 1]
+        return np.stack(
+            [
+                np.bincount(i, per_edge[:, c], self.n) - np.bincount(j, per_edge[:, c], self.n)
+                for c in range(per_edge.shape[1])
+            ],
+            axis=-1,
+        )
 
     def degree(self) -> NDArray[np.int64]:
         return np.bincount(self.edges.ravel(), minlength=self.n)
@@ -57,9 +56,12 @@ class Graph:
         """Number of connected components (1 means connected, Assumption 8)."""
         if self.n == 0:
             return 0
-        adj = abs(self.incidence) @ abs(self.incidence).T
-        count, _ = sp.csgraph.connected_components(adj, directed=False)
-        return int(count)
+        from scipy.sparse import coo_matrix  # imported here: only the certificate needs it
+        from scipy.sparse.csgraph import connected_components
+
+        ones = np.ones(len(self.edges))
+        adj = coo_matrix((ones, (self.edges[:, 0], self.edges[:, 1])), shape=(self.n, self.n))
+        return int(connected_components(adj, directed=False)[0])
 
     def is_connected(self) -> bool:
         return self.components() == 1
