@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
+
 import numpy as np
 
 from formation_playground import Scenario
@@ -53,3 +56,19 @@ def skew(a: np.ndarray) -> np.ndarray:
     """S(a) written out independently of the package's hat()."""
     x, y, z = a
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def wait_until(
+    condition: Callable[[], object], what: str, timeout: float, poll: float = 0.05
+) -> object:
+    """Poll ``condition`` until it is truthy; fail with ``what`` after ``timeout`` seconds.
+
+    A deadline for something to happen at all (a live server, a browser), not a speed check.
+    """
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = condition()
+        if value:
+            return value
+        time.sleep(poll)
+    raise AssertionError(f"timed out waiting for: {what}")

@@ -13,6 +13,7 @@ import threading
 import time
 from collections.abc import Callable
 
+import support
 from formation_playground import load_preset
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import Playground
@@ -23,13 +24,7 @@ DURATION = 60.0
 
 
 def wait_until(condition: Callable[[], object], what: str, timeout: float = 120.0) -> object:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for: {what}")
+    return support.wait_until(condition, what, timeout)
 
 
 def rss_mb() -> float:

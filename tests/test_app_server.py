@@ -6,12 +6,12 @@ the server-side Session. Waits poll with generous timeouts; nothing asserts on s
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
 
+import support
 from formation_playground import load_preset
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import Playground
@@ -21,13 +21,7 @@ TIMEOUT = 150.0  # generous: the first step may JIT-compile the core for a minut
 
 
 def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT) -> object:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.05)
-    raise AssertionError(f"timed out waiting for: {what}")
+    return support.wait_until(condition, what, timeout)
 
 
 @pytest.fixture

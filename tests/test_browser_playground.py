@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+import support
 from formation_playground import load_preset
 from formation_playground.app.server import Playground
 
@@ -28,13 +29,7 @@ TIMEOUT = 90.0
 
 
 def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT) -> object:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for: {what}")
+    return support.wait_until(condition, what, timeout)
 
 
 def slider(page, label: str):
