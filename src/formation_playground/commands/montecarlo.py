@@ -78,20 +78,13 @@ def run(args: argparse.Namespace) -> int:
     except (MonteCarloError, ScenarioError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.timeout < 0:
-        print("error: --timeout must be 0 (no limit) or more", file=sys.stderr)
-        return 2
     if args.worst < 0:
         print("error: --worst must be 0 or more", file=sys.stderr)
         return 2
-    out = options.out_folder(args.out)
-    if out is None:
+    prepared = options.output_and_executor(args)
+    if prepared is None:
         return 2
-    try:
-        executor = options.executor(args)
-    except (RuntimeError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    out, executor = prepared
     runs = spec.samples * len(spec.variants())
     print(f"{scenario.name}: {runs} runs on {executor.description}", file=sys.stderr)
     try:

@@ -14,7 +14,9 @@ HELP = "run a scenario over a grid of α, β, topologies and σ bounds; table an
 def add_arguments(p: argparse.ArgumentParser) -> None:
     options.add_scenario(p, default_preset="paper-social")
     g = p.add_argument_group("grid (comma-separated lists; or all of it in --grid)")
-    g.add_argument("--grid", metavar="GRID.json", help="the grid as JSON (see the README, Study tools)")
+    g.add_argument(
+        "--grid", metavar="GRID.json", help="the grid as JSON (see the README, Study tools)"
+    )
     g.add_argument("--scale", metavar="LIST", help="multiply every α_i and β_i together by")
     g.add_argument("--alpha-beta", metavar="LIST", help="set α_i = β_i = value")
     g.add_argument("--alpha", metavar="LIST", help="set every α_i (separately from β)")
@@ -57,17 +59,10 @@ def run(args: argparse.Namespace) -> int:
     except (GridError, ScenarioError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    if args.timeout < 0:
-        print("error: --timeout must be 0 (no limit) or more", file=sys.stderr)
+    prepared = options.output_and_executor(args)
+    if prepared is None:
         return 2
-    out = options.out_folder(args.out)
-    if out is None:
-        return 2
-    try:
-        executor = options.executor(args)
-    except (RuntimeError, ValueError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    out, executor = prepared
     print(f"{scenario.name}: {grid.size} points on {executor.description}", file=sys.stderr)
     try:
         sweep = run_sweep(

@@ -80,6 +80,22 @@ def out_folder(path: str) -> Path | None:
     return out
 
 
+def output_and_executor(args: argparse.Namespace) -> tuple[Path, Executor] | None:
+    """Check --timeout, make the --out folder and the executor; None (after printing the
+    reason) if any of them is impossible. Shared by sweep and montecarlo."""
+    if args.timeout < 0:
+        print("error: --timeout must be 0 (no limit) or more", file=sys.stderr)
+        return None
+    out = out_folder(args.out)
+    if out is None:
+        return None
+    try:
+        return out, executor(args)
+    except (RuntimeError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return None
+
+
 def split_list(text: str | None) -> list[str] | None:
     """'1,2, 3' -> ['1', '2', '3'] (pydantic then checks the types and names the field)."""
     if text is None:
