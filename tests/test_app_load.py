@@ -39,6 +39,13 @@ def sessions_alive() -> int:
     return sum(isinstance(o, Session) for o in gc.get_objects())
 
 
+def all_sessions_freed() -> bool:
+    """After a collection, no Session is left. A GUI callback still finishing on viser's thread
+    pool may hold the last reference for a moment after its tab closed, hence the polling."""
+    gc.collect()
+    return sessions_alive() == 0
+
+
 def sim_threads() -> int:
     return sum(t.name.endswith(("-sim", "-worker")) for t in threading.enumerate())
 
@@ -75,12 +82,10 @@ def test_twenty_tabs_for_a_minute() -> None:
     pg = Playground(load_preset("paper-social"), port=0)
     try:
         first = run_round(pg, DURATION)
-        gc.collect()
-        assert sessions_alive() == 0
+        wait_until(all_sessions_freed, "every Session object to be freed", 30.0)
         after_first = rss_mb()
         run_round(pg, 10.0)
-        gc.collect()
-        assert sessions_alive() == 0
+        wait_until(all_sessions_freed, "every Session object to be freed", 30.0)
         after_second = rss_mb()
         print(
             f"\nload: {TABS} tabs x {DURATION:.0f} s; slowest sim advanced "
