@@ -364,7 +364,7 @@ class Session:
                 sim.step(1)
             except DivergenceError as exc:
                 self._pacing.running = False
-                self._diverged = f"UAV {exc.uav + 1} diverged at t = {exc.t:.3f} s: {exc.reason}"
+                self._diverged = f"{_who(exc.uav)}diverged at t = {exc.t:.3f} s: {exc.reason}"
                 self._publish_status()
                 self._publish_frame()
                 return False
@@ -426,3 +426,8 @@ class Session:
             hook(*args)
         except Exception as exc:  # rendering problems must not stop the simulation
             self._error = f"display: {type(exc).__name__}: {exc}"
+
+
+def _who(uav: int) -> str:
+    """ "UAV k " (1-based) for a divergence of one UAV, "" when no single UAV is at fault."""
+    return f"UAV {uav + 1} " if uav >= 0 else ""

@@ -48,7 +48,7 @@ def test_run_file_with_non_certified_settings_warns(tmp_path):
     f.write_text(load_preset("paper-nonsocial").model_copy(update={"duration": 0.5}).to_json())
     p = cli("run", str(f), "--quiet")
     assert p.returncode == 0, p.stderr
-    assert "warning: Proposition 15 does not apply: UAV 1: saturation bound 10" in p.stderr
+    assert "warning: Proposition 15 does not apply: UAV 2: saturation bound 10" in p.stderr
 
 
 def test_bad_file_names_the_field_and_writes_nothing(tmp_path):
@@ -59,7 +59,7 @@ def test_bad_file_names_the_field_and_writes_nothing(tmp_path):
     out = tmp_path / "out.npz"
     p = cli("run", str(f), "--out", str(out))
     assert p.returncode == 2
-    assert "position_edges[4] = [4, 7]: UAV 7 does not exist" in p.stderr
+    assert "position_edges[4] = [4, 7]: index 7 does not exist" in p.stderr
     assert not out.exists()
 
 
@@ -72,7 +72,7 @@ def test_diverging_run_stops_with_time_and_uav_and_writes_nothing(tmp_path):
     out = tmp_path / "out.npz"
     p = cli("run", str(f), "--out", str(out), "--quiet")
     assert p.returncode == 3
-    assert "run diverged at t = 0.0000 s, UAV 4: thrust direction left the half-space" in p.stderr
+    assert "run diverged at t = 0.0000 s, UAV 5: thrust direction left the half-space" in p.stderr
     assert not out.exists() and list(tmp_path.iterdir()) == [f]
 
 

@@ -45,8 +45,8 @@ REJECTIONS = [
         {"uavs": uav(0, inertia=[[1, 0.5, 0], [0, 1, 0], [0, 0, 1]])},
         "uavs.0.inertia: inertia must be symmetric",
     ),
-    ({"position_edges": [[0, 1], [1, 3]]}, "position_edges[1] = [1, 3]: UAV 3 does not exist"),
-    ({"velocity_edges": [[0, 5]]}, "velocity_edges[0] = [0, 5]: UAV 5 does not exist"),
+    ({"position_edges": [[0, 1], [1, 3]]}, "position_edges[1] = [1, 3]: index 3 does not exist"),
+    ({"velocity_edges": [[0, 5]]}, "velocity_edges[0] = [0, 5]: index 5 does not exist"),
     ({"position_edges": [[0, 1], [2, 2]]}, "position_edges[1] = [2, 2]: self-loop"),
     (
         {"controller": {"k": [1.0, 1.0, 1.1]}},
@@ -73,13 +73,13 @@ REJECTIONS = [
             "uavs": [{"shape": [0, 0, 0]}],
             "position_edges": [],
         },
-        "formation: the reference thrust of UAV 0 drops to",
+        "formation: the reference thrust of UAV 1 drops to",
     ),
     (
         {"formation": {"kind": "loop", "radius": 5, "angular_velocity": 2.0}},
         "the 'tilt' heading is singular in inverted flight",
     ),
-    ({"uavs": uav(0, mass=0)}, "uavs.0.mass: Input should be greater than 0"),
+    ({"uavs": uav(0, mass=0)}, "uavs.0.mass: Input should be greater than or equal to 0.001"),
     ({"uavs": uav(0, alpha=-1)}, "uavs.0.alpha: Input should be greater than or equal to 0"),
     ({"controller": {"sigma": {"kind": "cubic"}}}, "controller.sigma"),
     ({"formation": {"kind": "spiral"}}, "formation"),
@@ -147,8 +147,8 @@ def test_warnings_void_the_guarantee_but_are_not_errors():
     assert len(lin) == 3 and "linear sigma is unbounded" in lin[0]
     heavy = [{**u, "alpha": 5.0, "beta": 5.0} for u in BASE["uavs"]]
     heavy_w = warnings_for(load(uavs=heavy))  # D_i = kinf (deg_A + deg_B + alpha + beta)
-    assert "UAV 0: saturation bound 12 >= f_r,min/m = 9.81 m/s^2" in heavy_w
-    assert "UAV 1: saturation bound 14 >= f_r,min/m = 9.81 m/s^2" in heavy_w
+    assert "UAV 1: saturation bound 12 >= f_r,min/m = 9.81 m/s^2" in heavy_w
+    assert "UAV 2: saturation bound 14 >= f_r,min/m = 9.81 m/s^2" in heavy_w
 
 
 def test_every_preset_loads_round_trips_and_is_a_shipped_json_file():

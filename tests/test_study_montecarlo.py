@@ -125,7 +125,7 @@ def test_linear_baseline_loses_thrust_positivity_where_saturation_does_not() -> 
     assert sat_row["status"] == "ok" and sat_row["thrust_positive"]
     assert sat_row["min_thrust"] > 0
     assert lin_row["status"] == "diverged" and not lin_row["thrust_positive"]
-    assert "f_d3" in lin_row["failure_reason"] and lin_row["failure_uav"] == 4
+    assert "f_d3" in lin_row["failure_reason"] and lin_row["failure_uav"] == 5
 
 
 def test_bad_spec_names_the_field() -> None:

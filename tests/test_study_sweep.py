@@ -41,7 +41,7 @@ def test_table_has_every_point_and_records_failures(local_sweep: tuple[Path, lis
     by_point = {(r["alpha"], r["sigma_bound"]): r for r in rows}
     diverged = by_point[(3.0, "linear")]
     assert diverged["status"] == "diverged"
-    assert diverged["failure_uav"] == 4 and 0 <= diverged["failure_time"] < 3
+    assert diverged["failure_uav"] == 5 and 0 <= diverged["failure_time"] < 3
     assert "f_d3" in diverged["failure_reason"]
     assert diverged["thrust_positive"] is False
     saturated = by_point[(3.0, 1.0)]

@@ -18,24 +18,33 @@ from . import commands
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="formation-playground",
-        description="Decentralised formation control of distinct quadrotors on SO(3).",
+        description="Decentralised formation control of distinct quadrotors on SO(3). "
+        "Exit codes: 0 ok, 2 bad input, 3 a diverging run, 1 a bug.",
     )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
+        p.add_argument(
+            "--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS
+        )
         module.add_arguments(p)
         p.set_defaults(handler=module.run)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; every failure ends here as one message and an exit code (errors.py)."""
     args = build_parser().parse_args(argv)
     try:
         return int(args.handler(args) or 0)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except BaseException as exc:
+        if isinstance(exc, SystemExit | GeneratorExit):
+            raise
+        from .errors import exit_code
+
+        return exit_code(exc, debug=getattr(args, "debug", False))
 
 
 if __name__ == "__main__":

@@ -49,12 +49,23 @@ def evaluate(model: Model, state: State) -> Evaluation:
     return Evaluation(frame, ref, ctrl, rate(state, ctrl.thrust, ctrl.torque, model.plant))
 
 
+#: The reason given when DOP853's step falls below the spacing of floating-point numbers (as
+#: scipy's message says): the solution is blowing up or the tolerances cannot be met.
+STEP_TOO_SMALL_REASON = (
+    "DOP853's step fell below the spacing of floating-point numbers (the run is blowing up, "
+    "or rtol/atol cannot be met: loosen integrator.rtol/atol or use method rk4)"
+)
+
+
 class DivergenceError(RuntimeError):
     """The run left the region where the controller is defined; it was stopped, not returned."""
 
     def __init__(self, t: float, uav: int, reason: str) -> None:
+        # ``uav`` is the 0-based index (-1: not one UAV's fault); the message says "UAV k",
+        # 1-based, as the GUI and the paper count.
         self.t, self.uav, self.reason = t, uav, reason
-        super().__init__(f"run diverged at t = {t:.4f} s, UAV {uav}: {reason}")
+        who = f", UAV {uav + 1}" if uav >= 0 else ""
+        super().__init__(f"run diverged at t = {t:.4f} s{who}: {reason}")
 
 
 def check(state: State, ctrl: Control | None) -> None:

@@ -56,15 +56,15 @@ class Certificate:
         if not self.beta_sum_positive:
             out.append("sum of beta_i is 0 (no UAV tracks its velocity reference)")
         for i in np.flatnonzero(~self.k_distinct):
-            out.append(f"UAV {i}: k1, k2, k3 not distinct and positive")
+            out.append(f"UAV {i + 1}: k1, k2, k3 not distinct and positive")
         for i in np.flatnonzero(~self.K_omega_positive):
-            out.append(f"UAV {i}: K_omega not positive definite")
+            out.append(f"UAV {i + 1}: K_omega not positive definite")
         for i in np.flatnonzero(~self.saturation_ok):
             if np.isinf(self.demand[i]):
-                out.append(f"UAV {i}: a linear sigma is unbounded, so |u_e| has no bound")
+                out.append(f"UAV {i + 1}: a linear sigma is unbounded, so |u_e| has no bound")
             else:
                 out.append(
-                    f"UAV {i}: saturation bound {self.demand[i]:.3g} >= f_r,min/m = "
+                    f"UAV {i + 1}: saturation bound {self.demand[i]:.3g} >= f_r,min/m = "
                     f"{self.capacity[i]:.3g} m/s^2"
                 )
         return out

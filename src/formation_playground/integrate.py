@@ -155,7 +155,10 @@ def adaptive(
         message = solver.step()
         stats.steps += 1
         if solver.status == "failed":
-            raise RuntimeError(f"DOP853 failed at t = {solver.t:.4f} s: {message}")
+            from .closed_loop import STEP_TOO_SMALL_REASON, DivergenceError
+
+            reason = STEP_TOO_SMALL_REASON if "step size" in str(message) else str(message)
+            raise DivergenceError(solver.t, -1, reason)
         # Every accepted step, not only the samples: a run that crosses f_d3 = 0 between two
         # samples would otherwise stall in ever smaller steps near the singularity of (17b).
         s = unpack(solver.t, solver.y, n)

@@ -778,6 +778,7 @@ workspace_nb = jit(workspace)
 
 # Codes returned by the kernels (kernel_bridge.raise_divergence turns them into exceptions).
 OK, STATE_NOT_FINITE, THRUST_DIRECTION, STEP_TOO_SMALL, STOPPED = 0, 1, 2, 3, 4
+BUDGET = 5  # dop853_run took its step budget for this call: call again (not an error)
 
 
 class Stages(NamedTuple):
@@ -1171,15 +1172,17 @@ def project(att: F64) -> float:
 @jit
 def dop853_run(
     ref: KernelReference, loop: KernelLoop, ws: Workspace, sol: Dop853, tab: Tableau,
-    times: F64, i0: int, i1: int, rtol: float, atol: float, rec: Recording,
+    times: F64, i0: int, i1: int, rtol: float, atol: float, rec: Recording, max_steps: int,
 ) -> tuple[int, int, float, int, float]:  # fmt: skip
     """integrate.adaptive for samples i0 <= i < i1: step until each sample time is covered,
     interpolate, project R, evaluate, check and record. Returns (code, next sample, t, uav,
-    f_d3)."""
+    f_d3). After ``max_steps`` accepted steps it returns BUDGET, so that the caller can check
+    for Ctrl-C and its step limit between calls (the solver state carries over)."""
     sc = sol.scalars
     n = len(loop.mass)
     t_bound = times[-1]
     index = i0
+    taken = 0
     if np.isnan(sc[H_ABS]):  # first call: y holds y0 and T the initial time
         dop853_start(ref, loop, ws, sol, sc[T], t_bound, rtol, atol)
     while True:
@@ -1209,6 +1212,9 @@ def dop853_run(
             return OK, index, sc[T], -1, 0.0
         if sc[T] >= t_bound:
             return STOPPED, index, sc[T], -1, 0.0
+        if taken >= max_steps:
+            return BUDGET, index, sc[T], -1, 0.0
+        taken += 1
         if not dop853_step(ref, loop, ws, sol, tab, t_bound, rtol, atol):
             return STEP_TOO_SMALL, index, sc[T], -1, 0.0
         # every accepted step is checked, the thrust direction too: the step's last stage was

@@ -16,9 +16,10 @@ import numpy as np
 
 from . import kernel as k
 from . import kernel as ks
-from .closed_loop import DivergenceError, Evaluation, Model
+from .closed_loop import STEP_TOO_SMALL_REASON, DivergenceError, Evaluation, Model
 from .controller import Control
 from .dynamics import StateRate
+from .errors import StepLimitError
 from .formation import Circle, FrameJet, Line, Loop
 from .jets import Array
 from .reference import Reference, ReferenceModel
@@ -157,8 +158,7 @@ def raise_divergence(code: int, t: float, uav: int, value: float) -> None:
             t, uav, f"thrust direction left the half-space f_d3 > 0 (f_d3 = {value:.3g})"
         )
     if code == ks.STEP_TOO_SMALL:
-        raise RuntimeError(f"DOP853 failed at t = {t:.4f} s: Required step size is less than "
-                           "spacing between numbers.")  # fmt: skip
+        raise DivergenceError(t, -1, STEP_TOO_SMALL_REASON)
     if code == ks.STOPPED:
         raise RuntimeError(f"DOP853 stopped at t = {t:.4f} s before the end")
 
@@ -202,7 +202,15 @@ def _tableau() -> ks.Tableau:
     return ks.Tableau(_c(c.A), _c(c.B), _c(c.C), _c(c.E3), _c(c.E5), _c(c.D))
 
 
-CHUNK = 500  # samples or steps per kernel call: progress is reported between calls
+CHUNK = 500  # samples or steps per kernel call at most: progress is reported between calls
+#: UAV-steps of RKMK4 per kernel call (about 0.5 s on this machine's 2.5 us per UAV-step): a
+#: kernel call cannot be interrupted, so Ctrl-C takes effect within about that long whatever n.
+WORK_PER_CALL = 200_000
+
+
+def steps_per_call(n: int, cost: int = 1) -> int:
+    """Steps of ``cost`` RKMK4 steps each (a DOP853 step is about 3) that fit WORK_PER_CALL."""
+    return max(1, min(CHUNK, WORK_PER_CALL // max(1, n * cost)))
 
 
 def run_adaptive(
@@ -212,9 +220,11 @@ def run_adaptive(
     rtol: float,
     atol: float,
     progress: Callable[[float], None] | None = None,
+    max_steps: int | None = None,
 ) -> tuple[ks.Recording, dict[str, float], Exception | None]:
     """integrate.adaptive on the kernel: the recorded samples, the stats and the error that
-    stopped the run early (None if it ran to the end; the recording then holds every sample)."""
+    stopped the run early (None if it ran to the end; the recording then holds every sample).
+    More than ``max_steps`` accepted steps stop the run with a StepLimitError."""
     p, ws = pack(model), k.workspace(model.n)
     times = _c(sample_times)
     sol = ks.dop853(18 * model.n)
@@ -223,11 +233,25 @@ def run_adaptive(
     rec = ks.recording(len(times), model.n)
     tab = _tableau()
     index, error = 0, None
+    budget = steps_per_call(model.n, cost=3)
+    samples = max(1, min(CHUNK, 4 * WORK_PER_CALL // max(1, model.n)))
     while index < len(times):
-        end = min(index + CHUNK, len(times))
+        end = min(index + samples, len(times))
         code, index, t, uav, value = ks.dop853_run(
-            p.ref, p.loop, ws, sol, tab, times, index, end, rtol, atol, rec
+            p.ref, p.loop, ws, sol, tab, times, index, end, rtol, atol, rec, budget
         )
+        if code == ks.BUDGET:
+            if max_steps is not None and sol.scalars[ks.STEPS] > max_steps:
+                error = StepLimitError(
+                    f"DOP853 took more than {max_steps} steps and reached only t = {t:.4g} s of "
+                    f"{times[-1]:g} s: integrator.rtol = {rtol:g} / atol = {atol:g} are too "
+                    "tight for this run (or it is blowing up); loosen them, use method rk4, or "
+                    "raise the limit (--max-steps)"
+                )
+                break
+            if progress is not None:
+                progress(float(sol.scalars[ks.T]))
+            continue
         if code:
             try:
                 raise_divergence(code, t, uav, value)
@@ -258,8 +282,9 @@ def run_fixed(
     pos, vel, att, omg = (np.array(a, dtype=float) for a in _state_arrays(state))
     rec = ks.recording(steps // every + 1, model.n)
     t = float(state.t)
-    for k0 in range(0, steps + 1, CHUNK):
-        k1 = min(k0 + CHUNK, steps + 1)
+    chunk = steps_per_call(model.n)
+    for k0 in range(0, steps + 1, chunk):
+        k1 = min(k0 + chunk, steps + 1)
         code, t, uav, value = ks.rk4_run(
             p.ref, p.loop, t, float(dt), k0, k1, steps, every, pos, vel, att, omg, ws, rec
         )

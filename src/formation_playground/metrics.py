@@ -55,8 +55,8 @@ class Metrics:
             f"{'UAV':>4} {'max |p_e|':>10} {'final |p_e|':>12} {'departure':>10} "
             f"{'min f':>9} {'eps':>9}  f >= eps",
         ]
-        rows = [
-            f"{i:>4} {self.max_error[i]:>10.4f} {self.final_error[i]:>12.2e} "
+        rows = [  # "UAV k" counts from 1, as the GUI and the paper do
+            f"{i + 1:>4} {self.max_error[i]:>10.4f} {self.final_error[i]:>12.2e} "
             f"{self.departure[i]:>10.4f} {self.min_thrust[i]:>9.4f} {self.epsilon[i]:>9.4f}  "
             f"{'yes' if self.thrust_above_epsilon[i] else 'no'}"
             for i in range(len(self.max_error))
@@ -64,8 +64,27 @@ class Metrics:
         return "\n".join(head + rows)
 
 
-def disagreement(p_e: Array) -> Array:
-    """max_ij |p_e,i - p_e,j| for each time: (T,) from (T, n, 3); exact, in chunks of time."""
+#: Up to this many UAVs the disagreement compares every pair (vectorised over time, cheaper
+#: than building a hull per sample); above it, only the vertices of the convex hull.
+BRUTE_FORCE_MAX_N = 32
+
+
+def disagreement(p_e: Array, brute_force_max_n: int = BRUTE_FORCE_MAX_N) -> Array:
+    """max_ij |p_e,i - p_e,j| for each time: (T,) from (T, n, 3); exact.
+
+    The largest distance in a point set (its diameter) is attained between two vertices of
+    its convex hull. For n > ``brute_force_max_n`` each sample builds the hull with qhull
+    (scipy.spatial.ConvexHull, O(n log n)) and compares only the hull's vertices pairwise;
+    a flat or collinear sample (where qhull has no 3-D hull) is reduced to its plane or line
+    first. Small n compare all pairs, O(T n^2) but vectorised.
+    """
+    t, n, _ = p_e.shape
+    if n <= brute_force_max_n:
+        return _disagreement_all_pairs(p_e)
+    return np.array([diameter(p_e[k]) for k in range(t)])
+
+
+def _disagreement_all_pairs(p_e: Array) -> Array:
     t, n, _ = p_e.shape
     out = np.empty(t)
     chunk = max(1, 2_000_000 // max(1, n * n))
@@ -74,6 +93,42 @@ def disagreement(p_e: Array) -> Array:
         d = np.linalg.norm(x[:, :, None, :] - x[:, None, :, :], axis=-1)
         out[start : start + chunk] = d.reshape(len(x), -1).max(axis=1)
     return out
+
+
+def _hull_vertices(points: Array) -> Array:
+    """Indices of points that include every vertex of the convex hull of ``points`` (m, d)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    m, d = points.shape
+    if m <= d + 1:
+        return np.arange(m)
+    centred = points - points.mean(axis=0)
+    scale = float(np.abs(centred).max())
+    if scale == 0.0:
+        return np.arange(1)
+    # the affine dimension of the set: a flat sample has no d-dimensional hull
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    rank = int((sv > 1e-10 * sv[0]).sum())
+    if rank < d:
+        if rank == 1:
+            x = centred @ vt[0]
+            return np.array([int(np.argmin(x)), int(np.argmax(x))])
+        return _hull_vertices(centred @ vt[:rank].T)
+    try:
+        return ConvexHull(points).vertices
+    except QhullError:  # nearly flat beyond the rank test: every point is a candidate
+        return np.arange(m)
+
+
+def diameter(points: Array) -> float:
+    """max_ij |x_i - x_j| of (m, 3) points, exact: the hull's vertices compared pairwise."""
+    v = points[_hull_vertices(np.asarray(points, dtype=float))]
+    best = 0.0
+    block = 1024  # rows at a time: memory stays O(block * vertices)
+    for start in range(0, len(v), block):
+        d = np.linalg.norm(v[start : start + block, None, :] - v[None, :, :], axis=-1)
+        best = max(best, float(d.max()))
+    return best
 
 
 def settling_time(t: Array, signal: Array, tolerance: float) -> float | None:

@@ -8,14 +8,13 @@ The field names are a public contract (issue 2): ``name``, ``description``, ``gr
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from . import backend
+from . import backend, files
 from . import formation as fm
 from .closed_loop import Model
 from .controller import Gains, Sigma
@@ -25,8 +24,43 @@ from .saturation import coefficient
 from .so3 import is_rotation, orthogonality_error
 from .state import Plant, State
 
+# ---- physically meaningful bounds ---------------------------------------------------------
+# Every number of a scenario is finite (``allow_inf_nan=False`` on every model) and bounded: far
+# outside these ranges the model is meaningless for a quadrotor and floating point overflows
+# (1e308 velocities, an inertia of 1e-300), so validation refuses them with the field's name.
+MAX_DISTANCE = 1e5  # m: positions, origins, centres, radii (100 km)
+MAX_SHAPE = 1e4  # m: offsets p_r,i in the formation frame
+MAX_SPEED = 1e3  # m/s
+MAX_RATE = 1e3  # rad/s: body rates omega(0)
+MAX_FRAME_RATE = 1e2  # rad/s: the turn rate Omega of a circle or loop
+MAX_PHASE = 1e4  # rad
+MAX_GAIN = 1e4  # N m s, N m: K_omega, k
+MIN_INERTIA, MAX_INERTIA = 1e-7, 1e4  # kg m^2: eigenvalues of J_i
+MIN_MASS, MAX_MASS = 1e-3, 1e4  # kg
+MAX_EDGES = 1_000_000
+
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
+_Distance = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE)]
+_Shape = Annotated[float, Field(ge=-MAX_SHAPE, le=MAX_SHAPE)]
+_Speed = Annotated[float, Field(ge=-MAX_SPEED, le=MAX_SPEED)]
+_Rate = Annotated[float, Field(ge=-MAX_RATE, le=MAX_RATE)]
+_Unit = Annotated[float, Field(ge=-10.0, le=10.0)]  # then the rotation check says more
+_Gain = Annotated[float, Field(ge=-MAX_GAIN, le=MAX_GAIN)]
+_Entry = Annotated[float, Field(ge=-MAX_INERTIA, le=MAX_INERTIA)]
+
+Position3 = tuple[_Distance, _Distance, _Distance]
+Shape3 = tuple[_Shape, _Shape, _Shape]
+Velocity3 = tuple[_Speed, _Speed, _Speed]
+Rate3 = tuple[_Rate, _Rate, _Rate]
+Rotation3 = tuple[
+    tuple[_Unit, _Unit, _Unit], tuple[_Unit, _Unit, _Unit], tuple[_Unit, _Unit, _Unit]
+]
+Gain3 = tuple[_Gain, _Gain, _Gain]
+GainMat3 = tuple[Gain3, Gain3, Gain3]
+Inertia3 = tuple[_Entry, _Entry, _Entry]
+InertiaMat3 = tuple[Inertia3, Inertia3, Inertia3]
+
 
 #: A reference is rejected when |g e3 - rho_r''| (its thrust per unit mass) falls below this
 #: fraction of g anywhere on the run: Proposition 15 needs f_r,i >= f_r,i^min > 0.
@@ -34,22 +68,22 @@ REFERENCE_THRUST_FLOOR = 0.02
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class BoundedSigma(_Model):
     """sigma(e) = k0 kinf e / sqrt(kinf^2 + k0^2 e^T e): slope k0 at 0, bounded by kinf."""
 
     kind: Literal["bounded"] = "bounded"
-    k0: float = Field(1.0, gt=0, le=1e3, description="slope at zero (1/s^2 or 1/s)")
-    kinf: float = Field(1.0, gt=0, le=1e3, description="bound M_sigma, m/s^2")
+    k0: float = Field(1.0, ge=1e-6, le=1e3, description="slope at zero (1/s^2 or 1/s)")
+    kinf: float = Field(1.0, ge=1e-6, le=1e3, description="bound M_sigma, m/s^2")
 
 
 class LinearSigma(_Model):
     """sigma(e) = k0 e: unbounded, so Proposition 15's thrust guarantee does not apply."""
 
     kind: Literal["linear"] = "linear"
-    k0: float = Field(1.0, gt=0, le=1e3, description="gain (1/s^2 or 1/s)")
+    k0: float = Field(1.0, ge=1e-6, le=1e3, description="gain (1/s^2 or 1/s)")
 
 
 SigmaSpec = Annotated[BoundedSigma | LinearSigma, Field(discriminator="kind")]
@@ -61,8 +95,9 @@ def _sigma_arrays(specs: list[SigmaSpec]) -> Sigma:
     return Sigma(k0=k0, c=coefficient(k0, kinf), kinf=kinf)
 
 
-def _matrix(value: object, what: str) -> np.ndarray:
-    """A 3-vector means a diagonal matrix; a 3x3 must be symmetric positive definite."""
+def _matrix(value: object, what: str, smallest: float = 0.0, largest: float = np.inf) -> np.ndarray:
+    """A 3-vector means a diagonal matrix; a 3x3 must be symmetric positive definite, with
+    eigenvalues in [smallest, largest] (> 0 when smallest is 0)."""
     m = np.asarray(value, dtype=float)
     if m.shape == (3,):
         m = np.diag(m)
@@ -73,7 +108,21 @@ def _matrix(value: object, what: str) -> np.ndarray:
     eig = np.linalg.eigvalsh(m)
     if eig.min() <= 0:
         raise ValueError(f"{what} must be positive definite (smallest eigenvalue {eig.min():.3g})")
+    if eig.min() < smallest:
+        raise ValueError(
+            f"{what}: smallest eigenvalue {eig.min():.3g} is below {smallest:g}, not physical"
+        )
+    if eig.max() > largest:
+        raise ValueError(f"{what}: largest eigenvalue {eig.max():.3g} is above {largest:g}")
     return m
+
+
+def _inertia_matrix(value: object) -> np.ndarray:
+    return _matrix(value, "inertia", MIN_INERTIA, MAX_INERTIA)
+
+
+def _k_omega_matrix(value: object) -> np.ndarray:
+    return _matrix(value, "K_omega", 0.0, MAX_GAIN)
 
 
 def _check_k(k: Vec3 | None) -> Vec3 | None:
@@ -92,10 +141,12 @@ def _check_k(k: Vec3 | None) -> Vec3 | None:
 class Initial(_Model):
     """Initial state of one UAV; a missing or null entry means "on its reference"."""
 
-    position: Vec3 | None = Field(None, description="rho(0), m, NED inertial")
-    velocity: Vec3 | None = Field(None, description="rho'(0), m/s, inertial")
-    attitude: Mat3 | None = Field(None, description="R(0), body to inertial rotation matrix")
-    angular_velocity: Vec3 | None = Field(None, description="omega(0), rad/s, body frame")
+    position: Position3 | None = Field(None, description="rho(0), m, NED inertial, |x| <= 1e5")
+    velocity: Velocity3 | None = Field(None, description="rho'(0), m/s, inertial, |x| <= 1e3")
+    attitude: Rotation3 | None = Field(None, description="R(0), body to inertial rotation matrix")
+    angular_velocity: Rate3 | None = Field(
+        None, description="omega(0), rad/s, body frame, |x| <= 1e3"
+    )
 
     @field_validator("attitude")
     @classmethod
@@ -112,8 +163,8 @@ class Initial(_Model):
 class UavController(_Model):
     """Per-UAV overrides of the controller settings; null keeps the scenario's."""
 
-    K_omega: Vec3 | Mat3 | None = Field(None, description="K_omega,i, N m s")
-    k: Vec3 | None = Field(None, description="(k1, k2, k3), N m, positive and distinct")
+    K_omega: Gain3 | GainMat3 | None = Field(None, description="K_omega,i, N m s, SPD, <= 1e4")
+    k: Gain3 | None = Field(None, description="(k1, k2, k3), N m, positive (<= 1e4) and distinct")
     sigma_position: SigmaSpec | None = Field(None, description="sigma_p,i of the alpha term")
     sigma_velocity: SigmaSpec | None = Field(None, description="sigma_v,i of the beta term")
 
@@ -121,7 +172,7 @@ class UavController(_Model):
     @classmethod
     def _k_omega(cls, v: object) -> object:
         if v is not None:
-            _matrix(v, "K_omega")
+            _k_omega_matrix(v)
         return v
 
     @field_validator("k")
@@ -131,21 +182,27 @@ class UavController(_Model):
 
 
 class Uav(_Model):
-    mass: float = Field(1.0, gt=0, le=1e4, description="m_i, kg")
-    inertia: Vec3 | Mat3 = Field(
-        (1.0, 1.0, 1.0), description="J_i, kg m^2: a 3x3 SPD matrix, or a 3-vector diagonal"
+    mass: float = Field(1.0, ge=MIN_MASS, le=MAX_MASS, description="m_i, kg, in [1e-3, 1e4]")
+    inertia: Inertia3 | InertiaMat3 = Field(
+        (1.0, 1.0, 1.0),
+        description="J_i, kg m^2: a 3x3 SPD matrix, or a 3-vector diagonal; eigenvalues in "
+        "[1e-7, 1e4]",
     )
     alpha: float = Field(1.0, ge=0, le=1e3, description="alpha_i >= 0: weight on own position")
     beta: float = Field(1.0, ge=0, le=1e3, description="beta_i >= 0: weight on own velocity")
-    shape: Vec3 = Field((0.0, 0.0, 0.0), description="p_r,i, m, in the formation frame")
+    shape: Shape3 = Field(
+        (0.0, 0.0, 0.0), description="p_r,i, m, in the formation frame, |x| <= 1e4"
+    )
     initial: Initial | None = None
     controller: UavController | None = None
-    label: str | None = Field(None, description="display name (default: UAV index + 1)")
+    label: str | None = Field(
+        None, max_length=100, description="display name (default: UAV index + 1)"
+    )
 
     @field_validator("inertia")
     @classmethod
     def _inertia(cls, v: object) -> object:
-        _matrix(v, "inertia")
+        _inertia_matrix(v)
         return v
 
 
@@ -154,7 +211,7 @@ class HeadingSpec(_Model):
 
     kind: Literal["tilt", "pin"] = Field("tilt", description="tilt: eq. (17b); pin: body axis")
     body_axis: Literal["x", "y"] = Field("x", description="with pin: the pinned body axis")
-    direction: Vec3 = Field((1.0, 0.0, 0.0), description="with pin: direction in frame F")
+    direction: Gain3 = Field((1.0, 0.0, 0.0), description="with pin: direction in frame F")
 
     @field_validator("direction")
     @classmethod
@@ -168,8 +225,8 @@ class Breathing(_Model):
     """p_r,i(t) = (1 + amplitude sin(2 pi t / period + phase)) p_r,i."""
 
     amplitude: float = Field(0.0, ge=0, lt=1, description="relative amplitude, in [0, 1)")
-    period: float = Field(10.0, gt=0, description="s")
-    phase: float = Field(0.0, description="rad")
+    period: float = Field(10.0, ge=0.1, le=1e6, description="s, in [0.1, 1e6]")
+    phase: float = Field(0.0, ge=-MAX_PHASE, le=MAX_PHASE, description="rad")
 
 
 class _Formation(_Model):
@@ -179,8 +236,8 @@ class _Formation(_Model):
 
 class LineFormation(_Formation):
     kind: Literal["line"] = "line"
-    velocity: Vec3 = Field((1.0, 0.0, 0.0), description="rho_f', m/s; R_f = I")
-    origin: Vec3 = Field((0.0, 0.0, 0.0), description="rho_f(0), m")
+    velocity: Velocity3 = Field((1.0, 0.0, 0.0), description="rho_f', m/s; R_f = I")
+    origin: Position3 = Field((0.0, 0.0, 0.0), description="rho_f(0), m")
 
     def motion(self) -> fm.FrameMotion:
         return fm.Line(np.array(self.velocity, float), np.array(self.origin, float))
@@ -189,13 +246,16 @@ class LineFormation(_Formation):
 class _Periodic(_Formation):
     """A frame centre going round a circle of ``radius`` at a constant rate."""
 
-    radius: float = Field(5.0, gt=0, description="m")
+    radius: float = Field(5.0, gt=0, le=MAX_DISTANCE, description="m")
 
     @field_validator("angular_velocity", check_fields=False)
     @classmethod
     def _nonzero(cls, v: float) -> float:
-        if v == 0:
-            raise ValueError("angular_velocity must be non-zero (use kind 'line' for no turn)")
+        if abs(v) < 1e-4:
+            raise ValueError(
+                "angular_velocity must be non-zero, at least 1e-4 rad/s in magnitude (use kind "
+                "'line' for no turn)"
+            )
         return v
 
     def motion(self) -> fm.FrameMotion:
@@ -205,18 +265,29 @@ class _Periodic(_Formation):
 
 class CircleFormation(_Periodic):
     kind: Literal["circle"] = "circle"
-    center: Vec3 = Field((0.0, 0.0, -5.0), description="m; the circle is horizontal")
-    angular_velocity: float = Field(0.3, description="Omega, rad/s, non-zero; R_f turns with it")
-    phase: float = Field(0.0, description="rad")
+    center: Position3 = Field((0.0, 0.0, -5.0), description="m; the circle is horizontal")
+    angular_velocity: float = Field(
+        0.3,
+        ge=-MAX_FRAME_RATE,
+        le=MAX_FRAME_RATE,
+        description="Omega, rad/s, non-zero, |Omega| <= 100; R_f turns with it",
+    )
+    phase: float = Field(0.0, ge=-MAX_PHASE, le=MAX_PHASE, description="rad")
 
 
 class LoopFormation(_Periodic):
     kind: Literal["loop"] = "loop"
-    center: Vec3 = Field((0.0, 0.0, -10.0), description="m; the loop is in the x-z plane")
+    center: Position3 = Field((0.0, 0.0, -10.0), description="m; the loop is in the x-z plane")
     angular_velocity: float = Field(
-        2.0, description="Omega, rad/s; radius Omega^2 > g keeps the thrust positive at the top"
+        2.0,
+        ge=-MAX_FRAME_RATE,
+        le=MAX_FRAME_RATE,
+        description="Omega, rad/s, |Omega| <= 100; radius Omega^2 > g keeps the thrust positive "
+        "at the top",
     )
-    phase: float = Field(0.0, description="rad; 0 starts at the bottom")
+    phase: float = Field(
+        0.0, ge=-MAX_PHASE, le=MAX_PHASE, description="rad; 0 starts at the bottom"
+    )
 
 
 FormationSpec = Annotated[
@@ -230,13 +301,17 @@ class ControllerSpec(_Model):
     sigma_velocity: SigmaSpec | None = Field(None, description="sigma_v,i (beta term)")
     sigma_position_edge: SigmaSpec | None = Field(None, description="sigma_p,ij, all edges")
     sigma_velocity_edge: SigmaSpec | None = Field(None, description="sigma_v,ij, all edges")
-    K_omega: Vec3 | Mat3 = Field((1.0, 1.0, 1.0), description="K_omega, N m s, SPD (or diag)")
-    k: Vec3 = Field((0.9, 1.0, 1.1), description="(k1, k2, k3), N m, positive and distinct")
+    K_omega: Gain3 | GainMat3 = Field(
+        (1.0, 1.0, 1.0), description="K_omega, N m s, SPD (or diag), eigenvalues <= 1e4"
+    )
+    k: Gain3 = Field(
+        (0.9, 1.0, 1.1), description="(k1, k2, k3), N m, positive (<= 1e4) and distinct"
+    )
 
     @field_validator("K_omega")
     @classmethod
     def _k_omega(cls, v: object) -> object:
-        _matrix(v, "K_omega")
+        _k_omega_matrix(v)
         return v
 
     @field_validator("k")
@@ -250,17 +325,32 @@ class IntegratorSpec(_Model):
     method: Literal["rk4", "dop853"] = Field(
         "dop853", description="rk4: fixed-step Lie-group RK4 (RKMK4); dop853: adaptive"
     )
-    dt: float = Field(0.002, gt=0, le=0.1, description="rk4 step, s (reduced to divide output_dt)")
-    rtol: float = Field(1e-8, gt=0, lt=1, description="dop853 relative tolerance")
-    atol: float = Field(1e-10, gt=0, lt=1, description="dop853 absolute tolerance")
+    dt: float = Field(
+        0.002,
+        ge=1e-6,
+        le=0.1,
+        description="rk4 step, s, in [1e-6, 0.1] (reduced to divide output_dt)",
+    )
+    rtol: float = Field(
+        1e-8, ge=1e-13, le=0.1, description="dop853 relative tolerance, in [1e-13, 0.1]"
+    )
+    atol: float = Field(
+        1e-10, ge=1e-15, le=1.0, description="dop853 absolute tolerance, in [1e-15, 1]"
+    )
 
 
 class MetricsSpec(_Model):
     formation_tolerance: float = Field(
-        0.05, gt=0, description="m; 'formed' when max_ij |p_e,i - p_e,j| stays below it"
+        0.05,
+        gt=0,
+        le=MAX_DISTANCE,
+        description="m; 'formed' when max_ij |p_e,i - p_e,j| stays below it",
     )
     tracking_tolerance: float = Field(
-        0.05, gt=0, description="m; 'tracking' when max_i |p_e,i| stays below it"
+        0.05,
+        gt=0,
+        le=MAX_DISTANCE,
+        description="m; 'tracking' when max_i |p_e,i| stays below it",
     )
 
 
@@ -270,18 +360,24 @@ Edge = tuple[int, int]
 class Scenario(_Model):
     """A complete, validated description of one run."""
 
-    name: str = Field(..., min_length=1)
-    description: str | None = None
-    gravity: float = Field(9.81, gt=0, le=100, description="g, m/s^2 (NED: +g e3 is down)")
+    name: str = Field(..., min_length=1, max_length=200)
+    description: str | None = Field(None, max_length=20_000)
+    gravity: float = Field(9.81, ge=0.01, le=100, description="g, m/s^2 (NED: +g e3 is down)")
     uavs: list[Uav] = Field(..., min_length=1, max_length=20000)
-    position_edges: list[Edge] = Field(default_factory=list, description="a_ij = 1, 0-based")
+    position_edges: list[Edge] = Field(
+        default_factory=list, max_length=MAX_EDGES, description="a_ij = 1, 0-based indices"
+    )
     velocity_edges: list[Edge] | None = Field(
-        None, description="b_ij = 1, 0-based; null means the same as position_edges"
+        None,
+        max_length=MAX_EDGES,
+        description="b_ij = 1, 0-based indices; null means the same as position_edges",
     )
     formation: FormationSpec = LineFormation()
     controller: ControllerSpec = ControllerSpec()
     duration: float = Field(30.0, gt=0, le=1e5, description="s")
-    output_dt: float = Field(0.01, gt=0, description="sampling interval of the results, s")
+    output_dt: float = Field(
+        0.01, ge=1e-6, le=1e5, description="sampling interval of the results, s (>= 1e-6)"
+    )
     integrator: IntegratorSpec = IntegratorSpec()
     metrics: MetricsSpec = MetricsSpec()
 
@@ -293,8 +389,8 @@ class Scenario(_Model):
                 for node in (i, j):
                     if not 0 <= node < n:
                         raise ValueError(
-                            f"{field}[{idx}] = [{i}, {j}]: UAV {node} does not exist "
-                            f"(indices are 0-based, there are {n} UAVs)"
+                            f"{field}[{idx}] = [{i}, {j}]: index {node} does not exist "
+                            f"(indices are 0-based, there are {n} UAVs: 0 to {n - 1})"
                         )
                 if i == j:
                     raise ValueError(f"{field}[{idx}] = [{i}, {j}]: self-loop (i == j)")
@@ -327,7 +423,7 @@ class Scenario(_Model):
     def plant(self) -> Plant:
         return Plant(
             mass=np.array([u.mass for u in self.uavs], dtype=float),
-            inertia=np.array([_matrix(u.inertia, "inertia") for u in self.uavs]),
+            inertia=np.array([_inertia_matrix(u.inertia) for u in self.uavs]),
             gravity=self.gravity,
         )
 
@@ -347,7 +443,7 @@ class Scenario(_Model):
             sigma_v=_sigma_arrays([o.sigma_velocity or c.sigma_velocity or c.sigma for o in per]),
             sigma_pe=_sigma_arrays([pe] * len(gp.edges)),
             sigma_ve=_sigma_arrays([ve] * len(gv.edges)),
-            K_omega=np.array([_matrix(o.K_omega or c.K_omega, "K_omega") for o in per]),
+            K_omega=np.array([_k_omega_matrix(o.K_omega or c.K_omega) for o in per]),
             k=np.array([o.k or c.k for o in per], dtype=float),
             epsilon=np.zeros(self.n),
         )
@@ -378,18 +474,31 @@ class Scenario(_Model):
     # ---- files ---------------------------------------------------------------------------
     @classmethod
     def from_file(cls, path: str | Path) -> Scenario:
-        return cls.from_json(Path(path).read_text(), source=str(path))
+        """Read and validate a scenario file; every failure is a ScenarioError naming it."""
+        try:
+            data = files.read_json(path)
+        except files.InputFileError as exc:
+            raise ScenarioError(str(exc)) from exc
+        return cls.from_data(data, source=str(path))
 
     @classmethod
     def from_json(cls, text: str, source: str = "scenario") -> Scenario:
         try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ScenarioError(f"{source}: not valid JSON: {exc}") from exc
+            data = files.parse_json(text, source)
+        except files.InputFileError as exc:
+            raise ScenarioError(str(exc)) from exc
+        return cls.from_data(data, source=source)
+
+    @classmethod
+    def from_data(cls, data: object, source: str = "scenario") -> Scenario:
+        """Validate parsed JSON (or any plain data); ScenarioError names each bad field."""
         try:
             return cls.model_validate(data)
         except ValidationError as exc:
             raise ScenarioError(format_errors(exc, source)) from exc
+        except (ValueError, ArithmeticError, RecursionError) as exc:
+            # A check that overflows on a legal-looking number: still bad input, not a bug.
+            raise ScenarioError(f"{source}: invalid scenario: {exc}") from exc
 
     def to_json(self) -> str:
         return self.model_dump_json(indent=2, exclude_none=True)
@@ -399,12 +508,36 @@ class ScenarioError(ValueError):
     """A scenario that cannot be run; the message names each bad field and the reason."""
 
 
-def format_errors(exc: ValidationError, source: str = "scenario") -> str:
-    lines = [f"{source}: invalid scenario"]
-    for err in exc.errors():
-        loc = ".".join(str(p) for p in err["loc"] if not str(p).startswith("function-"))
+#: Error types that only say "this union branch has the wrong shape"; when another branch of the
+#: same field has a more specific error (a NaN, a bound), they are noise.
+_SHAPE_ERRORS = frozenset({"tuple_type", "list_type", "too_short", "too_long"})
+
+
+def _location(loc: tuple) -> tuple[str, str, str]:
+    """(field path, the path up to a union branch, a note naming the UAV): pydantic's branch
+    tags are dropped."""
+    raw = [str(p) for p in loc if not str(p).startswith("function-")]
+    branch = next((k for k, p in enumerate(raw) if p.startswith(("tuple[", "list["))), len(raw))
+    parts = [p for p in raw if not p.startswith(("tuple[", "list["))]
+    note = ""
+    if len(parts) >= 2 and parts[0] == "uavs" and parts[1].isdigit():
+        note = f" (UAV {int(parts[1]) + 1})"  # file indices are 0-based; people count from 1
+    return ".".join(parts), ".".join(raw[:branch]), note
+
+
+def format_errors(exc: ValidationError, source: str = "scenario", what: str = "scenario") -> str:
+    """One line per bad field: its path in the file and the reason."""
+    errors = [(err, *_location(err["loc"])) for err in exc.errors()]
+    specific = {key for err, _, key, _ in errors if err["type"] not in _SHAPE_ERRORS}
+    lines, seen = [f"{source}: invalid {what}"], set()
+    for err, loc, key, note in errors:
+        if err["type"] in _SHAPE_ERRORS and key in specific:
+            continue
         msg = err["msg"].removeprefix("Value error, ")
-        lines.append(f"  {loc or '(top level)'}: {msg}")
+        line = f"  {loc or '(top level)'}: {msg}{note}"
+        if line not in seen:
+            seen.add(line)
+            lines.append(line)
     return "\n".join(lines)
 
 
@@ -447,7 +580,7 @@ def _check_reference(s: Scenario) -> None:
         i = int(bad[0])
         thrust = per_mass[i] * s.uavs[i].mass
         raise ValueError(
-            f"formation: the reference thrust of UAV {i} drops to {thrust:.3g}"
+            f"formation: the reference thrust of UAV {i + 1} drops to {thrust:.3g}"
             f" N at t = {when[i]:.3g} s; Proposition 15 needs f_r,i bounded away from zero "
             f"(at least {REFERENCE_THRUST_FLOOR:.0%} of m g here)"
         )
@@ -461,5 +594,5 @@ def _check_reference(s: Scenario) -> None:
             else "the pinned direction becomes parallel to the thrust"
         )
         raise ValueError(
-            f"formation.heading: the reference attitude of UAV {i} is singular: {hint}"
+            f"formation.heading: the reference attitude of UAV {i + 1} is singular: {hint}"
         )

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,6 +14,7 @@ import numpy as np
 
 from . import backend, integrate, metrics
 from .closed_loop import DivergenceError, Evaluation, Model, check, evaluate
+from .errors import OutputTooLargeError, StepLimitError, UsageError
 from .guarantee import certify
 from .jets import Array
 from .scenario import Scenario
@@ -76,20 +76,16 @@ class Result:
         The file appears atomically: it is written to a temporary file next to ``path`` and
         renamed, so an interrupted save never leaves a half file.
         """
+        from . import files
+
         path = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=f".{path.name}.", suffix=".npz")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                _savez_compressed(
-                    fh,
-                    scenario=np.array(self.scenario.to_json()),
-                    metrics=np.array(json.dumps(self.metrics.to_dict())),
-                    **self.arrays(),
-                )
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with files.atomic_write(path, what="npz") as fh:
+            _savez_compressed(
+                fh,
+                scenario=np.array(self.scenario.to_json()),
+                metrics=np.array(json.dumps(self.metrics.to_dict())),
+                **self.arrays(),
+            )
         return path
 
 
@@ -140,8 +136,31 @@ class Recorder:
         return _result(scenario, self.arrays(), stats)
 
 
+def _check_finite(arrays: dict[str, Array]) -> None:
+    """A last guard: an overflow the divergence checks did not see is a divergence too, never a
+    result with NaN or infinity in it."""
+    t = arrays["t"]
+    for name, a in arrays.items():
+        if not np.isfinite(a).all():
+            bad = ~np.isfinite(a).reshape(len(t), -1)
+            row = int(np.argmax(bad.any(axis=1)))
+            uav = -1
+            if (
+                a.ndim >= 2
+                and a.shape[1] == arrays["position"].shape[1]
+                and name
+                not in (
+                    "formation_position",
+                    "formation_attitude",
+                )
+            ):
+                uav = int(np.argmax(~np.isfinite(a[row]).reshape(a.shape[1], -1).all(axis=1)))
+            raise DivergenceError(float(t[row]), uav, f"{name} is not finite (overflow)")
+
+
 def _result(scenario: Scenario, arrays: dict[str, Array], stats: dict[str, float] | None) -> Result:
     """A Result from arrays named as ARRAYS, with metrics computed over them."""
+    _check_finite(arrays)
     cert = certify(scenario)
     m = metrics.compute(
         arrays["t"],
@@ -154,17 +173,94 @@ def _result(scenario: Scenario, arrays: dict[str, Array], stats: dict[str, float
     return Result(scenario=scenario, metrics=m, stats=stats or {}, **arrays)
 
 
+#: Floats stored per sample: 49 per UAV (ARRAYS: 3 + 3 + 9 + 3 + 9 + 1 + 3 + 3 + 3 + 3 + 9)
+#: and 13 for t and the formation frame.
+FLOATS_PER_UAV_SAMPLE, FLOATS_PER_SAMPLE = 49, 13
+#: Default limits of one run; raise them with simulate(max_output_bytes=..., max_steps=...),
+#: the CLI's --max-output-gb / --max-steps, or FORMATION_PLAYGROUND_MAX_OUTPUT_GB.
+MAX_OUTPUT_BYTES = 2 * 2**30
+MAX_STEPS = 20_000_000
+
+
+def default_max_output_bytes() -> int:
+    text = os.environ.get("FORMATION_PLAYGROUND_MAX_OUTPUT_GB")
+    try:
+        value = float(text) if text else None
+    except ValueError:
+        value = None
+    return (
+        int(value * 2**30)
+        if value is not None and np.isfinite(value) and value > 0
+        else (MAX_OUTPUT_BYTES)
+    )
+
+
+def output_samples(scenario: Scenario, duration: float | None = None) -> int:
+    t_end = scenario.duration if duration is None else float(duration)
+    return int(np.ceil(t_end / scenario.output_dt - 1e-9)) + 1
+
+
+def output_bytes(scenario: Scenario, duration: float | None = None) -> int:
+    """Memory the result arrays of a run need, bytes (the metrics need about 1/20 more)."""
+    per_sample = scenario.n * FLOATS_PER_UAV_SAMPLE + FLOATS_PER_SAMPLE
+    return 8 * per_sample * output_samples(scenario, duration)
+
+
+def check_limits(
+    scenario: Scenario,
+    duration: float | None = None,
+    max_output_bytes: int | None = None,
+    max_steps: int | None = None,
+) -> None:
+    """Refuse, before running, a run whose results would exceed ``max_output_bytes`` or whose
+    fixed-step integration would exceed ``max_steps``; the message says what to change."""
+    limit = default_max_output_bytes() if max_output_bytes is None else int(max_output_bytes)
+    need = output_bytes(scenario, duration)
+    if need > limit:
+        t_end = scenario.duration if duration is None else float(duration)
+        per_sample = need / output_samples(scenario, duration)
+        suggest = t_end * per_sample / (0.8 * limit)
+        raise OutputTooLargeError(
+            f"the results would need {need / 2**30:.3g} GiB ({output_samples(scenario, duration)}"
+            f" samples of {scenario.n} UAVs), above the limit of {limit / 2**30:.3g} GiB: set "
+            f"output_dt to {suggest:.2g} s or more (now {scenario.output_dt:g} s), shorten the "
+            "duration, or raise the limit (--max-output-gb, or "
+            "FORMATION_PLAYGROUND_MAX_OUTPUT_GB)"
+        )
+    steps_limit = MAX_STEPS if max_steps is None else int(max_steps)
+    if scenario.integrator.method == "rk4":
+        t_end = scenario.duration if duration is None else float(duration)
+        steps = int(np.ceil(t_end / scenario.integrator.dt))
+        if steps > steps_limit:
+            raise StepLimitError(
+                f"method rk4 would take {steps:.3g} steps (duration {t_end:g} s / dt "
+                f"{scenario.integrator.dt:g} s), above the limit of {steps_limit:.3g}: raise "
+                "integrator.dt, shorten the duration, use method dop853, or raise the limit "
+                "(--max-steps)"
+            )
+
+
 def simulate(
     scenario: Scenario,
     duration: float | None = None,
     progress: Callable[[float, float], None] | None = None,
+    *,
+    max_output_bytes: int | None = None,
+    max_steps: int | None = None,
 ) -> Result:
     """Run ``scenario`` headless and return its Result.
 
     ``progress(t, t_end)`` is called as the run advances. A diverging run raises
     :class:`DivergenceError` (with the time and the UAV); it never returns non-finite arrays.
+    A run whose results would exceed ``max_output_bytes`` (default 2 GiB) raises
+    OutputTooLargeError before it starts; one that needs more than ``max_steps`` integrator
+    steps (default 2e7) raises StepLimitError (before it starts for rk4).
     """
     t_end = scenario.duration if duration is None else float(duration)
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise UsageError(f"duration must be a positive finite number, not {t_end}")
+    check_limits(scenario, t_end, max_output_bytes, max_steps)
+    steps_limit = MAX_STEPS if max_steps is None else int(max_steps)
     model = scenario.model()
     state = scenario.initial_state(model)
     count = round(t_end / scenario.output_dt)
@@ -175,12 +271,17 @@ def simulate(
     stats: dict[str, float] = {}
     spec = scenario.integrator
     if backend.fast():
-        return _simulate_kernel(scenario, model, state, times, t_end, progress)
+        return _simulate_kernel(scenario, model, state, times, t_end, progress, steps_limit)
     if spec.method == "dop853":
         st = integrate.Stats()
         report = None if progress is None else (lambda t: progress(t, t_end))
         for s, ev in integrate.adaptive(model, state, times, spec.rtol, spec.atol, report, st):
             rec.add(s, ev)
+            if st.steps > steps_limit:
+                raise StepLimitError(
+                    f"DOP853 took more than {steps_limit} steps by t = {s.t:.4g} s: loosen "
+                    "integrator.rtol/atol, use method rk4, or raise the limit (--max-steps)"
+                )
         stats = {"steps": st.steps, "evaluations": st.evaluations, "max_drift": st.max_drift}
     else:
         per_sample, dt, steps = _fixed_steps(scenario, times)
@@ -207,6 +308,7 @@ def _simulate_kernel(
     times: Array,
     t_end: float,
     progress: Callable[[float, float], None] | None,
+    max_steps: int,
 ) -> Result:
     """simulate() with the whole run compiled (numba backend); the same samples and checks."""
     from . import kernel_bridge
@@ -215,7 +317,7 @@ def _simulate_kernel(
     report = None if progress is None else (lambda t: progress(t, t_end))
     if spec.method == "dop853":
         rec, stats, error = kernel_bridge.run_adaptive(
-            model, state, times, spec.rtol, spec.atol, report
+            model, state, times, spec.rtol, spec.atol, report, max_steps
         )
         if error is not None:
             raise error

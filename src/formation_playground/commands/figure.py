@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .. import arguments
 from ..study import options
 
 NAME = "figure"
@@ -25,14 +26,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="paper: Fig. 1/2 and error curves; baseline: one random start, saturated vs linear σ",
     )
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the PNG files")
-    p.add_argument("--duration", type=float, metavar="T", help="override the duration, s")
-    p.add_argument("--output-dt", type=float, metavar="DT", help="override the sampling, s")
+    p.add_argument(
+        "--duration", type=arguments.positive, metavar="T", help="override the duration, s"
+    )
+    p.add_argument(
+        "--output-dt", type=arguments.positive, metavar="DT", help="override the sampling, s"
+    )
     g = p.add_argument_group("baseline")
     g.add_argument("--preset", default="paper-social", metavar="NAME", help="base scenario")
     g.add_argument("--seed", type=int, default=0, help="Monte Carlo seed of the start")
     g.add_argument("--sample", type=int, default=0, help="Monte Carlo sample index of the start")
-    g.add_argument("--position-radius", type=float, default=8.0, metavar="M")
-    g.add_argument("--velocity-radius", type=float, default=4.0, metavar="M/S")
+    g.add_argument("--position-radius", type=arguments.non_negative, default=8.0, metavar="M")
+    g.add_argument("--velocity-radius", type=arguments.non_negative, default=4.0, metavar="M/S")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .. import arguments
 from ..study import options
 
 NAME = "montecarlo"
@@ -17,12 +18,36 @@ def _range(text: str) -> list[str] | None:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     options.add_scenario(p, default_preset="paper-social")
-    p.add_argument("-n", "--samples", type=int, default=100, metavar="N", help="default 100")
-    p.add_argument("--seed", type=int, default=0, help="default 0; sample k is seeded (seed, k)")
-    p.add_argument("--position-radius", type=float, default=5.0, metavar="M", help="default 5")
-    p.add_argument("--velocity-radius", type=float, default=2.0, metavar="M/S", help="default 2")
     p.add_argument(
-        "--angular-velocity-radius", type=float, default=1.0, metavar="RAD/S", help="default 1"
+        "-n",
+        "--samples",
+        type=arguments.integer(1, 10_000_000),
+        default=100,
+        metavar="N",
+        help="default 100",
+    )
+    p.add_argument(
+        "--seed",
+        type=arguments.integer(0, 2**63),
+        default=0,
+        help="default 0; sample k is seeded (seed, k)",
+    )
+    p.add_argument(
+        "--position-radius", type=arguments.non_negative, default=5.0, metavar="M", help="default 5"
+    )
+    p.add_argument(
+        "--velocity-radius",
+        type=arguments.non_negative,
+        default=2.0,
+        metavar="M/S",
+        help="default 2",
+    )
+    p.add_argument(
+        "--angular-velocity-radius",
+        type=arguments.non_negative,
+        default=1.0,
+        metavar="RAD/S",
+        help="default 1",
     )
     p.add_argument(
         "--attitude",
@@ -39,8 +64,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         choices=["linear"],
         help="also fly every sample with every σ linear (same slope at zero): the contrast",
     )
-    p.add_argument("--duration", type=float, metavar="T", help="override the duration, s")
-    p.add_argument("--output-dt", type=float, metavar="DT", help="override the sampling, s")
+    p.add_argument(
+        "--duration", type=arguments.positive, metavar="T", help="override the duration, s"
+    )
+    p.add_argument(
+        "--output-dt", type=arguments.positive, metavar="DT", help="override the sampling, s"
+    )
     p.add_argument("--worst", type=int, default=5, metavar="K", help="worst cases to write")
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (resumable)")
     p.add_argument("--no-figures", action="store_true", help="no histogram PNG")

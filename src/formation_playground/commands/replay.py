@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .. import arguments
+
 NAME = "replay"
 HELP = "write a standalone HTML 3D replay of a headless run (an npz from 'run --out')"
 
@@ -13,7 +15,12 @@ HELP = "write a standalone HTML 3D replay of a headless run (an npz from 'run --
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("result", metavar="RESULT.npz", help="a run saved by 'run --out'")
     p.add_argument("--out", metavar="FILE.html", default="replay.html", help="output file")
-    p.add_argument("--fps", type=float, default=20.0, help="frames per simulated second")
+    p.add_argument(
+        "--fps",
+        type=arguments.finite(0.0, 120.0, open_lo=True),
+        default=20.0,
+        help="frames per simulated second",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -6,6 +6,8 @@ import argparse
 import sys
 import threading
 
+from .. import arguments
+
 NAME = "serve"
 HELP = "start the real-time playground in the browser (viser)"
 
@@ -17,10 +19,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     src.add_argument("file", nargs="?", metavar="FILE.json", help="start with a scenario file")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0: any free)")
+    p.add_argument(
+        "--port",
+        type=arguments.integer(0, 65535),
+        default=8080,
+        help="port (default 8080; 0: any free)",
+    )
     p.add_argument("--shared", action="store_true", help="one simulation for every tab")
     p.add_argument(
-        "--dt", type=float, default=0.02, help="fixed RK4 step of the live simulation, s"
+        "--dt",
+        type=arguments.finite(0.0, 0.1, open_lo=True),
+        default=0.02,
+        help="fixed RK4 step of the live simulation, s",
     )
 
 

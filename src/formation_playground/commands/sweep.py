@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .. import arguments
 from ..study import options
 
 NAME = "sweep"
@@ -23,8 +24,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--beta", metavar="LIST", help="set every β_i (separately from α)")
     g.add_argument("--topology", metavar="LIST", help="chain, ring, star, complete, none")
     g.add_argument("--sigma-bound", metavar="LIST", help="bound of every σ, m/s², or 'linear'")
-    g.add_argument("--duration", type=float, metavar="T", help="override the duration, s")
-    g.add_argument("--output-dt", type=float, metavar="DT", help="override the sampling, s")
+    g.add_argument(
+        "--duration", type=arguments.positive, metavar="T", help="override the duration, s"
+    )
+    g.add_argument(
+        "--output-dt", type=arguments.positive, metavar="DT", help="override the sampling, s"
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (resumable)")
     p.add_argument("--no-figures", action="store_true", help="write the table only")
     options.add_executor(p)

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 from importlib import resources
 
-from ..scenario import Scenario
+from ..scenario import Scenario, ScenarioError
 
 _PACKAGE = "formation_playground.presets"
+
+
+class UnknownPresetError(ScenarioError):
+    """A preset name that does not exist (bad input: the message lists the names)."""
 
 
 def names() -> list[str]:
@@ -20,7 +24,7 @@ def path(name: str) -> str:
 
 def text(name: str) -> str:
     if name not in names():
-        raise KeyError(f"no preset {name!r}; available: {', '.join(names())}")
+        raise UnknownPresetError(f"no preset {name!r}; available: {', '.join(names())}")
     return (resources.files(_PACKAGE) / f"{name}.json").read_text()
 
 

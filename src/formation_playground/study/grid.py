@@ -16,15 +16,14 @@ It also may override ``duration`` and ``output_dt`` of the scenario. Example (JS
 from __future__ import annotations
 
 import itertools
-import json
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from .. import files
 from ..graph import TOPOLOGIES
-from ..scenario import Scenario
-from ..scenario import format_errors as scenario_format_errors
+from ..scenario import Scenario, ScenarioError
 from . import variants
 
 #: A grid larger than this is almost certainly a typo (use several sweeps for more).
@@ -44,7 +43,7 @@ class GridError(ValueError):
 class Grid(BaseModel):
     """The axes of a sweep; every list non-empty and without repeats."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     scale: list[Scale] | None = Field(None, min_length=1, description="α_i, β_i multiplied by")
     alpha_beta: list[Gain] | None = Field(None, min_length=1, description="α_i = β_i = value")
@@ -55,7 +54,7 @@ class Grid(BaseModel):
         None, min_length=1, description="every σ bounded by value (m/s^2), or 'linear'"
     )
     duration: float | None = Field(None, gt=0, le=1e5, description="override, s")
-    output_dt: float | None = Field(None, gt=0, description="override, s")
+    output_dt: float | None = Field(None, ge=1e-6, le=1e5, description="override, s")
 
     @model_validator(mode="after")
     def _check(self) -> Grid:
@@ -114,9 +113,9 @@ class Grid(BaseModel):
     @classmethod
     def from_file(cls, path: str | Path) -> Grid:
         try:
-            data = json.loads(Path(path).read_text())
-        except json.JSONDecodeError as exc:
-            raise GridError(f"{path}: not valid JSON: {exc}") from exc
+            data = files.read_json(path)
+        except files.InputFileError as exc:
+            raise GridError(str(exc)) from exc
         return cls.parse(data, source=str(path))
 
 
@@ -152,5 +151,5 @@ def point_scenario(base: Scenario, grid: Grid, point: dict[str, Any]) -> Scenari
     label = ", ".join(f"{k}={v}" for k, v in point.items())
     try:
         return variants.derive(base, *edits, name=f"{base.name} [{label}]")
-    except ValidationError as exc:
-        raise GridError(f"grid point {label}: " + scenario_format_errors(exc, "scenario")) from exc
+    except ScenarioError as exc:
+        raise GridError(f"grid point {label}: {exc}") from exc

@@ -23,12 +23,12 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from ..scenario import Scenario
+from ..scenario import MAX_INERTIA, MAX_MASS, MIN_INERTIA, MIN_MASS, Scenario, ScenarioError
 from ..so3 import random_rotations
 from . import variants
 from .batch import BatchReport, Task, run_batch
@@ -50,26 +50,35 @@ class MonteCarloError(ValueError):
 
 
 Range = tuple[float, float]
+#: Bounds of the drawn masses and principal moments: those of the scenario files.
+_MASS = Field(ge=MIN_MASS, le=MAX_MASS)
+_INERTIA = Field(ge=MIN_INERTIA, le=MAX_INERTIA)
+MassRange = tuple[Annotated[float, _MASS], Annotated[float, _MASS]]
+InertiaRange = tuple[Annotated[float, _INERTIA], Annotated[float, _INERTIA]]
 
 
 class MonteCarloSpec(BaseModel):
     """How the random initial conditions are drawn."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     samples: int = Field(100, ge=1, le=10_000_000, description="N")
-    seed: int = Field(0, ge=0, description="base seed; sample k uses default_rng([seed, k])")
+    seed: int = Field(
+        0, ge=0, le=2**63, description="base seed; sample k uses default_rng([seed, k])"
+    )
     position_radius: float = Field(5.0, ge=0, le=1e4, description="m, ball around the reference")
     velocity_radius: float = Field(2.0, ge=0, le=1e3, description="m/s, ball around the reference")
     angular_velocity_radius: float = Field(1.0, ge=0, le=1e3, description="rad/s, ball")
     uniform_attitude: bool = Field(True, description="R(0) uniform on SO(3); false: reference")
-    mass: Range | None = Field((0.5, 2.0), description="kg, uniform; null keeps the scenario's")
-    inertia: Range | None = Field(
+    mass: MassRange | None = Field(
+        (0.5, 2.0), description="kg, uniform in [1e-3, 1e4]; null keeps the scenario's"
+    )
+    inertia: InertiaRange | None = Field(
         (0.5, 2.0), description="kg m^2, each principal moment uniform; null keeps the scenario's"
     )
     baseline: bool = Field(False, description="also run every sample with a linear σ")
     duration: float | None = Field(None, gt=0, le=1e5, description="override, s")
-    output_dt: float | None = Field(None, gt=0, description="override, s")
+    output_dt: float | None = Field(None, ge=1e-6, le=1e5, description="override, s")
 
     @model_validator(mode="after")
     def _ranges(self) -> MonteCarloSpec:
@@ -195,7 +204,14 @@ def montecarlo_sample(arg: tuple[str, str, int, Variant, float | None]) -> Row:
     base_json, spec_json, index, variant, timeout = arg
     base = Scenario.model_validate_json(base_json)
     spec = MonteCarloSpec.model_validate_json(spec_json)
-    scenario = sample_scenario(base, spec, index, variant)
+    try:
+        scenario = sample_scenario(base, spec, index, variant)
+    except ScenarioError as exc:  # this draw is not a valid scenario: recorded, the batch goes on
+        row = dict.fromkeys(COLUMNS)
+        row.update(status="failed", failure_reason=str(exc), index=index, variant=variant)
+        row.update(dict.fromkeys(("max_initial_tilt_deg", "max_position_offset")))
+        row["converged"] = False
+        return row
     row = simulate_row(scenario, timeout)
     row.update(sample_features(scenario), index=index, variant=variant)
     row["converged"] = converged(row)
@@ -279,13 +295,15 @@ def summarise(rows: list[Row], spec: MonteCarloSpec) -> dict[str, Any]:
         rs = [r for r in rows if r["variant"] == variant]
         ok = [r for r in rs if r["status"] == "ok"]
         stalled = [r for r in rs if r["status"] == "timeout"]
+        refused = [r for r in rs if r["status"] == "failed"]
         lost = [r for r in rs if r["thrust_positive"] is False]  # None: unknown (timed out)
         out["variants"][variant] = {
             "runs": len(rs),
             "converged": sum(1 for r in rs if r["converged"]),
             "converged_fraction": sum(1 for r in rs if r["converged"]) / len(rs),
-            "diverged": len(rs) - len(ok) - len(stalled),
+            "diverged": len(rs) - len(ok) - len(stalled) - len(refused),
             "timeout": len(stalled),
+            "failed": len(refused),
             "thrust_lost": len(lost),
             "settling_time": _quantiles([r["tracking_time"] for r in rs if r["converged"]]),
             "min_thrust": _quantiles([r["min_thrust"] for r in ok]),

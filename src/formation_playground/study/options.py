@@ -10,6 +10,8 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .. import arguments
+
 if TYPE_CHECKING:
     from ..scenario import Scenario
     from .executors import Executor
@@ -42,7 +44,7 @@ def add_timeout(p: argparse.ArgumentParser) -> None:
 
     p.add_argument(
         "--timeout",
-        type=float,
+        type=arguments.non_negative,
         default=DEFAULT_TIMEOUT,
         metavar="S",
         help=f"wall-time limit of one run, s (default {DEFAULT_TIMEOUT:g}; 0: none); a run that "
@@ -69,14 +71,24 @@ def executor(args: argparse.Namespace) -> Executor:
 
 def out_folder(path: str) -> Path | None:
     """The output folder (created if its parent exists); None and a message if impossible."""
+    from .. import files
+
     out = Path(path)
-    if out.exists() and not out.is_dir():
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
         print(f"error: --out: {out} exists and is not a folder", file=sys.stderr)
         return None
     if not out.parent.exists():
         print(f"error: --out: folder {out.parent} does not exist", file=sys.stderr)
         return None
-    out.mkdir(exist_ok=True)
+    try:
+        out.mkdir(exist_ok=True)
+        files.check_output(out / "points.jsonl", "--out")  # writable, before any run
+    except OSError as exc:
+        print(f"error: --out: cannot create {out}: {exc.strerror or exc}", file=sys.stderr)
+        return None
+    except files.OutputFileError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return None
     return out
 
 

@@ -2,7 +2,10 @@
 
 A run that diverges (``DivergenceError``: e.g. the desired thrust direction leaving f_d3 > 0
 with a linear σ) is a result, not a crash: its row has ``status = "diverged"`` with the time,
-the UAV and the reason, and empty metrics. So is a run that stalls (``status = "timeout"``).
+the UAV (``failure_uav`` and ``min_thrust_uav`` count from 1, as "UAV k" everywhere) and the
+reason, and empty metrics. A run refused before it starts (its results would not fit in memory,
+or it needs too many steps) has ``status = "failed"`` and the reason. So is a run that stalls
+(``status = "timeout"``).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..closed_loop import DivergenceError
+from ..errors import OutputTooLargeError, StepLimitError
 from ..guarantee import certify
 from ..scenario import Scenario
 from ..simulation import Result, simulate
@@ -100,11 +104,13 @@ def simulate_row(scenario: Scenario, timeout: float | None = DEFAULT_TIMEOUT) ->
         result = _call_with_timeout(lambda: simulate(scenario), timeout)
     except RunTimeoutError as exc:
         row.update(status="timeout", failure_reason=str(exc), timeout=timeout)
+    except (OutputTooLargeError, StepLimitError) as exc:  # refused: recorded, the batch goes on
+        row.update(status="failed", failure_reason=str(exc))
     except DivergenceError as exc:
         row.update(
             status="diverged",
             failure_time=float(exc.t),
-            failure_uav=int(exc.uav),
+            failure_uav=int(exc.uav) + 1 if exc.uav >= 0 else None,  # "UAV k", 1-based
             failure_reason=exc.reason,
             thrust_positive=False,
         )
@@ -117,7 +123,7 @@ def simulate_row(scenario: Scenario, timeout: float | None = DEFAULT_TIMEOUT) ->
             tracking_time=m.tracking_time,
             social=m.social,
             min_thrust=float(min_thrust.min()),
-            min_thrust_uav=int(min_thrust.argmin()),
+            min_thrust_uav=int(min_thrust.argmin()) + 1,  # 1-based
             thrust_positive=bool(min_thrust.min() > 0),
             max_error=float(max(m.max_error)),
             final_error=float(max(m.final_error)),

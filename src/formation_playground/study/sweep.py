@@ -111,9 +111,11 @@ def summary(rows: list[Row]) -> str:
     """A few lines for the terminal: counts of outcomes and the extremes of the trade-off."""
     ok = [r for r in rows if r["status"] == "ok"]
     stalled = [r for r in rows if r["status"] == "timeout"]
+    refused = [r for r in rows if r["status"] == "failed"]
     lines = [
         f"{len(rows)} points: {len(ok)} ran to the end, "
-        f"{len(rows) - len(ok) - len(stalled)} diverged, {len(stalled)} timed out"
+        f"{len(rows) - len(ok) - len(stalled) - len(refused)} diverged, {len(stalled)} timed out"
+        + (f", {len(refused)} failed (refused before running)" if refused else "")
     ]
     for r in rows:
         if r["status"] == "diverged":
@@ -121,7 +123,7 @@ def summary(rows: list[Row]) -> str:
                 f"  point {r['index']} ({_label(r)}): diverged at t = {r['failure_time']:.3f} s, "
                 f"UAV {r['failure_uav']}: {r['failure_reason']}"
             )
-        elif r["status"] == "timeout":
+        elif r["status"] in ("timeout", "failed"):
             lines.append(f"  point {r['index']} ({_label(r)}): {r['failure_reason']}")
     if ok:
         social = max(ok, key=lambda r: r["social"])

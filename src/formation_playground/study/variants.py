@@ -24,8 +24,8 @@ def derive(scenario: Scenario, *edits: Edit, name: str | None = None) -> Scenari
     for edit in edits:
         edit(data)
     if name is not None:
-        data["name"] = name
-    return Scenario.model_validate(data)
+        data["name"] = name[:200]
+    return Scenario.from_data(data, source=name or scenario.name)  # ScenarioError, clean
 
 
 def set_gains(

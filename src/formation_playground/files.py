@@ -1,0 +1,178 @@
+"""Reading input files and writing output files without tracebacks or half files.
+
+Input: ``read_json`` reads a bounded number of bytes, requires UTF-8 and refuses JSON that is
+nested too deeply or holds integers too long to convert; every failure is an InputFileError
+whose message names the file and the reason.
+
+Output: ``check_output`` refuses, before any work is done, a target that exists but is not a
+regular file (a device such as /dev/null, a FIFO, a symlink, a directory) or that cannot be
+written; ``atomic_write`` writes next to the target and renames, so a failure (a full disk, a
+read-only folder, Ctrl-C) leaves the old file or nothing, never a partial one. Files get the
+permissions a plain ``open()`` would give them under the user's umask (mkstemp's 0600 would
+not).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import BinaryIO
+
+#: Largest input file read, bytes (a scenario of 20 000 UAVs is about 10 MB).
+MAX_INPUT_BYTES = 64 * 1024 * 1024
+#: Deepest JSON nesting accepted: scenario files are at most ~6 levels deep.
+MAX_JSON_DEPTH = 64
+
+
+class InputFileError(ValueError):
+    """An input file that cannot be read as what it should be; the message says why."""
+
+
+class OutputFileError(ValueError):
+    """An output target that must not or cannot be written; the message says why."""
+
+
+def read_text(path: str | Path, limit: int = MAX_INPUT_BYTES) -> str:
+    """The file's text (UTF-8), at most ``limit`` bytes."""
+    path = Path(path)
+    try:
+        if path.is_dir():
+            raise InputFileError(f"{path}: is a directory, not a file")
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except InputFileError:
+        raise
+    except OSError as exc:
+        raise InputFileError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    if len(data) > limit:
+        raise InputFileError(f"{path}: larger than {limit / 2**20:.0f} MiB, refused")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputFileError(
+            f"{path}: not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})"
+        ) from exc
+
+
+def _depth(text: str) -> int:
+    """Deepest bracket nesting outside strings (a linear scan, no recursion)."""
+    depth = best = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            best = max(best, depth)
+        elif ch in "]}":
+            depth -= 1
+    return best
+
+
+def _no_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number JSON allows; write a finite number")
+
+
+def parse_json(text: str, source: str) -> object:
+    """JSON text as plain data; NaN and Infinity (which Python's json accepts) are refused."""
+    if _depth(text) > MAX_JSON_DEPTH:
+        raise InputFileError(f"{source}: JSON nested deeper than {MAX_JSON_DEPTH} levels, refused")
+    try:
+        return json.loads(text, parse_constant=_no_constant)
+    except json.JSONDecodeError as exc:
+        raise InputFileError(f"{source}: not valid JSON: {exc}") from exc
+    except (ValueError, RecursionError) as exc:  # NaN, a 100 000-digit integer
+        raise InputFileError(f"{source}: not valid JSON: {exc}") from exc
+
+
+def read_json(path: str | Path) -> object:
+    return parse_json(read_text(path), str(path))
+
+
+# ---- output ------------------------------------------------------------------------------------
+def check_output(path: str | Path, what: str = "--out") -> Path:
+    """Refuse a target that is not a regular file or cannot be written, before any work."""
+    path = Path(path)
+    parent = path.parent if str(path.parent) else Path(".")
+    try:
+        st = os.lstat(path)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise OutputFileError(f"{what}: {path}: {exc.strerror or exc}") from exc
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        kind = (
+            "a symbolic link" if stat.S_ISLNK(st.st_mode)
+            else "a directory" if stat.S_ISDIR(st.st_mode)
+            else "a FIFO" if stat.S_ISFIFO(st.st_mode)
+            else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
+            else "a socket" if stat.S_ISSOCK(st.st_mode)
+            else "not a regular file"
+        )  # fmt: skip
+        raise OutputFileError(
+            f"{what}: {path} exists and is {kind}; only a regular file is replaced. "
+            "Give a new file name."
+        )
+    if not parent.is_dir():
+        raise OutputFileError(f"{what}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputFileError(f"{what}: folder {parent} is not writable")
+    try:  # access() says yes to root on a read-only filesystem: try for real
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".probe")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputFileError(f"{what}: cannot write in {parent}: {exc.strerror or exc}") from exc
+    return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+@contextmanager
+def atomic_write(path: str | Path, what: str = "--out") -> Iterator[BinaryIO]:
+    """Open a temporary file next to ``path``; on success it replaces ``path`` (mode 0666 less
+    the umask), on any failure it is removed and an OSError becomes an OutputFileError."""
+    path = check_output(path, what)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            yield fh
+            fh.flush()
+            os.fchmod(fh.fileno(), 0o666 & ~_umask())
+        check_output(path, what)  # nothing special appeared there meanwhile
+        os.replace(tmp, path)
+    except BaseException as exc:
+        Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise OutputFileError(
+                f"{what}: writing {path} failed: {exc.strerror or exc}; nothing was written"
+            ) from exc
+        raise
+
+
+def write_bytes(path: str | Path, data: bytes, what: str = "--out") -> Path:
+    with atomic_write(path, what) as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def write_with(path: str | Path, writer: Callable[[BinaryIO], None], what: str = "--out") -> Path:
+    with atomic_write(path, what) as fh:
+        writer(fh)
+    return Path(path)
