@@ -8,6 +8,7 @@ core's pydantic models. Every function returns a new dict and leaves its input u
 from __future__ import annotations
 
 import copy
+import math
 from typing import Any
 
 from formation_playground.graph import TOPOLOGIES, topology
@@ -19,6 +20,17 @@ Edge = tuple[int, int]
 MAX_UAVS_WITH_EDGE_CHECKBOXES = 8
 #: UAV count range offered by the GUI.
 MIN_UAVS, MAX_UAVS = 1, 200
+
+
+def _finite(value: object, what: str) -> float:
+    """A GUI number as a float; a NaN, an infinity or a non-number is refused here, naming it
+    (the models refuse them too; this keeps a bad value out of the draft altogether)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"{what} = {value!r:.40}: not a number")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ValueError(f"{what} = {x}: not a finite number")
+    return x
 
 
 def _copy(draft: Draft) -> Draft:
@@ -95,17 +107,21 @@ def set_uav_field(draft: Draft, uav: int | None, field: str, value: float) -> Dr
     """Set ``alpha``, ``beta`` or ``mass`` of one UAV (``uav=None``: of every UAV)."""
     if field not in ("alpha", "beta", "mass"):
         raise ValueError(f"not a per-UAV field: {field!r}")
+    x = _finite(value, field)
     out = _copy(draft)
+    if uav is not None and not 0 <= uav < n_uavs(out):
+        raise ValueError(f"no UAV {uav + 1} (there are {n_uavs(out)})")
     targets = range(n_uavs(out)) if uav is None else [uav]
     for i in targets:
-        out["uavs"][i][field] = float(value)
+        out["uavs"][i][field] = x
     return out
 
 
 def set_k(draft: Draft, k: tuple[float, float, float]) -> Draft:
     """The attitude gains (k1, k2, k3) of (20) for every UAV (per-UAV overrides are cleared)."""
+    values = [_finite(x, f"k{j + 1}") for j, x in enumerate(k)]
     out = _copy(draft)
-    out["controller"]["k"] = [float(x) for x in k]
+    out["controller"]["k"] = values
     for u in out["uavs"]:
         if u.get("controller"):
             u["controller"]["k"] = None
@@ -114,8 +130,9 @@ def set_k(draft: Draft, k: tuple[float, float, float]) -> Draft:
 
 def set_k_omega(draft: Draft, value: float) -> Draft:
     """K_omega = value * I for every UAV (per-UAV overrides are cleared)."""
+    x = _finite(value, "K_omega")
     out = _copy(draft)
-    out["controller"]["K_omega"] = [float(value)] * 3
+    out["controller"]["K_omega"] = [x] * 3
     for u in out["uavs"]:
         if u.get("controller"):
             u["controller"]["K_omega"] = None
@@ -125,9 +142,13 @@ def set_k_omega(draft: Draft, value: float) -> Draft:
 def set_sigma(draft: Draft, kind: str, k0: float, kinf: float) -> Draft:
     """One sigma for every term of (14): bounded (k0, kinf) or linear (k0)."""
     if kind == "bounded":
-        sigma: dict[str, Any] = {"kind": "bounded", "k0": float(k0), "kinf": float(kinf)}
+        sigma: dict[str, Any] = {
+            "kind": "bounded",
+            "k0": _finite(k0, "sigma k0"),
+            "kinf": _finite(kinf, "sigma kinf"),
+        }
     elif kind == "linear":
-        sigma = {"kind": "linear", "k0": float(k0)}
+        sigma = {"kind": "linear", "k0": _finite(k0, "sigma k0")}
     else:
         raise ValueError(f"sigma kind must be 'bounded' or 'linear', not {kind!r}")
     out = _copy(draft)

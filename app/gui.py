@@ -17,7 +17,7 @@ import viser
 
 from formation_playground import Certificate, Scenario, load_preset, preset_names
 
-from . import edits, guarantee_panel
+from . import edits, guarantee_panel, inputs
 from .edits import Draft
 from .scene import ViewOptions
 from .session import SPEEDS, Session, Status
@@ -183,7 +183,11 @@ class ControlPanel:
             self.kick_button = gui.add_button("Kick")
             self.drag = gui.add_checkbox("Drag gizmo on selected UAV", False)
         self.kick_button.on_click(
-            self._guarded(lambda e: self.session.kick(self.selected_uav(), self.kick_vector.value))
+            self._guarded(
+                lambda e: self.session.kick(
+                    self.selected_uav(), inputs.kick_vector(self.kick_vector.value, KICK_LIMIT)
+                )
+            )
         )
         self.drag.on_update(self._guarded(lambda e: self.on_drag_toggle(e.target.value)))
 
@@ -215,7 +219,11 @@ class ControlPanel:
 
     # ---- helpers -------------------------------------------------------------------------
     def selected_uav(self) -> int:
-        return max(0, min(self.n - 1, int(self.selected.value) - 1))
+        try:
+            k = inputs.uav_index(self.selected.value, max(self.n, 1))
+        except inputs.InputRejectedError:  # never from the page (inputs.py refuses it first)
+            k = 0
+        return max(0, min(self.n - 1, k))
 
     def view_options(self) -> ViewOptions:
         return ViewOptions(

@@ -18,13 +18,18 @@ from websockets.sync.client import connect
 
 
 class ProtocolClient:
-    def __init__(self, url: str, timeout: float = 10.0) -> None:
+    def __init__(
+        self, url: str, timeout: float = 10.0, origin: str | None = None, **connect_options: Any
+    ) -> None:
+        """``origin``: the Origin header a browser would send (None: none, as a script)."""
         ws_url = url.replace("http://", "ws://")
         self.ws = connect(
             ws_url,
             subprotocols=[f"viser-v{viser.__version__}"],
             open_timeout=timeout,
             max_size=None,
+            origin=origin,  # type: ignore[arg-type]
+            **connect_options,
         )
         self.frames = 0
         self.bytes = 0

@@ -6,7 +6,6 @@ The scene is recorded with viser's scene serializer while a local, never-served 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -25,15 +24,11 @@ MAX_FRAMES = 2400
 
 
 def load_run(path: str | Path) -> tuple[Scenario, dict[str, np.ndarray]]:
-    """The scenario and arrays of an npz written by ``Result.save``."""
-    with np.load(path, allow_pickle=False) as npz:
-        if "scenario" not in npz.files or "position" not in npz.files:
-            raise ValueError(f"{path}: not a formation-playground result (no scenario/position)")
-        scenario = Scenario.model_validate(json.loads(str(npz["scenario"])))
-        arrays = {
-            name: np.asarray(npz[name]) for name in npz.files if name not in ("scenario", "metrics")
-        }
-    return scenario, arrays
+    """The scenario and arrays of an npz written by ``Result.save``, checked as untrusted
+    input (ResultFileError names the file and the reason; see result_file.py)."""
+    from formation_playground.result_file import read_result
+
+    return read_result(path)
 
 
 def frames(scenario: Scenario, arrays: dict[str, np.ndarray], fps: float = FPS) -> list[Snapshot]:

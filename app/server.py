@@ -8,7 +8,16 @@ import viser
 
 from formation_playground import Scenario, Simulation
 
-from .security import disable_share_url, exposure_warning
+from . import inputs
+from .security import (
+    WebSocketGuard,
+    check_bindable,
+    disable_share_url,
+    exposure_warning,
+    guarded_viser_server,
+    is_exposed,
+    new_token,
+)
 from .session import Session
 from .session_view import SessionView
 
@@ -32,13 +41,20 @@ class Playground:
         port: int = 8080,
         shared: bool = False,
         dt: float = 0.02,
+        require_token: bool | None = None,
     ) -> None:
+        """``require_token``: None means a random token exactly when ``host`` is not loopback;
+        False is ``serve --no-token``."""
         self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
         self.requested_port = port
+        inputs.install()  # every GUI value is checked on the server before it is applied
+        check_bindable(host, port)  # an address that cannot be bound fails now, not never
+        wants_token = is_exposed(host) if require_token is None else require_token
+        self.guard = WebSocketGuard(host, token=new_token() if wants_token else None)
         # A JIT backend compiles on the first step (tens of seconds): do it now, in the
         # background, so the URL is printed at once and tabs show the initial state meanwhile.
         threading.Thread(target=warm_up, args=(scenario, dt), daemon=True, name="warm-up").start()
-        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.server = guarded_viser_server(self.guard, host=host, port=port, verbose=False)
         self.port = self.server.get_port()
         self.share_refusal = disable_share_url(self.server)
         self.server.scene.set_up_direction("-z")
@@ -65,7 +81,9 @@ class Playground:
     @property
     def url(self) -> str:
         host = "localhost" if self.host in ("0.0.0.0", "::") else self.host
-        return f"http://{host}:{self.port}"
+        host = f"[{host}]" if ":" in host else host
+        token = f"/?token={self.guard.token}" if self.guard.token else ""
+        return f"http://{host}:{self.port}{token}"
 
     def messages(self) -> list[str]:
         """What the CLI prints at start: the URL, a moved port, an exposure warning."""
@@ -74,7 +92,7 @@ class Playground:
             out.append(
                 f"warning: port {self.requested_port} is taken; using port {self.port} instead"
             )
-        warning = exposure_warning(self.host)
+        warning = exposure_warning(self.host, self.guard.token is not None)
         if warning:
             out.append(warning)
         mode = "one shared simulation for every tab" if self.shared else "one simulation per tab"

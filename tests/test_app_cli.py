@@ -36,9 +36,23 @@ def serve(*args: str, until: tuple[str, ...], timeout: float = 90.0) -> str:
 
 def test_serve_prints_url_and_warns_when_exposed() -> None:
     out = serve("--preset", "paper-nonsocial", "--port", "0", "--host", "0.0.0.0",
-                until=("serving", "no authentication"))  # fmt: skip
+                until=("serving", "secret token"))  # fmt: skip
     assert "serving 'paper-nonsocial' at http://localhost:" in out
-    assert "no authentication" in out
+    assert "/?token=" in out and "secret token" in out
+
+
+def test_serve_no_token_is_an_explicit_choice_with_a_warning() -> None:
+    out = serve("--port", "0", "--host", "0.0.0.0", "--no-token",
+                until=("serving", "no authentication"))  # fmt: skip
+    assert "no authentication" in out and "--no-token" in out
+    assert "?token=" not in out
+
+
+def test_serve_fails_fast_on_an_address_it_cannot_bind() -> None:
+    start = time.monotonic()
+    out = serve("--port", "0", "--host", "192.0.2.1", until=("error",), timeout=60)
+    assert "error: cannot listen on 192.0.2.1" in out
+    assert time.monotonic() - start < 30  # it used to hang with no message
 
 
 def test_serve_rejects_a_bad_scenario_file(tmp_path) -> None:
@@ -50,4 +64,4 @@ def test_serve_rejects_a_bad_scenario_file(tmp_path) -> None:
 
 @pytest.mark.parametrize("dt", ["0", "1"])
 def test_serve_rejects_a_bad_dt(dt: str) -> None:
-    assert "--dt must be" in serve("--dt", dt, until=("error",))
+    assert "--dt" in serve("--dt", dt, until=("error",))

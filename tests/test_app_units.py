@@ -105,7 +105,8 @@ def test_plot_history_is_a_sliding_window() -> None:
 
 def test_exposure_warning() -> None:
     assert exposure_warning("127.0.0.1") is None
-    assert "no authentication" in (exposure_warning("0.0.0.0") or "")
+    assert "secret token" in (exposure_warning("0.0.0.0") or "")
+    assert "no authentication" in (exposure_warning("0.0.0.0", token=False) or "")
 
 
 def test_taken_port_is_reported() -> None:

@@ -421,12 +421,18 @@ class Simulation:
     def set_state(self, state: State) -> None:
         if state.n != self._model.n:
             raise ValueError(f"state has {state.n} UAVs, the scenario {self._model.n}")
+        for name in ("position", "velocity", "attitude", "angular_velocity"):
+            if not np.isfinite(getattr(state, name)).all():
+                raise ValueError(f"state.{name} is not finite")
         self._state, self._evaluation = state, None
 
     def kick(self, uav: int, displacement: Array) -> None:
         """Displace one UAV's position by ``displacement`` (m, inertial)."""
         if not 0 <= uav < self._model.n:
-            raise IndexError(f"no UAV {uav}")
+            raise IndexError(f"no UAV {uav + 1} (there are {self._model.n})")
+        d = np.asarray(displacement, dtype=float)
+        if d.shape != (3,) or not np.isfinite(d).all():
+            raise ValueError(f"a kick is three finite numbers (m), not {displacement!r:.60}")
         pos = self._state.position.copy()
-        pos[uav] += np.asarray(displacement, dtype=float)
+        pos[uav] += d
         self.set_state(self._state.replace(position=pos))

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 from .. import arguments
 
@@ -19,28 +17,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--fps",
         type=arguments.finite(0.0, 120.0, open_lo=True),
         default=20.0,
-        help="frames per simulated second",
+        help="frames per simulated second, in (0, 120]",
     )
 
 
 def run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    if not out.parent.exists():
-        print(f"error: --out: folder {out.parent} does not exist", file=sys.stderr)
-        return 2
-    if not 0 < args.fps <= 120:
-        print("error: --fps must be in (0, 120]", file=sys.stderr)
-        return 2
+    """A bad npz or --out raises (ResultFileError, OutputFileError): cli.main says why, exit 2;
+    the HTML is written atomically, so a failure leaves no file behind."""
+    from .. import files
+
+    out = files.check_output(args.out)
     from ..app.replay import load_run, replay_html
 
-    try:
-        scenario, arrays = load_run(args.result)
-    except (OSError, ValueError, KeyError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    scenario, arrays = load_run(args.result)
     html = replay_html(scenario, arrays, fps=args.fps)
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(html)
-    tmp.replace(out)
+    files.write_bytes(out, html.encode())
     print(f"wrote {out} ({len(html) / 1e6:.1f} MB, {scenario.name}, {len(arrays['t'])} samples)")
     return 0

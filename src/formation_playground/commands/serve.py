@@ -27,6 +27,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--shared", action="store_true", help="one simulation for every tab")
     p.add_argument(
+        "--no-token",
+        action="store_true",
+        help="with --host other than loopback, do not require the secret token in the URL "
+        "(anyone who can reach the address can then drive the playground)",
+    )
+    p.add_argument(
         "--dt",
         type=arguments.finite(0.0, 0.1, open_lo=True),
         default=0.02,
@@ -93,10 +99,11 @@ def run(args: argparse.Namespace) -> int:
     _numpy_until_compiled(scenario, args.dt)
     try:
         playground = Playground(
-            scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt
-        )
+            scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt,
+            require_token=False if args.no_token else None,
+        )  # fmt: skip
     except OSError as exc:
-        print(f"error: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     for line in playground.messages():
         stream = sys.stderr if line.startswith("warning") else sys.stdout

@@ -1,0 +1,169 @@
+"""Every value a browser sends for a GUI control, checked on the server before viser applies it.
+
+The browser is not trusted to keep a slider in its range (a crafted message set a mass of 1e4
+and a kick of 1e308) or to send the right type (*Selected UAV* = "abc"). ``check_update`` holds
+each incoming ``GuiUpdateMessage`` against the control's own declaration: only ``value`` may be
+sent; a number must be a finite real within the control's min/max; a vector has the control's
+length and per-element bounds; a dropdown or button-group value must be one of its options; a
+checkbox a bool; text is bounded in length. A refused update is not applied (the callbacks never
+run) and the tab is told why in a notification; the values that pass then go through the same
+pydantic models as scenario files (validation.py), which check what a range cannot (k distinct).
+
+``install()`` wraps viser's handler once per process, so every panel, present and future, is
+covered without touching the code that builds it.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any
+
+MAX_TEXT = 10_000
+
+
+class InputRejectedError(ValueError):
+    """A GUI value refused before it reached the session; the message says why."""
+
+
+def _label(state: Any) -> str:
+    return str(getattr(state.props, "label", None) or "control")
+
+
+def _number(value: Any, lo: Any, hi: Any, what: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise InputRejectedError(f"{what} = {value!r:.60}: not a number")
+    x = float(value)
+    if not math.isfinite(x):
+        raise InputRejectedError(f"{what} = {value!r}: not a finite number")
+    if lo is not None and x < float(lo):
+        raise InputRejectedError(f"{what} = {x:g} is below its minimum {float(lo):g}")
+    if hi is not None and x > float(hi):
+        raise InputRejectedError(f"{what} = {x:g} is above its maximum {float(hi):g}")
+    return x
+
+
+def check_update(state: Any, updates: dict[str, Any]) -> None:
+    """Raise InputRejectedError unless ``updates`` is a value this control could have sent."""
+    what = _label(state)
+    if set(updates) != {"value"}:
+        names = ", ".join(sorted(map(str, updates))) or "nothing"
+        raise InputRejectedError(
+            f"{what}: only its value can be changed from the page, not {names}"
+        )
+    value, current, props = updates["value"], state.value, state.props
+    options = getattr(props, "options", None)
+    if state.is_button and options is None:  # a plain button sends True
+        if value is not True:
+            raise InputRejectedError(f"{what}: a button click must be true, not {value!r:.60}")
+        return
+    if options is not None:
+        if not isinstance(value, str) or value not in tuple(options):
+            raise InputRejectedError(f"{what} = {value!r:.60} is not one of its options")
+        return
+    if isinstance(current, bool):
+        if not isinstance(value, bool):
+            raise InputRejectedError(f"{what} = {value!r:.60}: must be true or false")
+        return
+    if isinstance(current, numbers.Real):
+        _number(value, getattr(props, "min", None), getattr(props, "max", None), what)
+        return
+    if isinstance(current, tuple):
+        if not isinstance(value, list | tuple) or len(value) != len(current):
+            raise InputRejectedError(f"{what}: must be {len(current)} numbers")
+        lo = getattr(props, "min", None) or (None,) * len(current)
+        hi = getattr(props, "max", None) or (None,) * len(current)
+        for k, (x, a, b) in enumerate(zip(value, lo, hi, strict=True)):
+            _number(x, a, b, f"{what}[{k + 1}]")
+        return
+    if isinstance(current, str):
+        if not isinstance(value, str) or len(value) > MAX_TEXT:
+            raise InputRejectedError(f"{what}: must be text of at most {MAX_TEXT} characters")
+        return
+    raise InputRejectedError(f"{what}: this control takes no input from the page")
+
+
+def uav_index(value: Any, n: int) -> int:
+    """The 0-based index of a *Selected UAV* value ("1" .. "n"); InputRejectedError otherwise."""
+    try:
+        k = int(str(value))
+    except ValueError:
+        raise InputRejectedError(f"Selected UAV = {value!r:.40}: not a UAV number") from None
+    if not 1 <= k <= n:
+        raise InputRejectedError(f"Selected UAV = {k}: there are UAVs 1 to {n}")
+    return k - 1
+
+
+def kick_vector(value: Any, limit: float) -> tuple[float, float, float]:
+    """A kick displacement (m): three finite numbers, each within +-``limit``."""
+    if not isinstance(value, list | tuple) or len(value) != 3:
+        raise InputRejectedError("Kick: must be three numbers (m, NED)")
+    return tuple(_number(x, -limit, limit, f"Kick[{k + 1}]") for k, x in enumerate(value))  # type: ignore[return-value]
+
+
+def check_pose(position: Any, wxyz: Any) -> None:
+    """A drag-gizmo pose: a finite position within the scenario bound, a unit quaternion."""
+    from formation_playground.scenario import MAX_DISTANCE
+
+    if not isinstance(position, list | tuple) or len(position) != 3:
+        raise InputRejectedError("gizmo position: must be three numbers")
+    for k, x in enumerate(position):
+        _number(x, -MAX_DISTANCE, MAX_DISTANCE, f"gizmo position[{k + 1}]")
+    if not isinstance(wxyz, list | tuple) or len(wxyz) != 4:
+        raise InputRejectedError("gizmo orientation: must be four numbers")
+    q = [_number(x, -2.0, 2.0, f"gizmo orientation[{k + 1}]") for k, x in enumerate(wxyz)]
+    if not 0.5 < math.sqrt(sum(x * x for x in q)) < 2.0:
+        raise InputRejectedError("gizmo orientation: not a unit quaternion")
+
+
+_installed = False
+
+
+def install() -> None:
+    """Check every incoming GUI update of every viser GuiApi created from now on."""
+    global _installed
+    if _installed:
+        return
+    from viser import _gui_api
+
+    original = _gui_api.GuiApi._handle_gui_updates
+
+    async def checked(self: Any, client_id: Any, message: Any) -> None:
+        handle = self._gui_input_handle_from_uuid.get(message.uuid, None)
+        if handle is not None and not handle._impl.removed:
+            try:
+                check_update(handle._impl, dict(message.updates))
+            except InputRejectedError as exc:
+                _tell(self, client_id, str(exc))
+                return
+        await original(self, client_id, message)
+
+    _gui_api.GuiApi._handle_gui_updates = checked  # type: ignore[method-assign]
+
+    from viser import _scene_api
+
+    original_pose = _scene_api.SceneApi._handle_transform_controls_updates
+
+    async def checked_pose(self: Any, client_id: Any, message: Any) -> None:
+        try:
+            check_pose(message.position, message.wxyz)
+        except InputRejectedError as exc:
+            print(f"formation-playground: drag gizmo update refused: {exc}")
+            return
+        await original_pose(self, client_id, message)
+
+    _scene_api.SceneApi._handle_transform_controls_updates = checked_pose  # type: ignore[method-assign]
+    _installed = True
+
+
+def _tell(gui_api: Any, client_id: Any, text: str) -> None:
+    """Show the refusal in the tab that sent it (a notification), and keep its widget honest."""
+    client = gui_api._resolve_client(client_id)
+    if client is None:
+        return
+    try:
+        client.add_notification(
+            "Input refused", text, color="red", auto_close_seconds=8.0, with_close_button=True
+        )
+    except Exception as exc:  # the tab may be closing; the refusal itself already happened
+        print(f"formation-playground: could not show a refusal: {exc!r}")
