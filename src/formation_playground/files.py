@@ -81,16 +81,13 @@ def _depth(text: str) -> int:
     return best
 
 
-def _no_constant(name: str) -> float:
-    raise ValueError(f"{name} is not a number JSON allows; write a finite number")
-
-
 def parse_json(text: str, source: str) -> object:
-    """JSON text as plain data; NaN and Infinity (which Python's json accepts) are refused."""
+    """JSON text as plain data. NaN and Infinity (which Python's json accepts) are parsed, so
+    that validation refuses them naming the field ("Input should be a finite number")."""
     if _depth(text) > MAX_JSON_DEPTH:
         raise InputFileError(f"{source}: JSON nested deeper than {MAX_JSON_DEPTH} levels, refused")
     try:
-        return json.loads(text, parse_constant=_no_constant)
+        return json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputFileError(f"{source}: not valid JSON: {exc}") from exc
     except (ValueError, RecursionError) as exc:  # NaN, a 100 000-digit integer

@@ -240,7 +240,7 @@ def run_adaptive(
         code, index, t, uav, value = ks.dop853_run(
             p.ref, p.loop, ws, sol, tab, times, index, end, rtol, atol, rec, budget
         )
-        if code == ks.BUDGET:
+        if code in (ks.OK, ks.BUDGET):
             if max_steps is not None and sol.scalars[ks.STEPS] > max_steps:
                 error = StepLimitError(
                     f"DOP853 took more than {max_steps} steps and reached only t = {t:.4g} s of "
@@ -249,9 +249,10 @@ def run_adaptive(
                     "raise the limit (--max-steps)"
                 )
                 break
-            if progress is not None:
-                progress(float(sol.scalars[ks.T]))
-            continue
+            if code == ks.BUDGET:
+                if progress is not None:
+                    progress(float(sol.scalars[ks.T]))
+                continue
         if code:
             try:
                 raise_divergence(code, t, uav, value)

@@ -275,13 +275,18 @@ def simulate(
     if spec.method == "dop853":
         st = integrate.Stats()
         report = None if progress is None else (lambda t: progress(t, t_end))
-        for s, ev in integrate.adaptive(model, state, times, spec.rtol, spec.atol, report, st):
-            rec.add(s, ev)
+
+        def checked(t: float) -> None:  # called after every accepted step
             if st.steps > steps_limit:
                 raise StepLimitError(
-                    f"DOP853 took more than {steps_limit} steps by t = {s.t:.4g} s: loosen "
+                    f"DOP853 took more than {steps_limit} steps by t = {t:.4g} s: loosen "
                     "integrator.rtol/atol, use method rk4, or raise the limit (--max-steps)"
                 )
+            if report is not None:
+                report(t)
+
+        for s, ev in integrate.adaptive(model, state, times, spec.rtol, spec.atol, checked, st):
+            rec.add(s, ev)
         stats = {"steps": st.steps, "evaluations": st.evaluations, "max_drift": st.max_drift}
     else:
         per_sample, dt, steps = _fixed_steps(scenario, times)

@@ -340,8 +340,9 @@ def summary_text(stats: dict[str, Any]) -> str:
 
 def worst_rows(rows: list[Row], count: int) -> list[Row]:
     """The hardest design samples: failures first, then the slowest to settle, then the lowest
-    minimum thrust (where the saturation bound is tightest)."""
-    design = [r for r in rows if r["variant"] == "design"]
+    minimum thrust (where the saturation bound is tightest). Samples refused before running
+    (``failed``) are not hard cases and are left out."""
+    design = [r for r in rows if r["variant"] == "design" and r["status"] != "failed"]
 
     def badness(r: Row) -> tuple[float, float, float]:
         if r["status"] == "timeout":
@@ -368,7 +369,7 @@ def write_worst(
     scenario JSON files that ``run`` and ``serve`` replay."""
     folder.mkdir(exist_ok=True)
     chosen = [(r, "design") for r in worst_rows(rows, count)]
-    failures = [r for r in rows if r["variant"] == "linear" and r["status"] != "ok"]
+    failures = [r for r in rows if r["variant"] == "linear" and r["status"] not in ("ok", "failed")]
     failures.sort(key=lambda r: r["status"] != "timeout")  # stalled runs first: the rarest
     chosen += [(r, "linear") for r in failures[:count]]
     paths = []
