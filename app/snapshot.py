@@ -23,21 +23,18 @@ def attitude_error_angle(R_tilde: Array) -> Array:
 
 def formation_disagreement(p_e: Array) -> float:
     """max_ij |p_e,i - p_e,j|: zero exactly when the UAVs are in formation (whatever the
-    common offset from the references). O(n^2) only for small n; for large n the max pairwise
-    distance is bounded via the bounding box diagonal's exact pairwise max over a subsample."""
+    common offset from the references). All pairs for small n; for large n only the vertices of
+    the convex hull, O(n log n)."""
     n = len(p_e)
     if n < 2:
         return 0.0
     if n <= 300:
         d = p_e[:, None, :] - p_e[None, :, :]
         return float(np.sqrt((d * d).sum(-1)).max())
-    # Farthest point from the centroid, then farthest from that one: a 2-approximation is not
-    # honest, so do the exact max in chunks (still cheap at these sizes).
-    best = 0.0
-    for start in range(0, n, 256):
-        d = p_e[start : start + 256, None, :] - p_e[None, :, :]
-        best = max(best, float(np.sqrt((d * d).sum(-1)).max()))
-    return best
+    # exact: the diameter is between two vertices of the convex hull (metrics.diameter)
+    from formation_playground.metrics import diameter
+
+    return diameter(p_e)
 
 
 @dataclass(frozen=True)

@@ -36,3 +36,48 @@ def test_departure_and_social_measure():
     assert m.thrust_above_epsilon == [True, False]
     assert m.tracking_time == 1.0
     assert "never" not in m.table()
+
+
+# ---- the disagreement in O(n log n): the diameter of the convex hull (issue 9, item 11) ----
+def brute_force_diameter(x: np.ndarray) -> float:
+    """The definition, pair by pair (independent of the hull code)."""
+    return max(
+        (float(np.linalg.norm(x[i] - x[j])) for i, j in itertools.combinations(range(len(x)), 2)),
+        default=0.0,
+    )
+
+
+def point_sets(rng: np.random.Generator) -> list[np.ndarray]:
+    """Generic and degenerate sets: a ball, a sphere (every point on the hull), a plane, a line,
+    coincident points, duplicates, two points, huge and tiny scales."""
+    sets = []
+    for n in (2, 3, 4, 5, 9, 17, 40):
+        ball = rng.standard_normal((n, 3))
+        sets += [ball, ball / np.linalg.norm(ball, axis=1, keepdims=True)]
+        flat = ball.copy()
+        flat[:, 2] = 0.25
+        sets.append(flat @ np.linalg.qr(rng.standard_normal((3, 3)))[0])  # a tilted plane
+        sets.append(rng.standard_normal((n, 1)) * np.array([1.0, -2.0, 0.5]) + 3.0)  # a line
+        sets.append(np.repeat(ball[:1], n, axis=0))  # all in one point
+        sets.append(np.concatenate([ball, ball[: n // 2]]))  # duplicates
+        sets += [ball * 1e4, ball * 1e-6]
+    return sets
+
+
+def test_hull_diameter_equals_the_brute_force_on_small_sets() -> None:
+    from formation_playground.metrics import diameter
+
+    for x in point_sets(np.random.default_rng(3)):
+        assert np.isclose(diameter(x), brute_force_diameter(x), rtol=1e-12, atol=0), x.shape
+
+
+def test_disagreement_takes_the_hull_path_above_the_threshold() -> None:
+    rng = np.random.default_rng(4)
+    p = rng.standard_normal((6, 60, 3))
+    p[2, :, 2] = 0.0  # a flat sample among them
+    p[3] = 1.5  # a formed one: every UAV at the same offset
+    brute = [brute_force_diameter(x) for x in p]
+    assert np.allclose(disagreement(p), brute, rtol=1e-12, atol=0)  # default threshold: hull
+    assert np.allclose(disagreement(p[:, :8], brute_force_max_n=0),
+                       [brute_force_diameter(x) for x in p[:, :8]], rtol=1e-12, atol=0)  # fmt: skip
+    assert disagreement(p)[3] == 0.0

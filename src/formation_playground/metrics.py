@@ -76,7 +76,10 @@ def disagreement(p_e: Array, brute_force_max_n: int = BRUTE_FORCE_MAX_N) -> Arra
     its convex hull. For n > ``brute_force_max_n`` each sample builds the hull with qhull
     (scipy.spatial.ConvexHull, O(n log n)) and compares only the hull's vertices pairwise;
     a flat or collinear sample (where qhull has no 3-D hull) is reduced to its plane or line
-    first. Small n compare all pairs, O(T n^2) but vectorised.
+    first. Small n compare all pairs, O(T n^2) but vectorised. The pairwise step costs
+    O(h^2) for h hull vertices: h is small for a cloud of formation errors (about 50 of 20 000
+    Gaussian points) and n only in the worst case, every point on a sphere
+    (benchmarks/disagreement.py prints both).
     """
     t, n, _ = p_e.shape
     if n <= brute_force_max_n:
@@ -124,11 +127,11 @@ def diameter(points: Array) -> float:
     """max_ij |x_i - x_j| of (m, 3) points, exact: the hull's vertices compared pairwise."""
     v = points[_hull_vertices(np.asarray(points, dtype=float))]
     best = 0.0
-    block = 1024  # rows at a time: memory stays O(block * vertices)
+    block = max(1, 1_000_000 // len(v))  # rows at a time: about 24 MB of temporaries
     for start in range(0, len(v), block):
-        d = np.linalg.norm(v[start : start + block, None, :] - v[None, :, :], axis=-1)
-        best = max(best, float(d.max()))
-    return best
+        d = v[start : start + block, None, :] - v[None, :, :]
+        best = max(best, float(np.einsum("ijk,ijk->ij", d, d).max()))
+    return float(np.sqrt(best))
 
 
 def settling_time(t: Array, signal: Array, tolerance: float) -> float | None:
