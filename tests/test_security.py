@@ -1,0 +1,181 @@
+"""Issue 9, items 1, 4, 5 and 9 (serve): the WebSocket guard, tested with real WebSocket
+clients that set the Origin header as a browser does.
+
+- a foreign Origin gets HTTP 403 on the upgrade; the page's own origins are accepted;
+- off loopback a random token is required, on the page and on the WebSocket (URL or cookie);
+- an incoming message above the cap closes that connection (1009);
+- a client that stops reading is dropped, and its session is freed;
+- an address that cannot be bound fails at once.
+"""
+
+from __future__ import annotations
+
+import base64
+import os
+import socket
+import struct
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Iterator
+
+import msgspec.msgpack
+import pytest
+import viser
+from websockets.exceptions import ConnectionClosed, InvalidStatus
+from websockets.sync.client import connect
+
+import support
+from formation_playground import load_preset
+from formation_playground.app.protocol_client import ProtocolClient
+from formation_playground.app.security import MAX_MESSAGE_BYTES, WebSocketGuard
+from formation_playground.app.server import Playground
+
+SUBPROTOCOL = f"viser-v{viser.__version__}"
+
+
+@pytest.fixture
+def local() -> Iterator[Playground]:
+    pg = Playground(load_preset("paper-social"), port=0)
+    yield pg
+    pg.close()
+
+
+@pytest.fixture
+def exposed() -> Iterator[Playground]:
+    """Bound to every interface, as ``serve --host 0.0.0.0``: a token is required."""
+    pg = Playground(load_preset("paper-social"), host="0.0.0.0", port=0)
+    yield pg
+    pg.close()
+
+
+def ws_status(url: str, origin: str | None, **headers: str) -> int:
+    """101 if the upgrade was accepted, else the HTTP status the server answered."""
+    try:
+        with connect(url.replace("http://", "ws://"), subprotocols=[SUBPROTOCOL], origin=origin,
+                     additional_headers=headers or None, open_timeout=10):  # fmt: skip
+            return 101
+    except InvalidStatus as exc:
+        return exc.response.status_code
+
+
+def test_foreign_origins_are_refused_with_403(local: Playground) -> None:
+    port = local.port
+    assert ws_status(local.url, "http://evil.example") == 403
+    assert ws_status(local.url, f"http://evil.example:{port}") == 403
+    assert ws_status(local.url, "http://127.0.0.1:1") == 403  # another port is another site
+    assert ws_status(local.url, "null") == 403  # a sandboxed frame or a file:// page
+    for own in (f"http://127.0.0.1:{port}", f"http://localhost:{port}", f"http://[::1]:{port}"):
+        assert ws_status(local.url, own) == 101, own
+    assert ws_status(local.url, None) == 101  # not a browser: no page can be behind it
+    assert any("evil.example" in r for r in local.guard.refused)
+
+
+def test_a_foreign_page_gets_no_session(local: Playground) -> None:
+    with pytest.raises(InvalidStatus):
+        ProtocolClient(local.url, origin="http://evil.example")
+    time.sleep(0.5)
+    assert local.views == {}
+    client = ProtocolClient(local.url, origin=f"http://127.0.0.1:{local.port}")
+    support.wait_until(lambda: local.views, "a session for the page's own origin", 60)
+    client.close()
+
+
+def test_allowed_origins_follow_the_host_given() -> None:
+    guard = WebSocketGuard("10.1.2.3", port=8080)
+    assert guard.allowed_origins() == {
+        "http://127.0.0.1:8080", "http://localhost:8080", "http://[::1]:8080",
+        "http://10.1.2.3:8080",
+    }  # fmt: skip
+    assert "http://[fe80::1]:9" in WebSocketGuard("fe80::1", port=9).allowed_origins()
+
+
+def test_off_loopback_a_token_is_required_on_the_page_and_the_websocket(exposed) -> None:
+    pg = exposed
+    token = pg.guard.token
+    assert token and len(token) >= 32 and f"/?token={token}" in pg.url
+    bare = f"http://127.0.0.1:{pg.port}/"
+    origin = f"http://127.0.0.1:{pg.port}"
+    with pytest.raises(urllib.error.HTTPError) as info:
+        urllib.request.urlopen(bare, timeout=10)
+    assert info.value.code == 403 and b"token" in info.value.read()
+    with urllib.request.urlopen(f"{bare}?token={token}", timeout=10) as page:
+        assert page.status == 200
+        cookie = page.headers["Set-Cookie"]
+    assert f"={token}" in cookie and "HttpOnly" in cookie and "SameSite=Strict" in cookie
+    assert ws_status(bare, origin) == 403  # no token
+    assert ws_status(f"{bare}?token=wrong", origin) == 403
+    assert ws_status(f"{bare}?token={token}", origin) == 101
+    assert ws_status(bare, origin, Cookie=cookie.split(";")[0]) == 101  # what the page sends
+    assert ws_status(f"{bare}?token={token}", "http://evil.example") == 403  # Origin still holds
+
+
+def test_the_no_token_choice_is_explicit() -> None:
+    pg = Playground(load_preset("paper-social"), host="0.0.0.0", port=0, require_token=False)
+    try:
+        assert pg.guard.token is None and "?token" not in pg.url
+        assert any("--no-token" in line for line in pg.messages())
+        assert ws_status(f"http://127.0.0.1:{pg.port}/", f"http://127.0.0.1:{pg.port}") == 101
+    finally:
+        pg.close()
+
+
+def test_an_oversized_message_closes_that_connection(local: Playground) -> None:
+    assert MAX_MESSAGE_BYTES <= 2 * 2**20  # well below viser's 50 MB
+    url = local.url.replace("http://", "ws://")
+    with connect(url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
+        ws.send(b"\x00" * (MAX_MESSAGE_BYTES + 1))
+        with pytest.raises(ConnectionClosed) as info:
+            for _ in range(100_000):
+                ws.recv(timeout=30)
+    assert info.value.rcvd is not None and info.value.rcvd.code == 1009  # message too big
+    # the server is still there for everyone else
+    assert ws_status(local.url, f"http://127.0.0.1:{local.port}") == 101
+
+
+def _frame(payload: bytes) -> bytes:
+    """One masked binary WebSocket frame, as a client sends it (RFC 6455, 5.2)."""
+    mask = os.urandom(4)
+    n = len(payload)
+    head = bytes([0x82]) + (
+        bytes([0x80 | n]) if n < 126 else bytes([0x80 | 126]) + struct.pack("!H", n)
+    )
+    return head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+
+
+def test_a_client_that_stops_reading_is_dropped_and_its_session_freed(local) -> None:
+    local.guard.send_timeout = 1.0
+    sock = socket.socket()
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # fill up fast
+    sock.connect(("127.0.0.1", local.port))
+    key = base64.b64encode(os.urandom(16)).decode()
+    sock.sendall(
+        f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{local.port}\r\nUpgrade: websocket\r\n"
+        f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
+        f"Sec-WebSocket-Protocol: {SUBPROTOCOL}\r\n\r\n".encode()
+    )
+    response = b""
+    while b"\r\n\r\n" not in response:
+        response += sock.recv(1)
+    assert response.startswith(b"HTTP/1.1 101")
+    camera = {"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
+              "position": (-9.0, -7.0, -7.0), "fov": 1.0, "near": 0.01, "far": 1000.0,
+              "image_height": 600, "image_width": 800, "look_at": (0.0, 0.0, 0.0),
+              "up_direction": (0.0, 0.0, -1.0)}  # fmt: skip
+    sock.sendall(_frame(msgspec.msgpack.encode(camera)))
+    support.wait_until(lambda: local.views, "a session for the silent client", 60)
+    session = next(iter(local.views.values())).session
+    # it never reads again: the server's buffers fill, a send stalls, the client is dropped
+    support.wait_until(lambda: local.guard.dropped >= 1, "the slow reader dropped", 120)
+    support.wait_until(lambda: not local.views, "its session freed", 30)
+    support.wait_until(lambda: not session.alive, "its simulation stopped", 30)
+    sock.close()
+
+
+def test_an_unbindable_address_fails_at_once() -> None:
+    start = time.monotonic()
+    with pytest.raises(OSError, match=r"cannot listen on 192\.0\.2\.1"):
+        Playground(load_preset("paper-social"), host="192.0.2.1", port=0)
+    assert time.monotonic() - start < 10
+    with pytest.raises(OSError, match="cannot resolve"):
+        Playground(load_preset("paper-social"), host="no-such-host.invalid", port=0)
