@@ -17,9 +17,12 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections import deque
 from typing import Any
 
 MAX_TEXT = 10_000
+#: The latest refusals (for the log and for tests): what was refused and why.
+REFUSED: deque[str] = deque(maxlen=200)
 
 
 class InputRejectedError(ValueError):
@@ -134,6 +137,7 @@ def install() -> None:
             try:
                 check_update(handle._impl, dict(message.updates))
             except InputRejectedError as exc:
+                REFUSED.append(str(exc))
                 _tell(self, client_id, str(exc))
                 return
         await original(self, client_id, message)
@@ -148,7 +152,7 @@ def install() -> None:
         try:
             check_pose(message.position, message.wxyz)
         except InputRejectedError as exc:
-            print(f"formation-playground: drag gizmo update refused: {exc}")
+            REFUSED.append(str(exc))
             return
         await original_pose(self, client_id, message)
 
