@@ -36,7 +36,10 @@ def _label(state: Any) -> str:
 def _number(value: Any, lo: Any, hi: Any, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InputRejectedError(f"{what} = {value!r:.60}: not a number")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond any float
+        raise InputRejectedError(f"{what}: the number is too large") from None
     if not math.isfinite(x):
         raise InputRejectedError(f"{what} = {value!r}: not a finite number")
     if lo is not None and x < float(lo):
