@@ -151,3 +151,17 @@ def test_kernel_calls_are_sized_for_a_prompt_ctrl_c() -> None:
         assert steps * n <= max(kb.WORK_PER_CALL, n)
     work = kb.steps_per_call(5000, cost=3) * 5000 * 3  # a DOP853 step costs about 3 RK4 steps
     assert kb.WORK_PER_CALL - 3 * 5000 < work <= kb.WORK_PER_CALL
+
+
+def test_an_overflow_the_checks_missed_is_a_divergence_not_a_nan_result() -> None:
+    from formation_playground.closed_loop import DivergenceError
+    from formation_playground.simulation import _check_finite
+
+    result = simulate(support.scenario(duration=1.0, output_dt=0.1))
+    arrays = {k: v.copy() for k, v in result.arrays().items()}
+    _check_finite(arrays)  # a good run passes
+    arrays["torque"][7, 2, 1] = float("inf")
+    with pytest.raises(DivergenceError) as info:
+        _check_finite(arrays)
+    assert info.value.t == pytest.approx(0.7) and info.value.uav == 2
+    assert "UAV 3" in str(info.value) and "torque is not finite" in str(info.value)

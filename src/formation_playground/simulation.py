@@ -342,8 +342,8 @@ class Simulation:
     """
 
     def __init__(self, scenario: Scenario, dt: float = 0.002) -> None:
-        if dt <= 0:
-            raise ValueError("dt must be positive")
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive finite number, not {dt}")
         self.dt = dt
         self._scenario = scenario
         self._model = scenario.model()
