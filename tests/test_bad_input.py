@@ -202,9 +202,7 @@ def test_flags_refuse_non_finite_numbers(capsys) -> None:
     for argv in (["run", "--preset", "paper-social", "--duration", "nan"],
                  ["run", "--preset", "paper-social", "--duration", "inf"],
                  ["replay", "x.npz", "--fps", "nan"]):  # fmt: skip
-        with pytest.raises(SystemExit) as info:
-            main(argv)
-        assert info.value.code == 2
+        assert main(argv) == 2
         assert "finite number" in capsys.readouterr().err
 
 

@@ -81,3 +81,10 @@ def test_disagreement_takes_the_hull_path_above_the_threshold() -> None:
     assert np.allclose(disagreement(p[:, :8], brute_force_max_n=0),
                        [brute_force_diameter(x) for x in p[:, :8]], rtol=1e-12, atol=0)  # fmt: skip
     assert disagreement(p)[3] == 0.0
+
+
+def test_the_table_counts_uavs_from_one():
+    t = np.linspace(0, 1, 3)
+    m = compute(t, np.zeros((3, 4, 3)), np.full((3, 4), 9.8), np.full(4, 8.0), 0.1, 0.1)
+    rows = m.table().splitlines()[-4:]
+    assert [int(r.split()[0]) for r in rows] == [1, 2, 3, 4]
