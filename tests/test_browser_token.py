@@ -1,0 +1,57 @@
+"""Real-browser test of the token (issue 9, item 1): Debian's chromium opens the printed URL of
+a playground bound to every interface; the page's cookie carries the token to the WebSocket
+(viser's client builds the WebSocket URL without the query), so the tab gets its session; the
+same page without the token is refused and gets none."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+import support
+from formation_playground import load_preset
+from formation_playground.app.server import Playground
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+TIMEOUT = 90.0
+
+
+@pytest.mark.browser
+def test_the_token_url_works_in_a_real_browser_and_the_bare_url_does_not(tmp_path: Path) -> None:
+    if not Path(CHROMIUM).exists():
+        print(f"SKIP REASON: {CHROMIUM} not found (CI installs it with apt in .ci/run)")
+        pytest.skip(f"{CHROMIUM} not found; install Debian's chromium to run this test")
+    from playwright.sync_api import sync_playwright
+
+    pg = Playground(load_preset("paper-social"), host="0.0.0.0", port=0)
+    token = pg.guard.token
+    assert token
+    try:
+        with sync_playwright() as p:
+            ctx = p.chromium.launch_persistent_context(
+                str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,
+            )  # fmt: skip
+            ctx.set_default_timeout(TIMEOUT * 1000)
+            page = ctx.pages[0] if ctx.pages else ctx.new_page()
+            bare = f"http://127.0.0.1:{pg.port}/"
+            response = page.goto(bare)
+            assert response is not None and response.status == 403
+            assert "token" in page.content()
+            time.sleep(1.0)
+            assert pg.views == {}
+            response = page.goto(f"{bare}?token={token}")
+            assert response is not None and response.status == 200
+            page.get_by_role("button", name="Reset").wait_for()
+            view = support.wait_until(lambda: next(iter(pg.views.values()), None),
+                                      "a session for the tab with the token", TIMEOUT)  # fmt: skip
+            support.wait_until(lambda: view.session.status.t > 0.2, "the simulation", TIMEOUT)
+            assert not any("foreign origin" in r for r in pg.guard.refused)
+            ctx.close()
+    finally:
+        pg.close()
