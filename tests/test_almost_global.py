@@ -8,6 +8,8 @@ from formation_playground import certify, simulate
 from formation_playground.so3 import exp, random_rotations
 from support import scenario
 
+pytestmark = pytest.mark.slow  # long flights from random attitudes, on both backends
+
 N = 8
 
 

@@ -13,11 +13,15 @@ import threading
 import time
 from collections.abc import Callable
 
+import pytest
+
 import support
 from formation_playground import load_preset
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import Playground
 from formation_playground.app.session import Session
+
+pytestmark = pytest.mark.slow  # a minute of 20 live tabs: outside the fast tier
 
 TABS = 20
 DURATION = 60.0
