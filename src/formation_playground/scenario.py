@@ -3,7 +3,8 @@
 The field names are a public contract (issue 2): ``name``, ``description``, ``gravity``, ``uavs``
 (``mass``, ``inertia``, ``alpha``, ``beta``, ``shape``, ``initial``), ``position_edges``,
 ``velocity_edges``, ``formation``, ``controller`` (``sigma``, ``K_omega``, ``k``), ``duration``,
-``output_dt`` and ``integrator``. The same models validate the GUI, the CLI and JSON files.
+``output_dt``, ``integrator`` and (optional) ``expect``. The same models validate the GUI,
+the CLI and JSON files.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from . import backend, files
 from . import formation as fm
 from .closed_loop import Model
 from .controller import Gains, Sigma
+from .expect import Expectations
 from .graph import Graph
 from .reference import Heading, ReferenceModel
 from .saturation import coefficient
@@ -380,10 +382,15 @@ class Scenario(_Model):
     )
     integrator: IntegratorSpec = IntegratorSpec()
     metrics: MetricsSpec = MetricsSpec()
+    expect: Expectations | None = Field(
+        None, description="what the run must satisfy (the check command); null: nothing"
+    )
 
     @model_validator(mode="after")
     def _check(self) -> Scenario:
         n = len(self.uavs)
+        if self.expect is not None:
+            self.expect.check_indices(n)
         for field in ("position_edges", "velocity_edges"):
             for idx, (i, j) in enumerate(getattr(self, field) or []):
                 for node in (i, j):

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import TYPE_CHECKING
 
 from .. import arguments
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from ..simulation import Result
 
 NAME = "run"
 HELP = "run a scenario headless, print its metrics and optionally write an npz"
@@ -45,6 +51,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--method", choices=["rk4", "dop853"], help="override the integrator")
     p.add_argument("--out", metavar="FILE.npz", help="write every array and the scenario here")
+    p.add_argument(
+        "--json",
+        metavar="FILE",
+        help="write the run's summary and metrics as JSON here ('-': stdout, and the table goes "
+        "to stderr); schema in the README",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     add_limits(p)
 
@@ -59,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
     from ..simulation import check_limits, simulate
 
     out = files.check_output(args.out) if args.out else None
+    json_out = None if args.json in (None, "-") else files.check_output(args.json, "--json")
+    human = sys.stderr if args.json == "-" else sys.stdout
     scenario = load_preset(args.preset) if args.preset else Scenario.from_file(args.file)
     changes = {}
     if args.duration is not None:
@@ -75,10 +89,46 @@ def run(args: argparse.Namespace) -> int:
     result = simulate(scenario, progress=report, **limits(args))
     print(
         f"{scenario.name}: {scenario.n} UAVs, {scenario.duration:g} s, "
-        f"{scenario.integrator.method}, {result.stats}"
+        f"{scenario.integrator.method}, {result.stats}",
+        file=human,
     )
-    print(result.metrics.table())
+    print(result.metrics.table(), file=human)
     if out is not None:
         result.save(out)
-        print(f"wrote {out}")
+        print(f"wrote {out}", file=human)
+    if args.json is not None:
+        document = summary_json(result, out)
+        if json_out is None:
+            print(document)
+        else:
+            files.write_bytes(json_out, document.encode(), "--json")
+            print(f"wrote {json_out}", file=human)
     return 0
+
+
+#: The ``schema`` value of ``run --json`` (a new number whenever a field changes meaning).
+SUMMARY_SCHEMA = "formation-playground/run/1"
+
+
+def summary_json(result: Result, out: Path | None) -> str:
+    """The run's summary: what ran, how, its metrics, and its checks if it has an expect."""
+    import json
+
+    from ..expect import evaluate
+
+    scenario = result.scenario
+    document = {
+        "schema": SUMMARY_SCHEMA,
+        "scenario": scenario.name,
+        "n": scenario.n,
+        "duration": scenario.duration,
+        "method": scenario.integrator.method,
+        "samples": len(result.t),
+        "stats": result.stats,
+        "metrics": result.metrics.to_dict(),
+        "out": None if out is None else str(out),
+    }
+    if scenario.expect is not None:
+        checks = evaluate(scenario.expect, result.metrics)
+        document["checks"] = [c.to_dict() for c in checks]
+    return json.dumps(document, indent=2)
