@@ -30,7 +30,6 @@ def test_run_preset_prints_metrics_and_writes_npz(tmp_path):
     p = cli("run", "--preset", "paper-social", "--duration", "2", "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert "formation time" in p.stdout and "social measure" in p.stdout
-    assert "100.0%" in p.stderr  # progress reached the end
     data = np.load(out)
     for name in ARRAYS:
         assert name in data.files

@@ -1,47 +1,67 @@
-"""A dependency-free progress line on stderr for long headless runs."""
+"""The progress line of long headless runs, on stderr.
+
+Work that ends within ``delay`` (1 s) prints nothing. Longer work shows a tqdm bar on a terminal
+and, in logs and CI (not a terminal), one plain line per 10 %: tqdm redraws with carriage
+returns, which a log file would keep as one run-on line.
+"""
 
 from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from typing import TextIO
+
+from tqdm import tqdm
+
+#: Work that ends sooner than this (s) shows no progress at all.
+DELAY = 1.0
 
 
 class Progress:
-    """``Progress(total, label)(done)`` redraws a bar with the rate and the time left.
+    """``Progress(total, label)(done)`` reports ``done`` out of ``total`` (in ``unit``)."""
 
-    On a terminal it redraws in place (at most 10 times a second); elsewhere (logs, CI) it
-    prints a line every 10 %.
-    """
-
-    def __init__(self, total: float, label: str, unit: str = "s", stream: TextIO | None = None):
+    def __init__(
+        self,
+        total: float,
+        label: str,
+        unit: str = "s",
+        stream: TextIO | None = None,
+        delay: float = DELAY,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
         self.total, self.label, self.unit = float(total), label, unit
         self.stream = sys.stderr if stream is None else stream
-        self.tty = self.stream.isatty()
-        self.start = time.perf_counter()
-        self._last_draw = 0.0
+        self.delay, self.clock = delay, clock
+        self.start = clock()
         self._last_decile = -1
+        self._bar: tqdm | None = None
+        if self.stream.isatty():
+            self._bar = tqdm(
+                total=self.total, desc=label, unit=unit, file=self.stream, delay=delay,
+                dynamic_ncols=True, leave=True,
+                bar_format="{desc} {percentage:5.1f}%|{bar}| {n:.4g}/{total:.4g} {unit} "
+                "[{elapsed}<{remaining}]",
+            )  # fmt: skip
 
     def __call__(self, done: float) -> None:
-        now = time.perf_counter()
+        if self._bar is not None:
+            self._bar.update(min(done, self.total) - self._bar.n)
+            if done >= self.total:
+                self._bar.close()
+            return
+        elapsed = self.clock() - self.start
+        if elapsed < self.delay:
+            return
         frac = min(1.0, max(0.0, done / self.total)) if self.total > 0 else 1.0
-        if self.tty:
-            if now - self._last_draw < 0.1 and frac < 1.0:
-                return
-            self._last_draw = now
-            end = "\n" if frac >= 1.0 else ""
-            print("\r" + self._line(done, frac, now), end=end, file=self.stream, flush=True)
-        else:
-            decile = int(frac * 10)
-            if decile > self._last_decile:
-                self._last_decile = decile
-                print(self._line(done, frac, now), file=self.stream, flush=True)
+        decile = int(frac * 10)
+        if decile > self._last_decile:
+            self._last_decile = decile
+            print(self._line(done, frac, elapsed), file=self.stream, flush=True)
 
-    def _line(self, done: float, frac: float, now: float) -> str:
-        elapsed = now - self.start
-        eta = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
-        bar = "#" * int(frac * 30)
+    def _line(self, done: float, frac: float, elapsed: float) -> str:
+        left = elapsed * (1 - frac) / frac if frac > 0 else float("nan")
         return (
-            f"{self.label} [{bar:<30}] {frac:6.1%} {done:.4g}/{self.total:.4g} {self.unit}"
-            f"  elapsed {elapsed:5.1f} s  left {eta:5.1f} s"
+            f"{self.label}: {frac:6.1%} {done:.4g}/{self.total:.4g} {self.unit}"
+            f"  elapsed {elapsed:5.1f} s  left {left:5.1f} s"
         )
