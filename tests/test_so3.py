@@ -48,3 +48,11 @@ def test_random_rotations_are_haar_uniform():
     assert np.abs(r.mean(axis=0)).max() < 0.01
     # upside-down attitudes (body z pointing up) are drawn as often as right-way-up ones
     assert abs(np.mean(r[:, 2, 2] < 0) - 0.5) < 0.01
+
+
+@pytest.mark.parametrize("scale", [1e-9, 1e-5, 0.5, 2.0, np.pi - 1e-7, np.pi])
+def test_angle_of_a_rotation_is_the_length_of_its_axis_angle(scale):
+    axis = RNG.standard_normal((20, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    rotations = np.stack([expm(skew(scale * a)) for a in axis])  # scipy, not so3.exp
+    assert np.allclose(so3.angle(rotations), scale, rtol=1e-9, atol=1e-15)

@@ -8,7 +8,7 @@ import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 
@@ -19,6 +19,11 @@ from .guarantee import certify
 from .jets import Array
 from .scenario import Scenario
 from .state import State
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from .app.notebook import InlineReplay
 
 #: Arrays of a Result, in the order they are written; the names are a public contract.
 ARRAYS = (
@@ -69,6 +74,21 @@ class Result:
 
     def arrays(self) -> dict[str, Array]:
         return {name: getattr(self, name) for name in ARRAYS}
+
+    def plot(self) -> Figure:
+        """|p_e,i|, the formation disagreement, f_i with its Proposition 15 floors and the
+        attitude error angle of R~ over time, as a matplotlib Figure (a notebook shows it
+        inline; ``.savefig(path)`` writes it)."""
+        from .study.figures import displayable, run_figure
+
+        return displayable(run_figure(self))
+
+    def show(self, height: int = 520) -> InlineReplay:
+        """The interactive 3D replay of this run, inline in a notebook (no server needed); the
+        playground's scene draws it (``formation_playground.app.notebook``)."""
+        from .app.notebook import show
+
+        return show(self, height=height)
 
     def save(self, path: str | Path) -> Path:
         """Write an npz with every array, plus ``scenario`` and ``metrics`` as JSON strings.

@@ -44,6 +44,17 @@ def vee(m: Array) -> Array:
     )
 
 
+def angle(r: Array) -> Array:
+    """The rotation angle in [0, pi] of rotation matrices (..., 3, 3), in radians.
+
+    atan2(sin, cos) with sin = |vee(R)| and cos = (tr R - 1) / 2: exact to rounding at every
+    angle, where arccos((tr R - 1) / 2) alone loses half the digits near 0 and near pi.
+    """
+    cos = 0.5 * (np.trace(r, axis1=-2, axis2=-1) - 1.0)
+    sin = np.linalg.norm(vee(r), axis=-1)
+    return np.arctan2(sin, cos)
+
+
 def exp(theta: Array) -> Array:
     """exp(S(theta)) by Rodrigues' formula, with Taylor series for small angles."""
     theta = np.asarray(theta, dtype=float)

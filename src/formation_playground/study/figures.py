@@ -1,4 +1,5 @@
-"""The study figures, drawn with matplotlib's Agg backend (no display needed).
+"""The study figures, drawn with matplotlib's object API (no pyplot, no display, no global
+backend switch: importing this module in a notebook leaves its inline backend alone).
 
 Every function takes plain data (a Result, or table rows) and writes one PNG atomically.
 NED convention: z points down, so the figures plot altitude = -z ("up" is up on the page).
@@ -8,35 +9,31 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
-
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import ticker
 from matplotlib.figure import Figure
 
+from .. import so3
 from ..guarantee import certify
 from ..metrics import disagreement
-from ..simulation import Result
 from .store import Row, savefig_atomic
+
+if TYPE_CHECKING:
+    from ..simulation import Result
 
 DPI = 100
 
 
 def _colors(n: int) -> list[Any]:
-    cmap = plt.get_cmap("tab10")
+    cmap = matplotlib.colormaps["tab10"]
     return [cmap(i % 10) for i in range(n)]
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
-    try:
-        return savefig_atomic(fig, path, dpi=DPI, bbox_inches="tight")
-    finally:
-        plt.close(fig)
+    return savefig_atomic(fig, path, dpi=DPI, bbox_inches="tight")
 
 
 def trajectories(result: Result, title: str, path: str | Path) -> Path:
@@ -49,7 +46,7 @@ def trajectories(result: Result, title: str, path: str | Path) -> Path:
     offset = -result.p_e  # p_i - p_r,i in F; NED, so altitude offset is -offset_z
     n = pos.shape[1]
     colors = _colors(n)
-    fig = plt.figure(figsize=(16, 5.2))
+    fig = Figure(figsize=(16, 5.2))
     grid = fig.add_gridspec(1, 3, width_ratios=(1.5, 1, 1), wspace=0.25)
     ax3 = fig.add_subplot(grid[0], projection="3d")
     top, side = fig.add_subplot(grid[1]), fig.add_subplot(grid[2])
@@ -86,49 +83,92 @@ def error_curves(results: Mapping[str, Result], path: str | Path) -> Path:
     """Per run (a column each): |p_e,i| over time, the formation disagreement max_ij
     |p_e,i - p_e,j|, and the thrust f_i with the certified floor ε_i of Proposition 15."""
     runs = list(results.items())
-    fig, axes = plt.subplots(
-        3, len(runs), figsize=(5.5 * len(runs), 8.5), sharex="col", squeeze=False
-    )
+    fig = Figure(figsize=(5.5 * len(runs), 8.5))
+    axes = fig.subplots(3, len(runs), sharex="col", squeeze=False)
     for col, (title, r) in enumerate(runs):
-        n = r.p_e.shape[1]
-        colors = _colors(n)
-        err = np.linalg.norm(r.p_e, axis=-1)
-        ax = axes[0, col]
-        for i in range(n):
-            ax.plot(r.t, err[:, i], color=colors[i], lw=1.3, label=f"UAV {i + 1}")
-        ax.set_ylabel("‖p_e,i‖, m")
-        ax.set_title(title)
-        ax.legend(fontsize=7, ncol=2)
-        ax = axes[1, col]
-        ax.plot(r.t, disagreement(r.p_e), color="k", lw=1.3)
-        tol = r.scenario.metrics.formation_tolerance
-        ax.axhline(tol, color="gray", ls=":", lw=1, label=f"tolerance {tol:g} m")
-        if r.metrics.formation_time is not None:
-            ax.axvline(r.metrics.formation_time, color="tab:green", ls="--", lw=1, label="formed")
-        ax.set_yscale("log")
-        ax.set_ylabel("max_ij ‖p_e,i − p_e,j‖, m")
-        ax.legend(fontsize=7)
-        ax = axes[2, col]
-        for i in range(n):
-            ax.plot(r.t, r.thrust[:, i], color=colors[i], lw=1.1)
-        eps = certify(r.scenario).epsilon
-        for i in range(n):
-            if eps[i] > 0:
-                ax.axhline(eps[i], color=colors[i], ls="--", lw=0.8)
-        uncertified = int(np.sum(eps <= 0))
-        note = (
-            f"dashed: ε_i (Prop. 15); {uncertified} UAV(s) not certified"
-            if uncertified
-            else ("dashed: ε_i, the guaranteed floor (Prop. 15)")
-        )
-        ax.axhline(0, color="red", lw=0.8)
-        ax.set_ylabel("thrust f_i, N")
-        ax.set_xlabel("t, s")
-        ax.set_title(note, fontsize=8)
-        ax.set_ylim(bottom=min(0.0, float(r.thrust.min())) - 0.5)
-    for ax in axes.ravel():
-        ax.grid(alpha=0.3)
+        _run_curves(axes[:, col], title, r)
     return _save(fig, path)
+
+
+def run_figure(result: Result) -> Figure:
+    """One run, for a notebook (``Result.plot``): the three rows of :func:`error_curves`,
+    then the attitude error angle of R~ (19) per UAV."""
+    fig = Figure(figsize=(7.5, 10.5), layout="constrained")
+    axes = fig.subplots(4, 1, sharex=True)
+    _run_curves(axes[:3], result.scenario.name, result)
+    colors = _colors(result.p_e.shape[1])
+    angle = np.degrees(so3.angle(result.attitude_error))
+    for i in range(angle.shape[1]):
+        axes[3].plot(result.t, angle[:, i], color=colors[i], lw=1.1)
+    axes[3].set_ylabel("angle of R̃_i, deg")
+    axes[3].grid(alpha=0.3)
+    axes[2].set_xlabel("")
+    axes[3].set_xlabel("t, s")
+    return fig
+
+
+def displayable(fig: Figure) -> Figure:
+    """``fig``, after making sure a running notebook shows Figures returned from a cell.
+
+    The figures here are built without pyplot, so that they appear exactly once and never touch
+    the global backend; IPython shows such a Figure only once a formatter for it is registered,
+    which pyplot's inline backend does only after a pyplot figure was drawn.
+    """
+    import sys
+
+    ipython = sys.modules.get("IPython")
+    shell = ipython.get_ipython() if ipython is not None else None
+    if shell is not None:
+        png = shell.display_formatter.formatters["image/png"]
+        try:
+            png.lookup_by_type(Figure)
+        except KeyError:
+            from IPython.core.pylabtools import select_figure_formats
+
+            select_figure_formats(shell, {"png"})
+    return fig
+
+
+def _run_curves(axes: Sequence[Any], title: str, r: Result) -> None:
+    """|p_e,i|, the disagreement and the thrust with its floors, on three axes."""
+    n = r.p_e.shape[1]
+    colors = _colors(n)
+    err = np.linalg.norm(r.p_e, axis=-1)
+    ax = axes[0]
+    for i in range(n):
+        ax.plot(r.t, err[:, i], color=colors[i], lw=1.3, label=f"UAV {i + 1}")
+    ax.set_ylabel("‖p_e,i‖, m")
+    ax.set_title(title)
+    ax.legend(fontsize=7, ncol=2)
+    ax = axes[1]
+    ax.plot(r.t, disagreement(r.p_e), color="k", lw=1.3)
+    tol = r.scenario.metrics.formation_tolerance
+    ax.axhline(tol, color="gray", ls=":", lw=1, label=f"tolerance {tol:g} m")
+    if r.metrics.formation_time is not None:
+        ax.axvline(r.metrics.formation_time, color="tab:green", ls="--", lw=1, label="formed")
+    ax.set_yscale("log")
+    ax.set_ylabel("max_ij ‖p_e,i − p_e,j‖, m")
+    ax.legend(fontsize=7)
+    ax = axes[2]
+    for i in range(n):
+        ax.plot(r.t, r.thrust[:, i], color=colors[i], lw=1.1)
+    eps = certify(r.scenario).epsilon
+    for i in range(n):
+        if eps[i] > 0:
+            ax.axhline(eps[i], color=colors[i], ls="--", lw=0.8)
+    uncertified = int(np.sum(eps <= 0))
+    note = (
+        f"dashed: ε_i (Prop. 15); {uncertified} UAV(s) not certified"
+        if uncertified
+        else ("dashed: ε_i, the guaranteed floor (Prop. 15)")
+    )
+    ax.axhline(0, color="red", lw=0.8)
+    ax.set_ylabel("thrust f_i, N")
+    ax.set_xlabel("t, s")
+    ax.set_title(note, fontsize=8)
+    ax.set_ylim(bottom=min(0.0, float(r.thrust.min())) - 0.5)
+    for ax in axes:
+        ax.grid(alpha=0.3)
 
 
 # ---- sweep ----------------------------------------------------------------------------------
@@ -149,7 +189,8 @@ def _groups(rows: Sequence[Row]) -> dict[str, list[Row]]:
 def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
     """The trade-off curve: the social measure against the tracking time, one curve per
     topology and σ bound, each point labelled by its α (= β when scaled together)."""
-    fig, ax = plt.subplots(figsize=(7.5, 5))
+    fig = Figure(figsize=(7.5, 5))
+    ax = fig.subplots()
     failed = 0
     groups = _groups(rows)
 
@@ -194,7 +235,8 @@ def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
 def formation_time(rows: Sequence[Row], path: str | Path) -> Path:
     """The formation time against α and against β, one curve per topology and σ bound (and per
     value of the other gain, when the grid sets α and β separately)."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    fig = Figure(figsize=(11, 4.2))
+    axes = fig.subplots(1, 2, sharey=True)
     groups = _groups(rows)
     for ax, gain, other in zip(axes, ("alpha", "beta"), ("beta", "alpha"), strict=True):
         curves: dict[str, list[Row]] = {}
@@ -236,7 +278,8 @@ def montecarlo(rows: Sequence[Row], path: str | Path) -> Path:
     """Four panels: histograms of the settling time and of the minimum thrust (design and linear
     baseline); the settling time against how hard the start was (initial tilt, or the position
     offset when every start is upright); and when the linear baseline lost f_d3 > 0."""
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8.5))
+    fig = Figure(figsize=(12, 8.5))
+    axes = fig.subplots(2, 2)
     design = [r for r in rows if r["variant"] == "design"]
     linear = [r for r in rows if r["variant"] == "linear"]
     variants_ = ((design, "design", "tab:blue"), (linear, "linear σ", "tab:red"))
@@ -350,9 +393,8 @@ def baseline(traces: Sequence[Any], title: str, path: str | Path) -> Path:
     """One column per trace (``baseline.Trace``): thrust f_i, the vertical component f_d3 of the
     desired thrust direction, and |u_e,i| against the capacity f_r,i^min/m_i; a divergence is
     marked where the run stops."""
-    fig, axes = plt.subplots(
-        3, len(traces), figsize=(5.5 * len(traces), 8.5), sharex=True, squeeze=False
-    )
+    fig = Figure(figsize=(5.5 * len(traces), 8.5))
+    axes = fig.subplots(3, len(traces), sharex=True, squeeze=False)
     for col, tr in enumerate(traces):
         n = tr.thrust.shape[1]
         colors = _colors(n)

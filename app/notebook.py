@@ -1,0 +1,61 @@
+"""The 3D replay of a headless run, inline in a Jupyter notebook (``Result.show()``).
+
+The replay is the standalone HTML of ``replay.py`` (viser's client and the recorded scene in one
+file), shown in an ``<iframe srcdoc=...>``: it needs no server, no network and no widget
+extension, so it works in a plain ``jupyter lab`` and in an exported notebook alike. A 30 s run
+of five UAVs is about 1 MB of output.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import html
+import io
+from collections.abc import Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from formation_playground import files
+
+from .replay import FPS, replay_html
+
+if TYPE_CHECKING:
+    from formation_playground import Result
+
+
+class InlineReplay:
+    """A replay that a notebook displays inline (its ``_repr_html_``) or ``save`` writes."""
+
+    def __init__(self, page: str, height: int = 520) -> None:
+        self.page, self.height = page, height
+
+    def _repr_html_(self) -> str:
+        return (
+            f'<iframe srcdoc="{html.escape(self.page, quote=True)}" '
+            f'style="width: 100%; height: {self.height}px; border: 0" allowfullscreen></iframe>'
+        )
+
+    def save(self, path: str | Path) -> Path:
+        """The standalone page (as ``formation-playground replay`` writes it), atomically."""
+        return files.write_bytes(path, self.page.encode(), "replay")
+
+
+@contextlib.contextmanager
+def quiet_viser() -> Iterator[None]:
+    """Swallow the banner viser prints (with rich) when its recording server starts and stops:
+    in a notebook rich renders it as an output of its own, not on stdout."""
+    import rich
+    from rich.console import Console
+
+    previous = rich.get_console()
+    rich._console = Console(file=io.StringIO(), force_jupyter=False)
+    try:
+        yield
+    finally:
+        rich._console = previous
+
+
+def show(result: Result, height: int = 520, fps: float = FPS) -> InlineReplay:
+    with quiet_viser():
+        page = replay_html(result.scenario, result.arrays(), fps)
+    return InlineReplay(page, height)
