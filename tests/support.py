@@ -6,9 +6,11 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from scipy.linalg import expm
 
 from formation_playground import Scenario
-from formation_playground.closed_loop import Model, evaluate
+from formation_playground.closed_loop import evaluate
+from formation_playground.model import Model
 from formation_playground.state import State
 
 
@@ -56,6 +58,26 @@ def skew(a: np.ndarray) -> np.ndarray:
     """S(a) written out independently of the package's hat()."""
     x, y, z = a
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+
+
+def vee(m: np.ndarray) -> np.ndarray:
+    """The inverse of skew on the skew-symmetric part of m (..., 3, 3), written out here."""
+    return 0.5 * np.stack(
+        [m[..., 2, 1] - m[..., 1, 2], m[..., 0, 2] - m[..., 2, 0], m[..., 1, 0] - m[..., 0, 1]],
+        axis=-1,
+    )
+
+
+def rotation(theta: np.ndarray) -> np.ndarray:
+    """exp(S(theta)) by scipy's matrix exponential, for rows theta (..., 3)."""
+    theta = np.asarray(theta, dtype=float)
+    flat = theta.reshape(-1, 3)
+    return np.array([expm(skew(t)) for t in flat]).reshape(*theta.shape[:-1], 3, 3)
+
+
+def rows(f, *arrays: np.ndarray) -> np.ndarray:
+    """Apply a function of 3-vector tuples row by row: f(a[i], b[i], ...) for every i."""
+    return np.array([f(*(tuple(a[i]) for a in arrays)) for i in range(len(arrays[0]))])
 
 
 def wait_until(

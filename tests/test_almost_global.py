@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from formation_playground import certify, simulate
-from formation_playground.so3 import exp, random_rotations
+from formation_playground.so3 import random_rotations
+from support import rotation as exp
 from support import scenario
 
 N = 8
@@ -57,7 +58,7 @@ def fleet(seed):
 
 
 @pytest.mark.parametrize("seed", [11, 12, 13])
-def test_every_uav_converges_and_the_thrust_stays_above_epsilon(seed, backend):
+def test_every_uav_converges_and_the_thrust_stays_above_epsilon(seed):
     s = fleet(seed)
     init = np.array([u.initial.attitude for u in s.uavs])
     assert np.any(init[:, 2, 2] < -0.99)  # one starts practically upside down

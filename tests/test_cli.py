@@ -1,7 +1,6 @@
 """The CLI as a user runs it: a subprocess, exit codes, printed messages, files written."""
 
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -102,16 +101,14 @@ def test_presets_and_schema():
     assert "uavs" in schema["properties"]
 
 
-@pytest.mark.parametrize("backend_name", ["numpy", "numba"])
-def test_divergence_between_output_samples_is_caught_not_stalled(backend_name, tmp_path):
+def test_divergence_between_output_samples_is_caught_not_stalled(tmp_path):
     """A linear-sigma start that crosses f_d3 = 0 between two output samples (0.25 s apart):
     every accepted DOP853 step is checked, so the run stops with an error instead of creeping
     towards the singularity of (17b). The subprocess timeout turns a stall into a failure."""
-    env = {**os.environ, "FORMATION_PLAYGROUND_BACKEND": backend_name}
     p = subprocess.run(
         [sys.executable, "-m", "formation_playground.cli", "run", str(DATA / "linear-stall.json"),
          "--quiet"],
-        capture_output=True, text=True, timeout=300, env=env, cwd=tmp_path,
+        capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )  # fmt: skip
     assert p.returncode == 3, p.stderr
     assert "thrust direction left the half-space f_d3 > 0" in p.stderr

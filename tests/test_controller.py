@@ -4,11 +4,10 @@ import numpy as np
 import pytest
 
 from formation_playground import DivergenceError, Simulation, certify, load_preset, simulate
-from formation_playground.closed_loop import evaluate
-from formation_playground.controller import attitude_lyapunov
-from formation_playground.integrate import rkmk4_step
-from formation_playground.so3 import exp, random_rotations, vee
-from support import aligned, scenario, with_changes
+from formation_playground.closed_loop import evaluate, rkmk4_step
+from formation_playground.so3 import random_rotations
+from support import aligned, scenario, vee, with_changes
+from support import rotation as exp
 
 E = np.eye(3)
 
@@ -94,7 +93,7 @@ def aligned_scenario(s, twist=None):
     return with_changes(s, uavs=uavs)
 
 
-def test_attitude_error_stays_at_identity_from_an_aligned_start(backend):
+def test_attitude_error_stays_at_identity_from_an_aligned_start():
     """J omega~' = -K omega~ + sum k_j e_j x R~^T e_j holds exactly (Theorem 6), so from R~ = I,
     omega~ = 0 nothing can move R~, whatever the position errors do. Any error in omega_d or
     omega_d' (u_e', u_e'' through the graph, two hops) shows up as drift."""
@@ -151,9 +150,9 @@ def test_attitude_error_dynamics_hold_exactly_at_a_generic_state():
 
     def expected(c):
         rt = c.attitude_error
-        restoring = sum(model.gains.k[:, j, None] * np.cross(E[j], rt[:, j, :]) for j in range(3))
-        rhs = -np.einsum("nij,nj->ni", model.gains.K_omega, c.omega_error) + restoring
-        return np.linalg.solve(model.plant.inertia, rhs[..., None])[..., 0]
+        restoring = sum(model.k[:, j, None] * np.cross(E[j], rt[:, j, :]) for j in range(3))
+        rhs = -np.einsum("nij,nj->ni", model.K_omega, c.omega_error) + restoring
+        return np.linalg.solve(model.inertia, rhs[..., None])[..., 0]
 
     coarse, fine = _central_error(model, st, lambda c: c.omega_error, expected)
     assert fine < 1e-6 * np.abs(expected(evaluate(model, st).control)).max()
@@ -179,6 +178,13 @@ def test_omega_d_is_the_body_rate_of_R_d_along_the_closed_loop():
     assert fine < coarse / 50
 
 
+def attitude_lyapunov(c, model):
+    """V_i = sum_j k_ji (1 - e_j^T R~_i e_j) + 1/2 omega~_i^T J_i omega~_i (Theorem 6)."""
+    diag = np.diagonal(c.attitude_error, axis1=-2, axis2=-1)
+    w = c.omega_error
+    return np.sum(model.k * (1.0 - diag), -1) + 0.5 * np.einsum("ni,nij,nj->n", w, model.inertia, w)
+
+
 def test_attitude_lyapunov_function_never_increases():
     s = rich(duration=3.0)
     model = s.model()
@@ -192,7 +198,7 @@ def test_attitude_lyapunov_function_never_increases():
     values = []
     for _ in range(600):
         ev = sim.evaluation
-        values.append(attitude_lyapunov(ev.control, model.gains, model.plant))
+        values.append(attitude_lyapunov(ev.control, model))
         sim.step()
     v = np.array(values)
     assert np.all(np.diff(v, axis=0) <= 1e-9)
@@ -276,7 +282,7 @@ def hand_epsilon(s):
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_thrust_stays_above_epsilon_when_the_saturation_bound_holds(seed, backend):
+def test_thrust_stays_above_epsilon_when_the_saturation_bound_holds(seed):
     rng = np.random.default_rng(seed)
     n = 5
     kinf = 1.2
@@ -331,7 +337,7 @@ def test_paper_certificate_non_social_middle_uavs_not_certified():
     assert social.certified and social.summary() == "certified"
 
 
-def test_linear_sigma_with_a_big_offset_diverges_and_is_reported(backend):
+def test_linear_sigma_with_a_big_offset_diverges_and_is_reported():
     s = scenario(
         uavs=[
             {"shape": [0.0, 0.0, 0.0], "initial": {"position": [0.0, 0.0, -10.0]}},

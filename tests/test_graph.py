@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 
+from formation_playground.controller import add_edge_sums
 from formation_playground.graph import TOPOLOGIES, Graph, topology
-from formation_playground.saturation import coefficient, sigma_jet
+from formation_playground.model import Sigma
+from formation_playground.saturation import coefficient
 
 
 def dense_sum(n, edges, x, sig):
@@ -31,7 +33,8 @@ def test_edge_list_sum_matches_dense_double_sum_and_lemma_3(kind):
     def sig(e):
         return 2.0 * 0.5 * e / np.sqrt(0.25 + 4.0 * e @ e)
 
-    ours = g.accumulate(sigma_jet((g.differences(x),), k0, coefficient(k0, kinf))[0])
+    ours = np.zeros((n, 3))
+    add_edge_sums(0, x, x, x, g.edges.reshape(-1, 2), Sigma(k0, coefficient(k0, kinf)), ours)
     assert np.allclose(ours, dense_sum(n, edges, x, sig))
     # Lemma 3: sum_i sum_j a_ij sigma_ij(x_i - x_j) = 0 for symmetric a and sigma
     assert np.allclose(ours.sum(axis=0), 0.0, atol=1e-12)

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from formation_playground import simulate
-from formation_playground.closed_loop import evaluate
-from formation_playground.integrate import rkmk4_step
+from formation_playground.closed_loop import evaluate, rkmk4_step
 from formation_playground.so3 import orthogonality_error, random_rotations
 from support import scenario, with_changes
 
@@ -70,7 +69,7 @@ def test_rkmk4_converges_with_order_4():
 
 
 @pytest.mark.parametrize("preset_like", ["tumbling", "circle"])
-def test_rk4_and_dop853_agree(preset_like, backend):
+def test_rk4_and_dop853_agree(preset_like):
     if preset_like == "tumbling":
         s = with_changes(tumbling(), duration=2.0, output_dt=0.05)
     else:
@@ -108,11 +107,11 @@ def test_evaluation_is_consistent_with_dynamics_5():
     model = s.model()
     st = s.initial_state(model)
     ev = evaluate(model, st)
-    m = model.plant.mass[:, None]
+    m = model.mass[:, None]
     assert np.allclose(
         ev.rate.acceleration, [0, 0, 9.81] - ev.control.thrust[:, None] / m * st.attitude[:, :, 2]
     )
-    j = model.plant.inertia
+    j = model.inertia
     jw = np.einsum("nij,nj->ni", j, st.angular_velocity)
     lhs = np.einsum("nij,nj->ni", j, ev.rate.angular_acceleration)
     assert np.allclose(lhs, np.cross(jw, st.angular_velocity) + ev.control.torque)

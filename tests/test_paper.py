@@ -74,7 +74,7 @@ def aligned_variant(name: str, duration: float):
 
 
 @pytest.mark.parametrize(("name", "weight"), [("paper-nonsocial", 3.0), ("paper-social", 1 / 3)])
-def test_full_closed_loop_reproduces_the_independent_consensus_model(name, weight, backend):
+def test_full_closed_loop_reproduces_the_independent_consensus_model(name, weight):
     s = aligned_variant(name, duration=10.0)
     r = simulate(s)
     expected = consensus_model(weight, 10.0, 0.05)

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from formation_playground import load_preset, simulate
-from formation_playground.so3 import orthogonality_error, vee
-from support import scenario, with_changes
+from formation_playground.closed_loop import reference_at
+from formation_playground.so3 import orthogonality_error
+from support import scenario, vee, with_changes
 
 G = 9.81
 E3 = np.array([0.0, 0.0, 1.0])
@@ -56,13 +57,13 @@ def central(fun, t, h):
 @pytest.mark.parametrize("t", [0.0, 1.37])
 def test_reference_satisfies_6_with_exact_derivatives(name, t):
     s = make(FORMATIONS[name])
-    model = s.reference_model()
+    model = s.model()
     m = model.mass
-    ref = model.at(t)
+    ref = reference_at(model, t)[1]
     h = 1e-5
 
     def field(attr):
-        return lambda tt: getattr(model.at(tt), attr)
+        return lambda tt: getattr(reference_at(model, tt)[1], attr)
 
     assert np.allclose(ref.velocity, central(field("position"), t, h), atol=1e-7)
     assert np.allclose(ref.acceleration, central(field("velocity"), t, h), atol=1e-7)
@@ -83,40 +84,42 @@ def test_reference_satisfies_6_with_exact_derivatives(name, t):
 
 @pytest.mark.parametrize("name", FORMATIONS)
 def test_frame_derivatives_are_exact(name):
-    motion = make(FORMATIONS[name]).reference_model().motion
+    model = make(FORMATIONS[name]).model()
+
+    def frame(t):
+        return reference_at(model, t)[0]
+
     t, h = 0.9, 1e-5
-    f = motion.at(t)
+    f, plus, minus = frame(t), frame(t + h), frame(t - h)
     for k in range(4):
         assert np.allclose(
-            (motion.at(t + h).position[k] - motion.at(t - h).position[k]) / (2 * h),
+            (plus.position[k] - minus.position[k]) / (2 * h),
             f.position[k + 1],
             atol=1e-6 * max(1, np.abs(f.position[k + 1]).max()),
         )
         assert np.allclose(
-            (motion.at(t + h).rotation[k] - motion.at(t - h).rotation[k]) / (2 * h),
+            (plus.rotation[k] - minus.rotation[k]) / (2 * h),
             f.rotation[k + 1],
             atol=1e-6 * max(1, np.abs(f.rotation[k + 1]).max()),
         )
-    assert np.allclose(vee(f.rotation[0].T @ f.rotation[1]), f.omega)
-    w = (motion.at(t + h).omega - motion.at(t - h).omega) / (2 * h)
-    assert np.allclose(w, f.omega_dot, atol=1e-7)
+        assert np.allclose(f.rotation[0].T @ f.rotation[0], np.eye(3))
 
 
 def test_circle_turns_the_frame_and_loop_flies_inverted_with_positive_thrust():
-    circle = make(FORMATIONS["circle-pin"]).reference_model()
-    assert abs(circle.frame(0.0).omega[2]) == pytest.approx(0.7)
-    loop = load_preset("loop").reference_model()
+    circle = reference_at(make(FORMATIONS["circle-pin"]).model(), 0.0)[0]
+    assert abs(vee(circle.rotation[0].T @ circle.rotation[1])[2]) == pytest.approx(0.7)
+    loop = load_preset("loop").model()
     period = 2 * np.pi / 1.8
-    refs = [loop.at(t) for t in np.linspace(0, period, 200)]
+    refs = [reference_at(loop, t)[1] for t in np.linspace(0, period, 200)]
     # every UAV goes over the top: its body z axis (the thrust is along -z body) points up
     assert np.all(np.min([r.attitude[:, 2, 2] for r in refs], axis=0) < -0.99)
     assert np.all(np.min([r.thrust for r in refs], axis=0) > 0)
     # the frame itself is upside down there
-    assert loop.frame(period / 2).rotation[0][2, 2] == pytest.approx(-1.0)
+    assert reference_at(loop, period / 2)[0].rotation[0][2, 2] == pytest.approx(-1.0)
 
 
 @pytest.mark.parametrize("name", ["line-breathing", "circle-pin", "loop-pin-y"])
-def test_uav_started_on_its_reference_stays_on_it(name, backend):
+def test_uav_started_on_its_reference_stays_on_it(name):
     """With zero errors at t = 0, u_e = 0 and f = f_r, tau = tau_r: the reference is a solution
     of the closed loop (6) = (5), so the errors stay at integration-error level."""
     s = with_changes(

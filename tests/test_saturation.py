@@ -1,13 +1,22 @@
-"""sigma functions: values, bounds and exact time derivatives against finite differences."""
+"""sigma functions: values, bounds and exact time derivatives against finite differences; the
+jets of order 2 against Leibniz' rule written out."""
 
 import numpy as np
 import pytest
 
 from formation_playground import jets
-from formation_playground.saturation import bound, coefficient, potential, sigma_jet
+from formation_playground.model import Sigma
+from formation_playground.saturation import (
+    bound,
+    coefficient,
+    sigma,
+    sigma_acceleration,
+    sigma_rate,
+)
 
 K0 = np.array([1.0, 0.5, 3.0, 2.0])
 KINF = np.array([1.0, 2.0, 0.7, np.inf])  # the last one is the linear sigma
+C = coefficient(K0, KINF)
 
 
 def curve(t):
@@ -31,51 +40,54 @@ def reference_sigma(e):
     return out
 
 
+def ours(f, *jet):
+    """f applied row by row with each row's (k0, c)."""
+    return np.array([f(*(tuple(x[i]) for x in jet), K0[i], C[i]) for i in range(len(jet[0]))])
+
+
 def test_values_match_the_paper_formulas_and_bounds():
     e = np.random.default_rng(0).standard_normal((4, 3)) * 10
-    s = sigma_jet((e,), K0, coefficient(K0, KINF))[0]
+    s = ours(sigma, e)
     assert np.allclose(s, reference_sigma(e))
+    assert np.allclose(bound(Sigma(K0, C)), KINF)
     norms = np.linalg.norm(s, axis=1)
-    assert np.all(norms[:3] < bound(KINF)[:3])
-    big = sigma_jet((1e6 * e,), K0, coefficient(K0, KINF))[0]
+    assert np.all(norms[:3] < KINF[:3])
+    big = ours(sigma, 1e6 * e)
     assert np.allclose(np.linalg.norm(big[:3], axis=1), KINF[:3], rtol=1e-6)
 
 
 @pytest.mark.parametrize("t", [0.0, 0.7, 2.3])
 def test_time_derivatives_are_exact(t):
-    c = coefficient(K0, KINF)
-    s = sigma_jet(curve(t), K0, c)
     h = 1e-5
     plus = reference_sigma(curve(t + h)[0])
     minus = reference_sigma(curve(t - h)[0])
     mid = reference_sigma(curve(t)[0])
-    assert np.allclose(s[1], (plus - minus) / (2 * h), atol=1e-8)
-    assert np.allclose(s[2], (plus - 2 * mid + minus) / h**2, atol=1e-4)
+    assert np.allclose(ours(sigma_rate, *curve(t)[:2]), (plus - minus) / (2 * h), atol=1e-8)
+    assert np.allclose(
+        ours(sigma_acceleration, *curve(t)), (plus - 2 * mid + minus) / h**2, atol=1e-4
+    )
 
 
-def test_potential_gradient_is_sigma():
-    """V_sigma(e) = 1/2 int_0^{e^T e} s: its gradient is sigma(e) (section 2)."""
-    c = coefficient(K0, KINF)
-    e = np.random.default_rng(3).standard_normal((4, 3))
-    h = 1e-6
-    grad = np.empty_like(e)
-    for k in range(3):
-        d = np.zeros(3)
-        d[k] = h
-        grad[:, k] = (potential(e + d, K0, c) - potential(e - d, K0, c)) / (2 * h)
-    assert np.allclose(grad, reference_sigma(e), atol=1e-8)
-    assert np.all(potential(np.zeros((4, 3)), K0, c) == 0)
-
-
-def test_jet_products_follow_leibniz():
+def test_jets_follow_leibniz():
     t = 0.4
-    a = (np.array([np.sin(t)]), np.array([np.cos(t)]), np.array([-np.sin(t)]))
-    b = (np.array([t**3]), np.array([3 * t**2]), np.array([6 * t]))
-    p = jets.product(a, b, lambda x, y: x * y)
-    # d^2/dt^2 (t^3 sin t) = 6 t sin t + 6 t^2 cos t - t^3 sin t
-    assert np.isclose(p[2][0], 6 * t * np.sin(t) + 6 * t**2 * np.cos(t) - t**3 * np.sin(t))
-    v = (np.array([[1.0, 2.0, 2.0]]), np.array([[0.5, -1.0, 0.0]]), np.array([[0.1, 0.2, 0.3]]))
-    u, n = jets.normalize(v)
-    assert np.isclose(n[0][0], 3.0)
-    assert np.allclose(np.linalg.norm(u[0], axis=-1), 1.0)
-    assert np.allclose(np.sum(u[0] * u[1], -1), 0.0)  # d/dt |u|^2 = 0
+    a = (np.sin(t), 2 * t, 0.5), (np.cos(t), 2.0, 0.0), (-np.sin(t), 0.0, 0.0)
+    b = (t**3, 1.0, -t), (3 * t**2, 0.0, -1.0), (6 * t, 0.0, 0.0)
+    d0, d1, d2 = jets.dot_jet(*a, *b)
+    # d^2/dt^2 (t^3 sin t + 2 t - t/2) = 6 t sin t + 6 t^2 cos t - t^3 sin t
+    assert np.isclose(d0, t**3 * np.sin(t) + 2 * t - 0.5 * t)
+    assert np.isclose(d1, 3 * t**2 * np.sin(t) + t**3 * np.cos(t) + 2.0 - 0.5)
+    assert np.isclose(d2, 6 * t * np.sin(t) + 6 * t**2 * np.cos(t) - t**3 * np.sin(t))
+    v = (1.0, 2.0, 2.0), (0.5, -1.0, 0.0), (0.1, 0.2, 0.3)
+    u0, u1, _u2, n0, n1, _n2 = jets.normalize(*v)
+    assert np.isclose(n0, 3.0) and np.isclose(n1, (0.5 - 2.0) / 3.0)
+    assert np.isclose(np.linalg.norm(u0), 1.0)
+    assert np.isclose(np.dot(u0, u1), 0.0)  # d/dt |u|^2 = 0
+    c = jets.cross_jet(*a, *b)
+    h = 1e-5
+
+    def at(s):  # a(s), b(s) from their Taylor jets (exact for these polynomial parts)
+        return [np.array(x0) + s * np.array(x1) + 0.5 * s * s * np.array(x2) for x0, x1, x2 in
+                (a, b)]  # fmt: skip
+
+    fd = (np.cross(*at(h)) - np.cross(*at(-h))) / (2 * h)
+    assert np.allclose(c[1], fd, atol=1e-8)

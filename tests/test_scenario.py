@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from formation_playground import Scenario, ScenarioError, load_preset, preset_names
+from formation_playground.closed_loop import reference_at
 from formation_playground.guarantee import warnings_for
 from formation_playground.presets import path as preset_path
 from support import scenario
@@ -108,7 +109,7 @@ def test_defaults_and_missing_initial_mean_on_reference():
     assert s.integrator.method == "dop853"
     model = s.model()
     st = s.initial_state(model)
-    ref = model.reference.at(0.0)
+    _, ref = reference_at(model, 0.0)
     assert np.array_equal(st.position, ref.position)
     assert np.array_equal(st.attitude, ref.attitude)
     s2 = load(uavs=uav(1, initial={"position": [5, 5, 5], "velocity": None}))
@@ -125,7 +126,7 @@ def test_inertia_as_vector_or_matrix_and_overrides():
             controller={"K_omega": [5, 6, 7], "k": [1, 2, 3]},
         )
     )
-    p, g = s.plant(), s.gains()
+    p = g = s.model()
     assert np.array_equal(p.inertia[0], np.eye(3))
     assert np.array_equal(p.inertia[1], [[2, 0.1, 0], [0.1, 3, 0], [0, 0, 4]])
     assert np.array_equal(g.K_omega[1], np.diag([5, 6, 7]))
@@ -173,7 +174,7 @@ def test_heterogeneous_preset_really_is_heterogeneous():
     s = load_preset("heterogeneous")
     masses = {u.mass for u in s.uavs}
     assert len(masses) == s.n
-    inertia = s.plant().inertia
+    inertia = s.model().inertia
     assert (
         np.abs(inertia - np.diagonal(inertia, axis1=1, axis2=2)[:, :, None] * np.eye(3)).max() > 0
     )

@@ -7,7 +7,7 @@ from formation_playground import Simulation, load_preset, simulate
 from support import with_changes
 
 
-def test_stepping_matches_simulate_with_rk4(backend):
+def test_stepping_matches_simulate_with_rk4():
     s = with_changes(
         load_preset("paper-social"),
         duration=1.0,
@@ -32,9 +32,9 @@ def test_update_changes_parameters_live_and_keeps_the_state():
     sim.update(with_changes(s, uavs=uavs))
     assert sim.state is before
     assert not np.allclose(sim.evaluation.control.u_e, u_before)
-    assert sim.model.gains.alpha.tolist() == [3.0] * 5
+    assert sim.model.alpha.tolist() == [3.0] * 5
     sim.update(with_changes(s, position_edges=[[0, 1]]))
-    assert sim.model.gains.position_graph.edges.tolist() == [[0, 1]]
+    assert sim.model.position_edges.tolist() == [[0, 1]]
     assert sim.state is before
 
 

@@ -4,37 +4,49 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from formation_playground import so3
-from support import skew
+from formation_playground import so3, vec3
+from formation_playground.dop853 import project
+from support import rows, skew
 
 RNG = np.random.default_rng(0)
 
 
 def test_hat_is_cross_product_and_vee_inverts_it():
     a, b = RNG.standard_normal((2, 50, 3))
-    assert np.allclose(np.einsum("nij,nj->ni", so3.hat(a), b), np.cross(a, b))
-    assert np.allclose(so3.hat(a[0]), skew(a[0]))
-    assert np.allclose(so3.vee(so3.hat(a)), a)
-    assert np.allclose(so3.cross(a, b), np.cross(a, b))
+    assert np.allclose(rows(lambda x, y: vec3.mat_vec(vec3.hat(x), y), a, b), np.cross(a, b))
+    assert np.allclose(vec3.hat(tuple(a[0])), skew(a[0]))
+    assert np.allclose(rows(lambda x: vec3.vee(vec3.hat(x)), a), a)
+    assert np.allclose(rows(vec3.cross, a, b), np.cross(a, b))
+
+
+def test_matrix_helpers_match_numpy():
+    m, n = RNG.standard_normal((2, 3, 3))
+    v = RNG.standard_normal(3)
+    tm, tn, tv = tuple(map(tuple, m)), tuple(map(tuple, n)), tuple(v)
+    assert np.allclose(vec3.mat_mul(tm, tn), m @ n, atol=1e-15)
+    assert np.allclose(vec3.mat_t_vec(tm, tv), m.T @ v, atol=1e-15)
+    assert np.allclose(vec3.transpose(tm), m.T)
+    assert np.allclose(vec3.columns(*tm), m.T)
 
 
 @pytest.mark.parametrize("scale", [1e-9, 1e-5, 1e-3, 0.5, 3.0, np.pi - 1e-6])
 def test_exp_matches_matrix_exponential(scale):
     axis = RNG.standard_normal((20, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-    theta = scale * axis
-    ours = so3.exp(theta)
-    for t, r in zip(theta, ours, strict=True):
-        assert np.allclose(r, expm(skew(t)), atol=1e-14, rtol=0)
+    for t in scale * axis:
+        assert np.allclose(vec3.exp_so3(tuple(t)), expm(skew(t)), atol=1e-14, rtol=0)
 
 
-def test_project_returns_the_nearest_rotation():
+def test_project_returns_the_polar_factor():
+    """dop853.project against the SVD polar factor U V^T (the nearest rotation)."""
     r = so3.random_rotations(10, RNG)
     noisy = r + 1e-4 * RNG.standard_normal(r.shape)
-    p = so3.project(noisy)
+    u, _, vt = np.linalg.svd(noisy)
+    p = noisy.copy()
+    drift = project(p)
+    assert drift == pytest.approx(so3.orthogonality_error(noisy).max())
+    assert np.allclose(p, u @ vt, atol=1e-14)
     assert np.all(so3.orthogonality_error(p) < 1e-14)
-    assert np.all(np.linalg.det(p) > 0)
-    assert np.abs(p - r).max() < 1e-3
 
 
 def test_random_rotations_are_haar_uniform():

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from formation_playground import Scenario, load_preset
+from formation_playground.closed_loop import reference_at
 from formation_playground.study import variants
 from formation_playground.study.executors import LocalProcesses
 from formation_playground.study.montecarlo import (
@@ -66,7 +67,7 @@ def test_sample_scenario_uses_the_draw() -> None:
     spec = MonteCarloSpec.parse(SPEC)
     s = sample_scenario(base, spec, 1, "linear")
     d = draw(spec, 1, 5)
-    ref = base.reference_model().at(0.0)
+    ref = reference_at(base.model(), 0.0)[1]
     assert np.allclose(s.uavs[2].initial.attitude, d.attitude[2])
     assert np.allclose(s.uavs[2].initial.position, ref.position[2] + d.position_offset[2])
     assert s.uavs[2].mass == d.mass[2] and s.controller.sigma.kind == "linear"

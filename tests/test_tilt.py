@@ -3,7 +3,8 @@
 import numpy as np
 
 from formation_playground import tilt
-from formation_playground.so3 import orthogonality_error, vee
+from formation_playground.so3 import orthogonality_error
+from support import rows, vee
 
 
 def direction(t):
@@ -25,9 +26,17 @@ def jet(t, h=1e-4):
     return f[2], d1, d2
 
 
+def rotation(f):
+    return rows(tilt.rotation, f)
+
+
+def body_rate(f, df):
+    return rows(tilt.body_rate, f, df)
+
+
 def test_rotation_takes_e3_to_f_and_is_minimal_tilt():
     f = direction(0.3)
-    r = tilt.rotation(f)
+    r = rotation(f)
     assert np.all(orthogonality_error(r) < 1e-14)
     assert np.allclose(np.linalg.det(r), 1.0)
     assert np.allclose(r[:, :, 2], f)
@@ -40,14 +49,14 @@ def test_body_rate_18_matches_finite_difference_of_R_d():
     for t in (0.0, 0.8, 2.1):
         f, df, _ddf = jet(t)
         h = 1e-5
-        dr = (tilt.rotation(direction(t + h)) - tilt.rotation(direction(t - h))) / (2 * h)
-        fd_omega = vee(np.swapaxes(tilt.rotation(f), 1, 2) @ dr)
-        assert np.allclose(tilt.body_rate(f, df), fd_omega, atol=1e-8)
+        dr = (rotation(direction(t + h)) - rotation(direction(t - h))) / (2 * h)
+        fd_omega = vee(np.swapaxes(rotation(f), 1, 2) @ dr)
+        assert np.allclose(body_rate(f, df), fd_omega, atol=1e-8)
 
 
 def test_body_rate_derivative_matches_finite_difference_of_omega_d():
     for t in (0.2, 1.5):
         h = 1e-4
         plus, minus = jet(t + h), jet(t - h)
-        fd = (tilt.body_rate(*plus[:2]) - tilt.body_rate(*minus[:2])) / (2 * h)
-        assert np.allclose(tilt.body_rate_derivative(*jet(t)), fd, atol=1e-6)
+        fd = (body_rate(*plus[:2]) - body_rate(*minus[:2])) / (2 * h)
+        assert np.allclose(rows(tilt.body_rate_derivative, *jet(t)), fd, atol=1e-6)

@@ -1,52 +1,28 @@
-"""The closed loop: references (6), controller (14)-(20) and dynamics (5) at one state."""
+"""The closed loop from Python: evaluations, stepping and whole runs on the compiled maths.
+
+The maths (loop.py and the modules it calls) is compiled by numba on first use and cached on
+disk. Until then it can run as plain Python (compiler.plain_python): the same functions, the
+same operations, slower. :func:`compile_in_background` makes a process use the plain execution
+while a child process compiles and caches the maths, then load it: the playground moves at once
+after a fresh install. Everything else compiles on first use (once per machine).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import functools
+import subprocess
+import sys
+import threading
+from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from . import backend
-from .controller import Control, Gains, control
-from .dynamics import StateRate, rate
-from .formation import FrameJet
-from .reference import Reference, ReferenceModel
-from .state import Plant, State
-
-
-@dataclass(frozen=True)
-class Model:
-    """Everything that does not change along a run: the plant, the gains and the references."""
-
-    plant: Plant
-    gains: Gains
-    reference: ReferenceModel
-
-    @property
-    def n(self) -> int:
-        return len(self.plant.mass)
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    frame: FrameJet
-    reference: Reference
-    control: Control
-    rate: StateRate
-
-
-def evaluate(model: Model, state: State) -> Evaluation:
-    if backend.fast():
-        from . import kernel_bridge
-
-        return kernel_bridge.evaluate(model, state)
-    frame = model.reference.frame(state.t)
-    ref = model.reference.at(state.t, frame)
-    # Outside the controller's domain (f_d3 -> -1) the formulas produce inf/nan; check() turns
-    # that into a DivergenceError, so numpy's warnings would only be noise.
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ctrl = control(state, ref, frame, model.plant, model.gains)
-    return Evaluation(frame, ref, ctrl, rate(state, ctrl.thrust, ctrl.torque, model.plant))
+from . import dop853, dop853_tableau, loop, reference, rkmk4
+from .compiler import plain_python
+from .jets import Array
+from .model import Evaluation, Frame, Model, Recording, Reference, evaluation, recording
+from .state import State
 
 
 class DivergenceError(RuntimeError):
@@ -57,27 +33,240 @@ class DivergenceError(RuntimeError):
         super().__init__(f"run diverged at t = {t:.4f} s, UAV {uav}: {reason}")
 
 
-def check(state: State, ctrl: Control | None) -> None:
-    """Raise DivergenceError for a non-finite state or a thrust direction with f_d,3 <= 0.
+class Kernels(NamedTuple):
+    """The entry points into the maths, compiled or plain."""
 
-    Proposition 15's saturation bound keeps f_d,3 > 0; without it (a linear sigma, say) the
-    desired thrust can point upwards relative to the reference, where (17b) is no longer the
-    controller of the paper and soon singular.
-    """
-    bad = ~(
-        np.isfinite(state.position).all(-1)
-        & np.isfinite(state.velocity).all(-1)
-        & np.isfinite(state.attitude).all((-2, -1))
-        & np.isfinite(state.angular_velocity).all(-1)
+    evaluate_into: Callable[..., Any]
+    references: Callable[..., Any]
+    reference_extrema: Callable[..., Any]
+    rkmk4_step: Callable[..., Any]
+    rkmk4_advance: Callable[..., Any]
+    rkmk4_run: Callable[..., Any]
+    dop853_run: Callable[..., Any]
+
+
+COMPILED = Kernels(
+    loop.evaluate_into,
+    reference.references,
+    reference.reference_extrema,
+    rkmk4.step,
+    rkmk4.advance,
+    rkmk4.run,
+    dop853.run,
+)
+
+
+@functools.cache
+def plain() -> Kernels:
+    """The same entry points executed as plain Python (no compile)."""
+    from . import compiler
+
+    modules = [sys.modules[f"{__package__}.{name}"] for name in compiler.MODULES]
+    f = plain_python(modules)
+    return Kernels(
+        f["loop.evaluate_into"],
+        f["reference.references"],
+        f["reference.reference_extrema"],
+        f["rkmk4.step"],
+        f["rkmk4.advance"],
+        f["rkmk4.run"],
+        f["dop853.run"],
     )
-    if bad.any():
-        raise DivergenceError(state.t, int(np.argmax(bad)), "state is not finite")
-    if ctrl is None:
-        return
-    f3 = ctrl.thrust_direction[:, 2]
-    bad = ~np.isfinite(f3) | (f3 <= 0.0) | ~np.isfinite(ctrl.torque).all(-1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise DivergenceError(
-            state.t, i, f"thrust direction left the half-space f_d3 > 0 (f_d3 = {f3[i]:.3g})"
+
+
+_compiling: threading.Event | None = None  # set while compile_in_background waits
+
+
+def kernels() -> Kernels:
+    """The compiled entry points, or the plain ones while compile_in_background is running."""
+    waiting = _compiling
+    return plain() if waiting is not None and not waiting.is_set() else COMPILED
+
+
+def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
+    """Run on the plain-Python maths while a child process compiles the maths into numba's cache
+    (it uses another core and does not hold this process's GIL); then load the compiled code
+    from the cache (about a second) and use it. ``on_ready`` gets a one-line message."""
+    global _compiling
+    done = threading.Event()
+    _compiling = done
+    plain()  # built now, before any request needs it
+
+    def work() -> None:
+        child = subprocess.run(
+            [sys.executable, "-m", f"{__package__}.warm_up"], capture_output=True, text=True
         )
+        if child.returncode != 0:
+            message = (
+                f"warning: compiling the maths failed, staying on plain Python: {child.stderr}"
+            )
+        else:
+            warm_up()  # loads what the child compiled
+            message = "compiled maths ready"
+        done.set()
+        if on_ready is not None:
+            on_ready(message)
+
+    thread = threading.Thread(target=work, daemon=True, name="compile-maths")
+    thread.start()
+    return thread
+
+
+def warm_up() -> None:
+    """Call every entry point once on a small scenario (compiles them, or loads the cache)."""
+    from .presets import load_preset
+
+    scenario = load_preset("paper-social")
+    model = scenario.model()
+    state = scenario.initial_state(model)
+    evaluate(model, state)
+    step(model, state, 0.01, 2)
+    run_fixed(model, state, 0.01, 2, 1)
+    run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
+    rkmk4_step(model, state, 0.01)
+
+
+# ---- calls --------------------------------------------------------------------------------------
+def _arrays(s: State) -> tuple[Array, Array, Array, Array]:
+    """Fresh contiguous copies of the state arrays (the compiled code works in place)."""
+    return tuple(  # type: ignore[return-value]
+        np.array(a, dtype=float, order="C")
+        for a in (s.position, s.velocity, s.attitude, s.angular_velocity)
+    )
+
+
+def evaluate(model: Model, state: State) -> Evaluation:
+    """Every signal of the closed loop at ``state`` (fresh arrays)."""
+    out = evaluation(model.n)
+    with np.errstate(all="ignore"):  # outside the domain (f_d3 -> -1): inf/nan, checked later
+        kernels().evaluate_into(model, float(state.t), *_arrays(state), out)
+    return out
+
+
+def reference_at(model: Model, t: float) -> tuple[Frame, Reference]:
+    """The frame jet and every UAV's reference (6) at time t."""
+    ev = evaluation(model.n)
+    kernels().references(model, float(t), ev.frame, ev.reference)
+    return ev.frame, ev.reference
+
+
+def reference_extrema(model: Model, times: Array) -> tuple[Array, Array, Array]:
+    """Per UAV over ``times``: min f_r / m, its time, and the smallest heading clearance."""
+    ev, n = evaluation(model.n), model.n
+    best, when, clearance = np.empty(n), np.empty(n), np.empty(n)
+    times = np.ascontiguousarray(times, dtype=float)
+    kernels().reference_extrema(model, times, ev.frame, ev.reference, best, when, clearance)
+    return best, when, clearance
+
+
+def raise_divergence(code: int, t: float, uav: int, value: float) -> None:
+    """Turn a compiled run's return code into the exception it stands for."""
+    if code == loop.STATE_NOT_FINITE:
+        raise DivergenceError(t, uav, "state is not finite")
+    if code == loop.THRUST_DIRECTION:
+        raise DivergenceError(
+            t, uav, f"thrust direction left the half-space f_d3 > 0 (f_d3 = {value:.3g})"
+        )
+    if code == loop.STEP_TOO_SMALL:
+        raise RuntimeError(f"DOP853 failed at t = {t:.4f} s: Required step size is less than "
+                           "spacing between numbers.")  # fmt: skip
+    if code == loop.STOPPED:
+        raise RuntimeError(f"DOP853 stopped at t = {t:.4f} s before the end")
+
+
+def rkmk4_step(model: Model, state: State, dt: float) -> State:
+    """One RKMK4 step from ``state`` (no divergence check)."""
+    pos, vel, att, omg = _arrays(state)
+    ev, k = evaluation(model.n), kernels()
+    with np.errstate(all="ignore"):
+        k.evaluate_into(model, float(state.t), pos, vel, att, omg, ev)
+        k.rkmk4_step(model, float(state.t), float(dt), pos, vel, att, omg,
+                     rkmk4.stages(model.n), ev)  # fmt: skip
+    return State(state.t + dt, pos, vel, att, omg)
+
+
+def step(model: Model, state: State, dt: float, steps: int) -> State:
+    """``steps`` RKMK4 steps with their checks; raises DivergenceError with the last good state
+    attached as ``exc.state``."""
+    pos, vel, att, omg = _arrays(state)
+    with np.errstate(all="ignore"):
+        code, t, t_fail, uav, value = kernels().rkmk4_advance(
+            model, float(state.t), float(dt), int(steps), pos, vel, att, omg, evaluation(model.n)
+        )
+    good = State(t, pos, vel, att, omg)
+    if code:
+        try:
+            raise_divergence(code, t_fail, uav, value)
+        except DivergenceError as exc:
+            exc.state = good  # type: ignore[attr-defined]
+            raise
+    return good
+
+
+TABLEAU = dop853.Tableau(*(np.ascontiguousarray(getattr(dop853_tableau, name), dtype=float)
+                           for name in dop853.Tableau._fields))  # fmt: skip
+CHUNK = 500  # samples or steps per compiled call: progress is reported between calls
+
+
+def run_adaptive(
+    model: Model,
+    state: State,
+    sample_times: Array,
+    rtol: float,
+    atol: float,
+    progress: Callable[[float], None] | None = None,
+) -> tuple[Recording, dict[str, float], Exception | None]:
+    """DOP853 over ``sample_times`` (the first is state.t): the recorded samples, the stats and
+    the error that stopped the run early (None if it ran to the end)."""
+    times = np.ascontiguousarray(sample_times, dtype=float)
+    ev, sol = evaluation(model.n), dop853.solver(18 * model.n)
+    sol.y[:] = np.concatenate([a.ravel() for a in _arrays(state)])
+    sol.scalars[dop853.T] = float(state.t)  # dop853.run starts the solver on its first call
+    rec = recording(len(times), model.n)
+    run, index, error = kernels().dop853_run, 0, None
+    while index < len(times):
+        end = min(index + CHUNK, len(times))
+        with np.errstate(all="ignore"):
+            code, index, t, uav, value = run(
+                model, ev, sol, TABLEAU, times, index, end, rtol, atol, rec
+            )
+        if code:
+            try:
+                raise_divergence(code, t, uav, value)
+            except (DivergenceError, RuntimeError) as exc:
+                error = exc
+            break
+        if progress is not None:
+            progress(float(sol.scalars[dop853.T]))
+    sc = sol.scalars
+    stats = {
+        "steps": int(sc[dop853.STEPS]),
+        "evaluations": int(sc[dop853.EVALS]),
+        "max_drift": float(sc[dop853.DRIFT]),
+    }
+    return Recording(*(a[:index] for a in rec)), stats, error
+
+
+def run_fixed(
+    model: Model,
+    state: State,
+    dt: float,
+    steps: int,
+    every: int,
+    progress: Callable[[float], None] | None = None,
+) -> Recording:
+    """``steps`` RKMK4 steps recording every ``every``-th state; raises DivergenceError."""
+    pos, vel, att, omg = _arrays(state)
+    ev, rec = evaluation(model.n), recording(steps // every + 1, model.n)
+    run, t = kernels().rkmk4_run, float(state.t)
+    for k0 in range(0, steps + 1, CHUNK):
+        k1 = min(k0 + CHUNK, steps + 1)
+        with np.errstate(all="ignore"):
+            code, t, uav, value = run(
+                model, t, float(dt), k0, k1, steps, every, pos, vel, att, omg, ev, rec
+            )
+        if code:
+            raise_divergence(code, t, uav, value)
+        if progress is not None:
+            progress(t)
+    return rec

@@ -1,6 +1,7 @@
 """The decentralised formation controller: virtual input (14), thrust (16)-(17), attitude (18)-(20).
 
-One call evaluates the closed loop for all UAVs at once, in the order of the working notes:
+:func:`control` evaluates it for all UAVs in the order of the working notes; each step is a pure
+function of one UAV's values, named as the step:
 
 1.  p_e, v_e (7);  2. u_e (14);  3. w, f (16), f_d (17a);  4. the actual virtual input u_bar (13);
 5.  p_e', v_e' (12);  6. u_e' by differentiating (14) with the neighbours' p_e', v_e';
@@ -8,194 +9,262 @@ One call evaluates the closed loop for all UAVs at once, in the order of the wor
 9.  p_e'', v_e'';  10. u_e'' (information from two hops away: f_j' needs u_e,j');
 11. w'', f_d'';  12. R_d (17b), omega_d (18) and omega_d';  13. R~, omega~ (19) and tau (20).
 
-All derivatives are exact (jets); nothing here uses finite differences.
+Steps 2, 6 and 10 are sums over the edges of the graphs, O(|E|); the others are sweeps over the
+UAVs, O(n). All derivatives are exact (jets); nothing here uses finite differences.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-import numpy as np
+import math
 
 from . import tilt
-from .formation import FrameJet
-from .graph import Graph
-from .jets import Array, Jet
-from .reference import Reference
-from .saturation import sigma_jet
-from .so3 import E3, cross, hat
-from .state import Plant, State
+from .compiler import jit
+from .model import Control, Model, Reference, Sigma
+from .saturation import sigma, sigma_acceleration, sigma_rate
+from .vec3 import (
+    E3,
+    add,
+    cross,
+    dot,
+    hat,
+    mat_add,
+    mat_mul,
+    mat_scale,
+    mat_t_vec,
+    mat_vec,
+    matrix,
+    neg,
+    scale,
+    store_matrix,
+    store_vector,
+    sub,
+    third_column,
+    transpose,
+    vector,
+)
 
 
-@dataclass(frozen=True)
-class Sigma:
-    """Parameters of one family of sigma functions, one entry per row (UAV or edge)."""
-
-    k0: Array
-    c: Array  # (k0/kinf)^2, 0 for linear
-    kinf: Array  # the bound M_sigma (inf for linear)
-
-
-@dataclass(frozen=True)
-class Gains:
-    """Controller parameters: weights alpha_i, beta_i, the graphs A and B, the sigma functions of
-    every term of (14), and the attitude gains K_omega,i and k_i = (k_1i, k_2i, k_3i) of (20)."""
-
-    alpha: Array  # (n,)
-    beta: Array  # (n,)
-    position_graph: Graph  # a_ij
-    velocity_graph: Graph  # b_ij
-    sigma_p: Sigma  # sigma_p,i (rows: UAVs)
-    sigma_v: Sigma  # sigma_v,i (rows: UAVs)
-    sigma_pe: Sigma  # sigma_p,ij (rows: position edges; symmetric by construction)
-    sigma_ve: Sigma  # sigma_v,ij (rows: velocity edges)
-    K_omega: Array  # (n, 3, 3)
-    k: Array  # (n, 3)
-    epsilon: Array  # (n,) thrust margin eps_i of Proposition 15, N
+# ---- steps 2, 6, 10: the virtual input (14) and its derivatives ---------------------------------
+@jit
+def sigma_jet(order: int, x0, x1, x2, i: int, j: int, k0: float, c: float):
+    """Derivative ``order`` of sigma(x_i - x_j) (j < 0: of sigma(x_i))."""
+    d0 = vector(x0, i) if j < 0 else sub(vector(x0, i), vector(x0, j))
+    if order == 0:
+        return sigma(d0, k0, c)
+    d1 = vector(x1, i) if j < 0 else sub(vector(x1, i), vector(x1, j))
+    if order == 1:
+        return sigma_rate(d0, d1, k0, c)
+    d2 = vector(x2, i) if j < 0 else sub(vector(x2, i), vector(x2, j))
+    return sigma_acceleration(d0, d1, d2, k0, c)
 
 
-@dataclass(frozen=True)
-class Control:
-    """Inputs and every intermediate signal of one closed-loop evaluation (rows are UAVs)."""
-
-    thrust: Array  # f (16) (n,)
-    torque: Array  # tau (20) (n, 3)
-    p_e: Array  # (7a) (n, 3)
-    v_e: Array  # (7b) (n, 3)
-    u_e: Array  # desired virtual input (14)
-    u_bar: Array  # actual virtual input (13)
-    thrust_direction: Array  # f_d (17a)
-    desired_rotation: Array  # R_d (17b)
-    omega_d: Array  # (18)
-    omega_d_dot: Array
-    attitude_error: Array  # R~ (19) (n, 3, 3)
-    omega_error: Array  # omega~ (19)
+@jit
+def add_edge_sums(order: int, x0, x1, x2, edges, s: Sigma, out) -> None:
+    """Add sum_j sigma_ij(x_i - x_j) (derivative ``order``) to out: edge (i, j) adds
+    sigma(x_i - x_j) to UAV i and, sigma being odd, its negative to UAV j (graph.py)."""
+    for e in range(len(edges)):
+        i, j = edges[e, 0], edges[e, 1]
+        term = sigma_jet(order, x0, x1, x2, i, j, s.k0[e], s.c[e])
+        for a in range(3):
+            out[i, a] += term[a]
+            out[j, a] -= term[a]
 
 
-def virtual_input(p_e: Jet, v_e: Jet, gains: Gains) -> Jet:
-    """Jet of u_e (14):
+@jit
+def virtual_input(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
+    """Derivative ``order`` of u_e (14) into out (n, 3), from the jets of p_e and v_e:
     u_e,i = -sum_j [a_ij s_pij(p_e,i - p_e,j) + b_ij s_vij(v_e,i - v_e,j)]
-            - alpha_i s_pi(p_e,i) - beta_i s_vi(v_e,i).
-    """
-    ga, gb = gains.position_graph, gains.velocity_graph
-    sp = sigma_jet(tuple(ga.differences(x) for x in p_e), gains.sigma_pe.k0, gains.sigma_pe.c)
-    sv = sigma_jet(tuple(gb.differences(x) for x in v_e), gains.sigma_ve.k0, gains.sigma_ve.c)
-    own_p = sigma_jet(p_e, gains.sigma_p.k0, gains.sigma_p.c)
-    own_v = sigma_jet(v_e, gains.sigma_v.k0, gains.sigma_v.c)
-    a, b = gains.alpha[:, None], gains.beta[:, None]
-    return tuple(
-        -(ga.accumulate(sp[k]) + gb.accumulate(sv[k]) + a * own_p[k] + b * own_v[k])
-        for k in range(len(p_e))
+            - alpha_i s_pi(p_e,i) - beta_i s_vi(v_e,i)."""
+    out[:] = 0.0
+    add_edge_sums(order, p0, p1, p2, model.position_edges, model.sigma_pe, out)
+    add_edge_sums(order, v0, v1, v2, model.velocity_edges, model.sigma_ve, out)
+    sp, sv = model.sigma_p, model.sigma_v
+    for i in range(len(out)):
+        own_p = sigma_jet(order, p0, p1, p2, i, -1, sp.k0[i], sp.c[i])
+        own_v = sigma_jet(order, v0, v1, v2, i, -1, sv.k0[i], sv.c[i])
+        for a in range(3):
+            out[i, a] = -(out[i, a] + model.alpha[i] * own_p[a] + model.beta[i] * own_v[a])
+
+
+# ---- the per-UAV steps --------------------------------------------------------------------------
+@jit
+def tracking_errors(r_f, rho_r, drho_r, rho, drho):
+    """1. (7) in the formation frame: p_e = R_f^T (rho_r - rho), v_e = R_f^T (rho_r' - rho')."""
+    return mat_t_vec(r_f, sub(rho_r, rho)), mat_t_vec(r_f, sub(drho_r, drho))
+
+
+@jit
+def thrust(m, f_r, m_rf, u_e):
+    """3. (16), (17a): w = f_r e3 + m M u_e with M = R_r^T R_f; f = |w|, f_d = w / f."""
+    w = add(scale(f_r, E3), scale(m, mat_vec(m_rf, u_e)))
+    f = math.sqrt(dot(w, w))
+    return w, f, scale(1.0 / f, w)
+
+
+@jit
+def actual_virtual_input(m, r_f, f, r, f_r, r_r):
+    """4. (13) with the actual attitude R: u_bar = R_f^T (f R e3 - f_r R_r e3) / m."""
+    return mat_t_vec(
+        r_f, scale(1.0 / m, sub(scale(f, third_column(r)), scale(f_r, third_column(r_r))))
     )
 
 
-def _mv(m: Array, v: Array) -> Array:
-    return np.einsum("nij,nj->ni", m, v)
+@jit
+def error_rates(w_f, p_e, v_e, u_bar):
+    """5. (12): p_e' = -S(omega_f) p_e + v_e, v_e' = -S(omega_f) v_e + u_bar."""
+    return add(neg(cross(w_f, p_e)), v_e), add(neg(cross(w_f, v_e)), u_bar)
 
 
-def _to_frame(x: Array, r_f: Array) -> Array:
-    """R_f^T x for rows x."""
-    return x @ r_f
+@jit
+def thrust_rates(m, df_r, m_rf, w_r, w_f, u_e, du_e, f, f_d):
+    """7. M' = -S(omega_r) M + M S(omega_f); w' = f_r' e3 + m (M' u_e + M u_e');
+    f' = f_d^T w', f_d' = (w' - f' f_d) / f."""
+    dm = mat_add(mat_scale(-1.0, mat_mul(hat(w_r), m_rf)), mat_mul(m_rf, hat(w_f)))
+    dw = add(scale(df_r, E3), scale(m, add(mat_vec(dm, u_e), mat_vec(m_rf, du_e))))
+    df = dot(f_d, dw)
+    return dm, dw, df, scale(1.0 / f, sub(dw, scale(df, f_d)))
 
 
-def control(state: State, ref: Reference, frame: FrameJet, plant: Plant, gains: Gains) -> Control:
-    r, omega = state.attitude, state.angular_velocity
-    m = plant.mass[:, None]
-    r_f, w_f, dw_f = frame.rotation[0], frame.omega, frame.omega_dot
-    r_r, w_r, dw_r = ref.attitude, ref.angular_velocity, ref.angular_acceleration
-    f_r, df_r, ddf_r = (
-        ref.thrust[:, None],
-        ref.thrust_rate[:, None],
-        ref.thrust_acceleration[:, None],
+@jit
+def actual_virtual_input_rate(m, r_f, w_f, u_bar, f, df, r, omega, f_r, df_r, r_r, w_r):
+    """8. u_bar' = -S(omega_f) u_bar
+    + R_f^T (f' R e3 + f R S(omega) e3 - f_r' R_r e3 - f_r R_r S(omega_r) e3) / m."""
+    inertial = sub(
+        add(scale(df, third_column(r)), scale(f, mat_vec(r, cross(omega, E3)))),
+        add(scale(df_r, third_column(r_r)), scale(f_r, mat_vec(r_r, cross(w_r, E3)))),
     )
-
-    # 1. (7)
-    p_e = _to_frame(ref.position - state.position, r_f)
-    v_e = _to_frame(ref.velocity - state.velocity, r_f)
-    # 2. (14)
-    (u_e,) = virtual_input((p_e,), (v_e,), gains)
-    # 3. (16), (17a) with M = R_r^T R_f
-    big_m = np.swapaxes(r_r, -1, -2) @ r_f
-    w = f_r * E3 + m * _mv(big_m, u_e)
-    f = np.linalg.norm(w, axis=-1)[:, None]
-    f_d = w / f
-    # 4. (13) with the actual attitude: u_bar = R_f^T (f R e3 - f_r R_r e3) / m
-    r_e3, rr_e3 = r[:, :, 2], r_r[:, :, 2]
-    u_bar = _to_frame((f * r_e3 - f_r * rr_e3) / m, r_f)
-    # 5. (12)
-    dp_e = -cross(w_f, p_e) + v_e
-    dv_e = -cross(w_f, v_e) + u_bar
-    # 6. u_e'
-    du_e = virtual_input((p_e, dp_e), (v_e, dv_e), gains)[1]
-    # 7. M' = -S(w_r) M + M S(w_f);  w' = f_r' e3 + m (M' u_e + M u_e')
-    s_wr, s_wf = hat(w_r), hat(w_f)
-    dm = -s_wr @ big_m + big_m @ s_wf
-    dw = df_r * E3 + m * (_mv(dm, u_e) + _mv(big_m, du_e))
-    df = np.sum(f_d * dw, axis=-1, keepdims=True)
-    df_d = (dw - f_d * df) / f
-    # 8. u_bar' = -S(w_f) u_bar + R_f^T (f' R e3 + f R S(w) e3 - f_r' R_r e3 - f_r R_r S(w_r) e3)/m
-    r_we3 = _mv(r, cross(omega, E3))
-    rr_we3 = _mv(r_r, cross(w_r, E3))
-    du_bar = -cross(w_f, u_bar) + _to_frame(
-        (df * r_e3 + f * r_we3 - df_r * rr_e3 - f_r * rr_we3) / m, r_f
-    )
-    # 9. second derivatives of the errors
-    ddp_e = -cross(dw_f, p_e) - cross(w_f, dp_e) + dv_e
-    ddv_e = -cross(dw_f, v_e) - cross(w_f, dv_e) + du_bar
-    # 10. u_e''
-    ddu_e = virtual_input((p_e, dp_e, ddp_e), (v_e, dv_e, ddv_e), gains)[2]
-    # 11. M'' and w'', then f_d'' from f f_d = w differentiated twice
-    ddm = -hat(dw_r) @ big_m - s_wr @ dm + dm @ s_wf + big_m @ hat(dw_f)
-    ddw = ddf_r * E3 + m * (_mv(ddm, u_e) + 2.0 * _mv(dm, du_e) + _mv(big_m, ddu_e))
-    ddf = np.sum(df_d * dw + f_d * ddw, axis=-1, keepdims=True)
-    ddf_d = (ddw - 2.0 * df_d * df - f_d * ddf) / f
-    # 12. (17b), (18)
-    r_d = tilt.rotation(f_d)
-    omega_d = tilt.body_rate(f_d, df_d)
-    domega_d = tilt.body_rate_derivative(f_d, df_d, ddf_d)
-    # 13. (19), (20)
-    r_t = np.swapaxes(r, -1, -2)
-    r_tilde = np.swapaxes(r_d, -1, -2) @ np.swapaxes(r_r, -1, -2) @ r
-    r_tilde_t = np.swapaxes(r_tilde, -1, -2)
-    omega_ref = _mv(r_t @ r_r, w_r)  # R^T R_r omega_r
-    omega_tilde = omega - omega_ref - _mv(r_tilde_t, omega_d)
-    j = plant.inertia
-    j_omega = _mv(j, omega)
-    feedforward = _mv(j, _mv(r_t @ r_r, dw_r))
-    coupling = _mv(j, cross(omega_tilde, omega - omega_tilde))
-    desired = _mv(
-        j,
-        _mv(r_tilde_t, cross(omega_d, _mv(np.swapaxes(r_d, -1, -2), w_r)) - domega_d),
-    )
-    restoring = sum(
-        gains.k[:, a, None] * cross(np.eye(3)[a], r_tilde[:, a, :]) for a in range(3)
-    )  # sum_j k_j e_j x R~^T e_j; R~^T e_j is row j of R~
-    torque = (
-        -cross(j_omega, omega)
-        + feedforward
-        - coupling
-        - _mv(gains.K_omega, omega_tilde)
-        - desired
-        + restoring
-    )
-    return Control(
-        thrust=f[:, 0],
-        torque=torque,
-        p_e=p_e,
-        v_e=v_e,
-        u_e=u_e,
-        u_bar=u_bar,
-        thrust_direction=f_d,
-        desired_rotation=r_d,
-        omega_d=omega_d,
-        omega_d_dot=domega_d,
-        attitude_error=r_tilde,
-        omega_error=omega_tilde,
-    )
+    return add(neg(cross(w_f, u_bar)), mat_t_vec(r_f, scale(1.0 / m, inertial)))
 
 
-def attitude_lyapunov(ctrl: Control, gains: Gains, plant: Plant) -> Array:
-    """V_i = sum_j k_ji (1 - e_j^T R~_i e_j) + 1/2 omega~_i^T J_i omega~_i (Theorem 6), per UAV."""
-    diag = np.diagonal(ctrl.attitude_error, axis1=-2, axis2=-1)
-    w = ctrl.omega_error
-    return np.sum(gains.k * (1.0 - diag), axis=-1) + 0.5 * np.sum(w * _mv(plant.inertia, w), -1)
+@jit
+def error_accelerations(w_f, dw_f, p_e, dp_e, v_e, dv_e, du_bar):
+    """9. p_e'' = -S(omega_f') p_e - S(omega_f) p_e' + v_e';  likewise v_e'' with u_bar'."""
+    ddp_e = add(neg(add(cross(dw_f, p_e), cross(w_f, dp_e))), dv_e)
+    ddv_e = add(neg(add(cross(dw_f, v_e), cross(w_f, dv_e))), du_bar)
+    return ddp_e, ddv_e
+
+
+@jit
+def thrust_direction_acceleration(
+    m, ddf_r, m_rf, dm, w_r, dw_r, w_f, dw_f, u0, u1, u2, f, df, f_d, df_d, dw
+):
+    """11. M'' = -S(omega_r') M - S(omega_r) M' + M' S(omega_f) + M S(omega_f');
+    w'' = f_r'' e3 + m (M'' u_e + 2 M' u_e' + M u_e''); f_d'' from f f_d = w, differentiated
+    twice."""
+    ddm = mat_add(
+        mat_add(mat_scale(-1.0, mat_mul(hat(dw_r), m_rf)), mat_scale(-1.0, mat_mul(hat(w_r), dm))),
+        mat_add(mat_mul(dm, hat(w_f)), mat_mul(m_rf, hat(dw_f))),
+    )
+    ddw = add(
+        scale(ddf_r, E3),
+        scale(m, add(add(mat_vec(ddm, u0), scale(2.0, mat_vec(dm, u1))), mat_vec(m_rf, u2))),
+    )
+    ddf = dot(df_d, dw) + dot(f_d, ddw)
+    return scale(1.0 / f, sub(sub(ddw, scale(2.0 * df, df_d)), scale(ddf, f_d)))
+
+
+@jit
+def torque(j, k_omega, k, r, omega, r_r, w_r, dw_r, r_d, omega_d, domega_d):
+    """13. (19): R~ = R_d^T R_r^T R, omega~ = omega - R^T R_r omega_r - R~^T omega_d; and (20):
+    tau = -(J omega) x omega + J R^T R_r omega_r' - J (omega~ x (omega - omega~)) - K_omega omega~
+          - J R~^T (omega_d x R_d^T omega_r - omega_d') + sum_a k_a e_a x R~^T e_a."""
+    rt_rr = mat_mul(transpose(r), r_r)
+    r_tilde = mat_mul(transpose(r_d), mat_mul(transpose(r_r), r))
+    omega_tilde = sub(sub(omega, mat_vec(rt_rr, w_r)), mat_t_vec(r_tilde, omega_d))
+    feedforward = mat_vec(j, mat_vec(rt_rr, dw_r))
+    coupling = mat_vec(j, cross(omega_tilde, sub(omega, omega_tilde)))
+    desired = mat_vec(j, mat_t_vec(r_tilde, sub(cross(omega_d, mat_t_vec(r_d, w_r)), domega_d)))
+    # sum_a k_a e_a x R~^T e_a, where R~^T e_a is row a of R~
+    restoring = (
+        k[1] * r_tilde[1][2] - k[2] * r_tilde[2][1],
+        k[2] * r_tilde[2][0] - k[0] * r_tilde[0][2],
+        k[0] * r_tilde[0][1] - k[1] * r_tilde[1][0],
+    )
+    j_omega = mat_vec(j, omega)
+    tau = add(
+        sub(
+            sub(add(neg(cross(j_omega, omega)), feedforward), coupling),
+            add(mat_vec(k_omega, omega_tilde), desired),
+        ),
+        restoring,
+    )
+    return r_tilde, omega_tilde, tau
+
+
+# ---- the 13 steps for every UAV -----------------------------------------------------------------
+@jit
+def control(model: Model, r_f, w_f, dw_f, ref: Reference, pos, vel, att, omg, c: Control) -> None:
+    """The controller at the state (rho, rho', R, omega) = (pos, vel, att, omg), into c."""
+    n = len(model.mass)
+    for i in range(n):  # 1.
+        p_e, v_e = tracking_errors(
+            r_f, vector(ref.position, i), vector(ref.velocity, i), vector(pos, i), vector(vel, i)
+        )
+        store_vector(c.p_e, i, p_e)
+        store_vector(c.v_e, i, v_e)
+    virtual_input(model, 0, c.p_e, c.p_e, c.p_e, c.v_e, c.v_e, c.v_e, c.u_e)  # 2.
+    for i in range(n):
+        m, f_r, r_r = model.mass[i], ref.thrust[i], matrix(ref.attitude, i)
+        m_rf = mat_mul(transpose(r_r), r_f)
+        w, f, f_d = thrust(m, f_r, m_rf, vector(c.u_e, i))  # 3.
+        u_bar = actual_virtual_input(m, r_f, f, matrix(att, i), f_r, r_r)  # 4.
+        dp_e, dv_e = error_rates(w_f, vector(c.p_e, i), vector(c.v_e, i), u_bar)  # 5.
+        store_matrix(c.m_rf, i, m_rf)
+        store_vector(c.w, i, w)
+        c.thrust[i] = f
+        store_vector(c.thrust_direction, i, f_d)
+        store_vector(c.u_bar, i, u_bar)
+        store_vector(c.p_e_rate, i, dp_e)
+        store_vector(c.v_e_rate, i, dv_e)
+    virtual_input(model, 1, c.p_e, c.p_e_rate, c.p_e, c.v_e, c.v_e_rate, c.v_e, c.u_e_rate)  # 6.
+    for i in range(n):
+        m, f, f_d = model.mass[i], c.thrust[i], vector(c.thrust_direction, i)
+        f_r, df_r = ref.thrust[i], ref.thrust_rate[i]
+        r_r, w_r = matrix(ref.attitude, i), vector(ref.angular_velocity, i)
+        m_rf = matrix(c.m_rf, i)
+        dm, dw, df, df_d = thrust_rates(  # 7.
+            m, df_r, m_rf, w_r, w_f, vector(c.u_e, i), vector(c.u_e_rate, i), f, f_d
+        )
+        du_bar = actual_virtual_input_rate(  # 8.
+            m, r_f, w_f, vector(c.u_bar, i), f, df, matrix(att, i), vector(omg, i), f_r, df_r,
+            r_r, w_r,
+        )  # fmt: skip
+        ddp_e, ddv_e = error_accelerations(  # 9.
+            w_f, dw_f, vector(c.p_e, i), vector(c.p_e_rate, i), vector(c.v_e, i),
+            vector(c.v_e_rate, i), du_bar,
+        )  # fmt: skip
+        store_matrix(c.m_rf_rate, i, dm)
+        store_vector(c.w_rate, i, dw)
+        c.thrust_rate[i] = df
+        store_vector(c.thrust_direction_rate, i, df_d)
+        store_vector(c.u_bar_rate, i, du_bar)
+        store_vector(c.p_e_acceleration, i, ddp_e)
+        store_vector(c.v_e_acceleration, i, ddv_e)
+    virtual_input(  # 10. (information from two hops away)
+        model, 2, c.p_e, c.p_e_rate, c.p_e_acceleration, c.v_e, c.v_e_rate, c.v_e_acceleration,
+        c.u_e_acceleration,
+    )  # fmt: skip
+    for i in range(n):
+        f_d, df_d = vector(c.thrust_direction, i), vector(c.thrust_direction_rate, i)
+        r_r = matrix(ref.attitude, i)
+        w_r, dw_r = vector(ref.angular_velocity, i), vector(ref.angular_acceleration, i)
+        ddf_d = thrust_direction_acceleration(  # 11.
+            model.mass[i], ref.thrust_acceleration[i], matrix(c.m_rf, i), matrix(c.m_rf_rate, i),
+            w_r, dw_r, w_f, dw_f, vector(c.u_e, i), vector(c.u_e_rate, i),
+            vector(c.u_e_acceleration, i), c.thrust[i], c.thrust_rate[i], f_d, df_d,
+            vector(c.w_rate, i),
+        )  # fmt: skip
+        r_d = tilt.rotation(f_d)  # 12. (17b), (18)
+        omega_d = tilt.body_rate(f_d, df_d)
+        domega_d = tilt.body_rate_derivative(f_d, df_d, ddf_d)
+        r_tilde, omega_tilde, tau = torque(  # 13. (19), (20)
+            matrix(model.inertia, i), matrix(model.K_omega, i), vector(model.k, i),
+            matrix(att, i), vector(omg, i), r_r, w_r, dw_r, r_d, omega_d, domega_d,
+        )  # fmt: skip
+        store_vector(c.thrust_direction_acceleration, i, ddf_d)
+        store_matrix(c.desired_rotation, i, r_d)
+        store_vector(c.omega_d, i, omega_d)
+        store_vector(c.omega_d_dot, i, domega_d)
+        store_matrix(c.attitude_error, i, r_tilde)
+        store_vector(c.omega_error, i, omega_tilde)
+        store_vector(c.torque, i, tau)

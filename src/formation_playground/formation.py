@@ -2,124 +2,104 @@
 
 Each motion gives rho_f(t) and R_f(t) with their first four time derivatives in closed form:
 the references are built by differential flatness (reference.py), and the reference body rate
-derivative needs the snap of rho_r = rho_f + R_f p_r.
+derivative needs the snap of rho_r = rho_f + R_f s(t) p_r.
 
 - ``line``:   rho_f = origin + velocity t,  R_f = I.
-- ``circle``: the centre goes round a horizontal circle, R_f = Rz(theta + pi/2) keeps the frame's
-  x axis along the velocity, so omega_f = (0, 0, Omega) != 0.
+- ``circle``: the centre goes round a horizontal circle, R_f = Rz(theta + pi/2 sign(Omega)) keeps
+  the frame's x axis along the velocity, so omega_f = (0, 0, Omega) != 0.
 - ``loop``:   a vertical loop in the inertial x-z plane, R_f = Ry(theta) pitches with the path, so
   the frame (and the formation in it) is upside down at the top.
+
+``Model.motion_params``: line (origin, velocity, 0, 0, 0); circle and loop (center, 0, 0, 0,
+radius, angular velocity, phase). ``Model.scale_params``: breathing (amplitude, period, phase).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
 
 import numpy as np
 
-from .jets import Array, Jet
-from .so3 import vee
+from .compiler import jit
+from .vec3 import mat_mul, transpose, vee
 
+LINE, CIRCLE, LOOP = 0, 1, 2
 ORDER = 4  # derivatives of rho_f and R_f the references need (snap)
 
 
-def _harmonic(theta: float, rate: float, k: int) -> tuple[float, float]:
+@jit
+def harmonic(theta, rate, k):
     """k-th time derivative of (cos theta, sin theta) for theta = rate t + const."""
     shifted = theta + k * np.pi / 2.0
-    return rate**k * np.cos(shifted), rate**k * np.sin(shifted)
+    return rate**k * math.cos(shifted), rate**k * math.sin(shifted)
 
 
-@dataclass(frozen=True)
-class FrameJet:
-    """rho_f and R_f with derivatives 0..4 at one instant."""
-
-    position: Jet  # 5 arrays (3,)
-    rotation: Jet  # 5 arrays (3, 3)
-
-    @property
-    def omega(self) -> Array:
-        """omega_f with R_f^T dR_f/dt = S(omega_f)."""
-        return vee(self.rotation[0].T @ self.rotation[1])
-
-    @property
-    def omega_dot(self) -> Array:
-        """d omega_f/dt = vee(R_f^T R_f''): the symmetric part R_f'^T R_f' drops out."""
-        return vee(self.rotation[0].T @ self.rotation[2])
-
-
-@dataclass(frozen=True)
-class Line:
-    velocity: Array
-    origin: Array
-
-    def at(self, t: float) -> FrameJet:
-        zero = np.zeros(3)
-        pos = (self.origin + self.velocity * t, self.velocity.copy(), zero, zero, zero)
-        rot = (np.eye(3), *tuple(np.zeros((3, 3)) for _ in range(ORDER)))
-        return FrameJet(pos, rot)
-
-
-@dataclass(frozen=True)
-class Circle:
-    center: Array
-    radius: float
-    angular_velocity: float  # rad/s, positive turns from x towards y (clockwise seen from above)
-    phase: float
-
-    def at(self, t: float) -> FrameJet:
-        theta = self.angular_velocity * t + self.phase
-        heading = theta + np.copysign(np.pi / 2.0, self.angular_velocity)
-        pos, rot = [], []
+@jit
+def frame_jet(motion: int, params, t: float, position, rotation) -> None:
+    """rho_f^(k) into position (5, 3) and R_f^(k) into rotation (5, 3, 3), k = 0..4."""
+    position[:] = 0.0
+    rotation[:] = 0.0
+    if motion == LINE:  # rho_f = origin + velocity t, R_f = I
+        for a in range(3):
+            position[0, a] = params[a] + params[3 + a] * t
+            position[1, a] = params[3 + a]
+            rotation[0, a, a] = 1.0
+        return
+    radius, rate, phase = params[6], params[7], params[8]
+    theta = rate * t + phase
+    if motion == CIRCLE:  # horizontal circle
+        heading = theta + math.copysign(np.pi / 2.0, rate)
         for k in range(ORDER + 1):
-            c, s = _harmonic(theta, self.angular_velocity, k)
-            p = self.radius * np.array([c, s, 0.0])
-            pos.append(p + (self.center if k == 0 else 0.0))
-            ch, sh = _harmonic(heading, self.angular_velocity, k)
-            r = np.zeros((3, 3))
-            r[:2, :2] = [[ch, -sh], [sh, ch]]
-            r[2, 2] = 1.0 if k == 0 else 0.0
-            rot.append(r)
-        return FrameJet(tuple(pos), tuple(rot))
-
-
-@dataclass(frozen=True)
-class Loop:
-    center: Array
-    radius: float
-    angular_velocity: float  # rad/s, positive: forward (+x) at the bottom, upward (-z) after
-    phase: float  # 0 starts at the bottom of the loop
-
-    def at(self, t: float) -> FrameJet:
-        theta = self.angular_velocity * t + self.phase
-        pos, rot = [], []
+            c, s = harmonic(theta, rate, k)
+            position[k, 0], position[k, 1] = radius * c, radius * s
+            ch, sh = harmonic(heading, rate, k)
+            rotation[k, 0, 0], rotation[k, 0, 1] = ch, -sh
+            rotation[k, 1, 0], rotation[k, 1, 1] = sh, ch
+        rotation[0, 2, 2] = 1.0
+    else:  # vertical loop in x-z: rho_f = center + r (sin, 0, cos), below the centre at theta = 0
         for k in range(ORDER + 1):
-            c, s = _harmonic(theta, self.angular_velocity, k)
-            # rho_f = center + r (sin theta, 0, cos theta): below the centre at theta = 0 (NED).
-            p = self.radius * np.array([s, 0.0, c])
-            pos.append(p + (self.center if k == 0 else 0.0))
-            # R_f = Ry(theta): x axis along the path, z axis pointing away from the centre.
-            r = np.array([[c, 0.0, s], [0.0, 0.0, 0.0], [-s, 0.0, c]])
-            r[1, 1] = 1.0 if k == 0 else 0.0
-            rot.append(r)
-        return FrameJet(tuple(pos), tuple(rot))
+            c, s = harmonic(theta, rate, k)
+            position[k, 0], position[k, 2] = radius * s, radius * c
+            rotation[k, 0, 0], rotation[k, 0, 2] = c, s
+            rotation[k, 2, 0], rotation[k, 2, 2] = -s, c
+        rotation[0, 1, 1] = 1.0
+    for a in range(3):
+        position[0, a] += params[a]
 
 
-FrameMotion = Line | Circle | Loop
+@jit
+def frame_rates(r_f, dr_f, ddr_f):
+    """omega_f = vee(R_f^T R_f') and omega_f' = vee(R_f^T R_f'') (R_f'^T R_f' is symmetric)."""
+    r_f_t = transpose(r_f)
+    return vee(mat_mul(r_f_t, dr_f)), vee(mat_mul(r_f_t, ddr_f))
 
 
-@dataclass(frozen=True)
-class ShapeScale:
-    """s(t) = 1 + amplitude sin(2 pi t / period + phase): p_r,i(t) = s(t) p_r,i (a breathing
-    formation); amplitude 0 is the constant shape."""
+@jit
+def shape_scale(params, t: float):
+    """s(t) = 1 + A sin(2 pi t / T + phase) and its derivatives 1..4: p_r,i(t) = s(t) p_r,i
+    (a breathing formation; A = 0 is the constant shape)."""
+    amplitude, period, phase = params[0], params[1], params[2]
+    rate = 2.0 * np.pi / period
+    theta = rate * t + phase
+    return (
+        1.0 + amplitude * math.sin(theta),
+        amplitude * harmonic(theta, rate, 1)[1],
+        amplitude * harmonic(theta, rate, 2)[1],
+        amplitude * harmonic(theta, rate, 3)[1],
+        amplitude * harmonic(theta, rate, 4)[1],
+    )
 
-    amplitude: float = 0.0
-    period: float = 1.0
-    phase: float = 0.0
 
-    def at(self, t: float) -> tuple[float, ...]:
-        rate = 2.0 * np.pi / self.period
-        theta = rate * t + self.phase
-        out = [1.0 + self.amplitude * np.sin(theta)]
-        for k in range(1, ORDER + 1):
-            out.append(self.amplitude * _harmonic(theta, rate, k)[1])
-        return tuple(out)
+@jit
+def shape_maps(scale_params, t: float, rotation):
+    """M_k = sum_j C(k, j) s^(k-j) R_f^(j), so that rho_r^(k) = rho_f^(k) + M_k p_r (5, 3, 3)."""
+    s = shape_scale(scale_params, t)
+    binom = ((1, 0, 0, 0, 0), (1, 1, 0, 0, 0), (1, 2, 1, 0, 0), (1, 3, 3, 1, 0), (1, 4, 6, 4, 1))
+    out = np.zeros((ORDER + 1, 3, 3))
+    for k in range(ORDER + 1):
+        for j in range(k + 1):
+            w = binom[k][j] * s[k - j]
+            for a in range(3):
+                for b in range(3):
+                    out[k, a, b] += w * rotation[j, a, b]
+    return out

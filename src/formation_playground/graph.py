@@ -1,11 +1,11 @@
-"""Undirected communication graphs (section 3.3) as edge lists, and the sums over them.
+"""Undirected communication graphs (section 3.3) as edge lists, and their connectivity.
 
 For an edge list [(i, j), ...] and an odd function sigma,
 
     sum_j a_ij sigma(x_i - x_j) = sum over edges e = (i, j): +sigma(d_e) at i, -sigma(d_e) at j,
 
-with d_e = x_i - x_j, because sigma(x_j - x_i) = -sigma(x_i - x_j). (In matrix form that is
-D sigma(D^T x) with the incidence matrix D.) The cost is O(|E|), never O(n^2).
+with d_e = x_i - x_j, because sigma(x_j - x_i) = -sigma(x_i - x_j) (controller.add_edge_sums).
+(In matrix form that is D sigma(D^T x) with the incidence matrix D.) The cost is O(|E|).
 """
 
 from __future__ import annotations
@@ -33,24 +33,6 @@ class Graph:
                 raise ValueError("self-loop in edge list")
             e = np.unique(np.sort(e, axis=1), axis=0)
         return Graph(n=n, edges=e)
-
-    def differences(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """x_i - x_j for every edge (i, j): (E, ...) from (n, ...)."""
-        return x[self.edges[:, 0]] - x[self.edges[:, 1]]
-
-    def accumulate(self, per_edge: NDArray[np.float64]) -> NDArray[np.float64]:
-        """sum over edges of +value at i and -value at j: (n, 3) from (E, 3)."""
-        i, j = self.edges[:, 0], self.edges[:, 1]
-        return np.stack(
-            [
-                np.bincount(i, per_edge[:, c], self.n) - np.bincount(j, per_edge[:, c], self.n)
-                for c in range(per_edge.shape[1])
-            ],
-            axis=-1,
-        )
-
-    def degree(self) -> NDArray[np.int64]:
-        return np.bincount(self.edges.ravel(), minlength=self.n)
 
     def components(self) -> int:
         """Number of connected components (1 means connected, Assumption 8)."""

@@ -20,7 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .graph import Graph
 from .jets import Array
+from .saturation import bound
 from .scenario import Scenario, reference_thrust_per_mass
 
 
@@ -76,23 +78,24 @@ class Certificate:
 
 def certify(scenario: Scenario, capacity: Array | None = None) -> Certificate:
     """The certificate of ``scenario``; ``capacity`` (f_r,i^min/m_i) may be passed if known."""
-    gains = scenario.gains()
+    gains = scenario.model()
     n = scenario.n
     if capacity is None:
         capacity = reference_thrust_per_mass(scenario)[0]
-    gp, gv = gains.position_graph, gains.velocity_graph
+    gp = Graph(n, gains.position_edges)
+    gv = Graph(n, gains.velocity_edges)
     demand = (
-        np.bincount(gp.edges.ravel(), weights=np.repeat(gains.sigma_pe.kinf, 2), minlength=n)
+        np.bincount(gp.edges.ravel(), weights=np.repeat(bound(gains.sigma_pe), 2), minlength=n)
         if len(gp.edges)
         else np.zeros(n)
     )
     if len(gv.edges):
         demand = demand + np.bincount(
-            gv.edges.ravel(), weights=np.repeat(gains.sigma_ve.kinf, 2), minlength=n
+            gv.edges.ravel(), weights=np.repeat(bound(gains.sigma_ve), 2), minlength=n
         )
     with np.errstate(invalid="ignore"):  # 0 * inf: a zero weight removes an unbounded term
-        own = np.where(gains.alpha > 0, gains.alpha * gains.sigma_p.kinf, 0.0) + np.where(
-            gains.beta > 0, gains.beta * gains.sigma_v.kinf, 0.0
+        own = np.where(gains.alpha > 0, gains.alpha * bound(gains.sigma_p), 0.0) + np.where(
+            gains.beta > 0, gains.beta * bound(gains.sigma_v), 0.0
         )
     demand = demand + own
     k = gains.k

@@ -1,89 +1,58 @@
-"""Time jets: a signal together with its exact time derivatives.
+"""Jets of order 2: a signal with its exact first and second time derivatives, (x, x', x'').
 
-A jet of order K is a tuple ``(x, x', x'', ..., x^(K))`` of arrays of equal shape. Products follow
-Leibniz' rule, so every derivative the controller needs (eq. (18), (20) need the first and second
-derivative of the virtual input) is computed exactly, never by finite differences.
+Products follow Leibniz' rule, so every derivative the references and the controller need is
+exact, never a finite difference. (``Array`` is the package's array type.)
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from math import comb
+import math
 
 import numpy as np
 from numpy.typing import NDArray
 
-from . import so3
+from .compiler import jit
+from .vec3 import add, cross, dot, scale
 
 Array = NDArray[np.float64]
-Jet = tuple[Array, ...]
 
 
-def product(a: Jet, b: Jet, op: Callable[[Array, Array], Array]) -> Jet:
-    """(op(a, b))^(k) = sum_j C(k, j) op(a^(j), b^(k-j)) for a bilinear ``op``."""
-    order = min(len(a), len(b))
-    return tuple(sum(comb(k, j) * op(a[j], b[k - j]) for j in range(k + 1)) for k in range(order))
+@jit
+def normalize(v0, v1, v2):
+    """(v/|v|, |v|) with derivatives 0..2: u0, u1, u2, n0, n1, n2."""
+    n0 = math.sqrt(dot(v0, v0))
+    n1 = dot(v0, v1) / n0
+    n2 = (dot(v1, v1) + dot(v0, v2) - n1 * n1) / n0
+    r0 = 1.0 / n0
+    r1 = -n1 * r0 * r0
+    r2 = -n2 * r0 * r0 + 2.0 * n1 * n1 * r0**3
+    u0 = scale(r0, v0)
+    u1 = add(scale(r0, v1), scale(r1, v0))
+    u2 = add(add(scale(r0, v2), scale(2.0 * r1, v1)), scale(r2, v0))
+    return u0, u1, u2, n0, n1, n2
 
 
-def matvec(m: Jet, v: Jet) -> Jet:
-    """Jet of M v for matrices (..., 3, 3) and vectors (..., 3)."""
-    return product(m, v, lambda x, y: np.einsum("...ij,...j->...i", x, y))
+@jit
+def cross_jet(a0, a1, a2, b0, b1, b2):
+    """The jet of a x b."""
+    return (
+        cross(a0, b0),
+        add(cross(a0, b1), cross(a1, b0)),
+        add(add(cross(a0, b2), scale(2.0, cross(a1, b1))), cross(a2, b0)),
+    )
 
 
-def matmul(a: Jet, b: Jet) -> Jet:
-    return product(a, b, lambda x, y: x @ y)
+@jit
+def dot_jet(a0, a1, a2, b0, b1, b2):
+    """The jet of a . b."""
+    return dot(a0, b0), dot(a0, b1) + dot(a1, b0), dot(a0, b2) + 2.0 * dot(a1, b1) + dot(a2, b0)
 
 
-def cross(a: Jet, b: Jet) -> Jet:
-    return product(a, b, so3.cross)
-
-
-def dot(a: Jet, b: Jet) -> Jet:
-    return product(a, b, lambda x, y: np.sum(x * y, axis=-1))
-
-
-def scale(s: Jet, v: Jet) -> Jet:
-    """Jet of s v for a scalar signal s (...) and a vector signal v (..., 3)."""
-    return product(s, v, lambda x, y: x[..., None] * y)
-
-
-def transpose(m: Jet) -> Jet:
-    return tuple(np.swapaxes(x, -1, -2) for x in m)
-
-
-def constant(x: Array, order: int) -> Jet:
-    x = np.asarray(x, dtype=float)
-    return (x, *tuple(np.zeros_like(x) for _ in range(order)))
-
-
-def norm(v: Jet) -> Jet:
-    """Jet (order <= 2) of the Euclidean norm |v| (v != 0)."""
-    n = np.linalg.norm(v[0], axis=-1)
-    out = [n]
-    if len(v) > 1:
-        dn = np.sum(v[0] * v[1], axis=-1) / n
-        out.append(dn)
-    if len(v) > 2:
-        out.append((np.sum(v[1] * v[1], axis=-1) + np.sum(v[0] * v[2], axis=-1) - dn * dn) / n)
-    if len(v) > 3:
-        raise ValueError("norm jets are implemented up to order 2")
-    return tuple(out)
-
-
-def reciprocal(s: Jet) -> Jet:
-    """Jet (order <= 2) of 1/s for a non-zero scalar signal."""
-    r = 1.0 / s[0]
-    out = [r]
-    if len(s) > 1:
-        out.append(-s[1] * r * r)
-    if len(s) > 2:
-        out.append(-s[2] * r * r + 2.0 * s[1] * s[1] * r**3)
-    if len(s) > 3:
-        raise ValueError("reciprocal jets are implemented up to order 2")
-    return tuple(out)
-
-
-def normalize(v: Jet) -> tuple[Jet, Jet]:
-    """(v/|v|, |v|) as jets of order <= 2."""
-    n = norm(v)
-    return scale(reciprocal(n), v), n
+@jit
+def scale_jet(s0, s1, s2, v0, v1, v2):
+    """The jet of s v for a scalar signal s."""
+    return (
+        scale(s0, v0),
+        add(scale(s0, v1), scale(s1, v0)),
+        add(add(scale(s0, v2), scale(2.0 * s1, v1)), scale(s2, v0)),
+    )

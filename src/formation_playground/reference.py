@@ -14,107 +14,122 @@ attitude follow from (6b) written in the inertial frame, f_r R_r e3 = m (g e3 - 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from math import comb
-from typing import Literal
+import math
 
 import numpy as np
 
-from . import jets, tilt
-from .formation import FrameJet, FrameMotion, ShapeScale
-from .jets import Array
-from .so3 import E3, vee
+from . import tilt
+from .compiler import jit
+from .formation import frame_jet, shape_maps
+from .jets import cross_jet, dot_jet, normalize, scale_jet
+from .model import AXIS_X, TILT, Frame, Model, Reference
+from .vec3 import (
+    add,
+    columns,
+    mat_mul,
+    mat_vec,
+    matrix,
+    neg,
+    store_matrix,
+    store_vector,
+    sub,
+    transpose,
+    vector,
+    vee,
+)
 
 
-@dataclass(frozen=True)
-class Heading:
-    kind: Literal["tilt", "pin"] = "tilt"
-    body_axis: Literal["x", "y"] = "x"
-    direction: Array = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # in frame F
+@jit
+def position_jet(p, frame_position, maps, k: int):
+    """rho_r^(k) = rho_f^(k) + M_k p for shape p."""
+    return add(vector(frame_position, k), mat_vec(matrix(maps, k), p))
 
 
-@dataclass(frozen=True)
-class Reference:
-    """Reference state and input (6) of every UAV at one instant; rows are UAVs."""
-
-    position: Array  # rho_r (n, 3)
-    velocity: Array  # d rho_r/dt = R_r nu_r, inertial (n, 3)
-    acceleration: Array  # (n, 3)
-    attitude: Array  # R_r (n, 3, 3)
-    angular_velocity: Array  # omega_r, body (n, 3)
-    angular_acceleration: Array  # d omega_r/dt (n, 3)
-    thrust: Array  # f_r (n,)
-    thrust_rate: Array  # d f_r/dt (n,)
-    thrust_acceleration: Array  # d^2 f_r/dt^2 (n,)
-    heading_clearance: Array  # how far from the heading rule's singularity, in [0, 1] (n,)
-
-
-@dataclass(frozen=True)
-class ReferenceModel:
-    """Everything that defines the references: the frame motion, shape, heading and masses."""
-
-    motion: FrameMotion
-    shape: Array  # p_r,i in the formation frame (n, 3)
-    scale: ShapeScale
-    heading: Heading
-    mass: Array  # (n,)
-    gravity: float
-
-    def frame(self, t: float) -> FrameJet:
-        return self.motion.at(t)
-
-    def positions(self, frame: FrameJet, t: float) -> jets.Jet:
-        """rho_r and its derivatives 0..4: rho_f^(k) + sum_j C(k,j) R_f^(j) p^(k-j)."""
-        s = self.scale.at(t)
-        out = []
-        for k in range(5):
-            m = sum(comb(k, j) * s[k - j] * frame.rotation[j] for j in range(k + 1))
-            out.append(frame.position[k] + self.shape @ m.T)
-        return tuple(out)
-
-    def at(self, t: float, frame: FrameJet | None = None) -> Reference:
-        frame = self.frame(t) if frame is None else frame
-        rho = self.positions(frame, t)
-        # (6b) inertial: f_r z_r = m a with a = g e3 - rho''; the jet of a needs jerk and snap.
-        a = (self.gravity * E3 - rho[2], -rho[3], -rho[4])
-        z, a_norm = jets.normalize(a)
-        thrust = tuple(self.mass * x for x in a_norm)
-        if self.heading.kind == "tilt":
-            attitude = tilt.rotation(z[0])
-            omega = tilt.body_rate(z[0], z[1])
-            omega_dot = tilt.body_rate_derivative(z[0], z[1], z[2])
-            clearance = 0.5 * (1.0 + z[0][:, 2])
-        else:
-            attitude, omega, omega_dot, clearance = _pinned(z, frame, self.heading)
-        return Reference(
-            position=rho[0],
-            velocity=rho[1],
-            acceleration=rho[2],
-            attitude=attitude,
-            angular_velocity=omega,
-            angular_acceleration=omega_dot,
-            thrust=thrust[0],
-            thrust_rate=thrust[1],
-            thrust_acceleration=thrust[2],
-            heading_clearance=clearance,
-        )
-
-
-def _pinned(z: jets.Jet, frame: FrameJet, heading: Heading) -> tuple[Array, Array, Array, Array]:
-    """R_r = [x y z] with one body axis the projection of h = R_f d orthogonal to z."""
-    n = len(z[0])
-    h = tuple(np.broadcast_to(r @ heading.direction, (n, 3)) for r in frame.rotation[:3])
-    # u = h - (h.z) z, the part of h orthogonal to the thrust axis.
-    hz = jets.dot(h, z)
-    u = tuple(hk - pk for hk, pk in zip(h, jets.scale(hz, z), strict=True))
-    b, u_norm = jets.normalize(u)
-    if heading.body_axis == "x":
-        x, y = b, jets.cross(z, b)
+@jit
+def pinned_attitude(z0, z1, z2, h, body_axis: int):
+    """R_r = [x y z] with one body axis along u = h - (h.z) z, the part of the pinned direction
+    h = R_f d orthogonal to the thrust axis z; omega_r and omega_r' from R^T R' = S(omega) and
+    R^T R'' + R'^T R' = S(omega') (the second term is symmetric). Also the clearance |u| / |d|."""
+    h0, h1, h2 = vector(h, 0), vector(h, 1), vector(h, 2)
+    hz0, hz1, hz2 = dot_jet(h0, h1, h2, z0, z1, z2)
+    proj0, proj1, proj2 = scale_jet(hz0, hz1, hz2, z0, z1, z2)
+    b0, b1, b2, u_norm, _, _ = normalize(sub(h0, proj0), sub(h1, proj1), sub(h2, proj2))
+    if body_axis == AXIS_X:
+        x0, x1, x2 = b0, b1, b2
+        y0, y1, y2 = cross_jet(z0, z1, z2, b0, b1, b2)
     else:
-        y = b
-        x = jets.cross(b, z)
-    rot = tuple(np.stack([xk, yk, zk], axis=-1) for xk, yk, zk in zip(x, y, z, strict=True))
-    rt = np.swapaxes(rot[0], -1, -2)
-    omega = vee(rt @ rot[1])  # R^T R' = S(omega)
-    omega_dot = vee(rt @ rot[2])  # R^T R'' + R'^T R' = S(omega'); the second term is symmetric
-    return rot[0], omega, omega_dot, u_norm[0] / np.linalg.norm(heading.direction)
+        y0, y1, y2 = b0, b1, b2
+        x0, x1, x2 = cross_jet(b0, b1, b2, z0, z1, z2)
+    r_r = columns(x0, y0, z0)
+    r_r_t = transpose(r_r)
+    omega = vee(mat_mul(r_r_t, columns(x1, y1, z1)))
+    omega_dot = vee(mat_mul(r_r_t, columns(x2, y2, z2)))
+    d = vector(h, 3)
+    return r_r, omega, omega_dot, u_norm / math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+
+
+@jit
+def heading_jet(direction, rotation):
+    """Rows 0..2: h^(k) = R_f^(k) d for the pinned heading; row 3: d itself."""
+    h = np.zeros((4, 3))
+    d = (direction[0], direction[1], direction[2])
+    for k in range(3):
+        store_vector(h, k, mat_vec(matrix(rotation, k), d))
+    store_vector(h, 3, d)
+    return h
+
+
+@jit
+def reference_of_uav(model: Model, i: int, frame: Frame, maps, h, out: Reference) -> None:
+    """UAV i's reference (6) into row i of out."""
+    p = vector(model.shape, i)
+    rho2 = position_jet(p, frame.position, maps, 2)
+    # (6b): f_r z_r = m a with a = g e3 - rho_r''; the jet of a needs the jerk and the snap
+    a0 = (-rho2[0], -rho2[1], model.gravity - rho2[2])
+    a1 = neg(position_jet(p, frame.position, maps, 3))
+    a2 = neg(position_jet(p, frame.position, maps, 4))
+    z0, z1, z2, a_norm0, a_norm1, a_norm2 = normalize(a0, a1, a2)
+    if model.heading == TILT:  # the paper's minimal tilt (17b), (18)
+        r_r = tilt.rotation(z0)
+        omega = tilt.body_rate(z0, z1)
+        omega_dot = tilt.body_rate_derivative(z0, z1, z2)
+        clearance = 0.5 * (1.0 + z0[2])
+    else:
+        r_r, omega, omega_dot, clearance = pinned_attitude(z0, z1, z2, h, model.body_axis)
+    store_vector(out.position, i, position_jet(p, frame.position, maps, 0))
+    store_vector(out.velocity, i, position_jet(p, frame.position, maps, 1))
+    store_vector(out.acceleration, i, rho2)
+    store_matrix(out.attitude, i, r_r)
+    store_vector(out.angular_velocity, i, omega)
+    store_vector(out.angular_acceleration, i, omega_dot)
+    m = model.mass[i]  # f_r = m |g e3 - rho_r''|
+    out.thrust[i], out.thrust_rate[i], out.thrust_acceleration[i] = (
+        m * a_norm0, m * a_norm1, m * a_norm2
+    )  # fmt: skip
+    out.heading_clearance[i] = clearance
+
+
+@jit
+def references(model: Model, t: float, frame: Frame, out: Reference) -> None:
+    """The frame jet and every UAV's reference at time t."""
+    frame_jet(model.motion, model.motion_params, t, frame.position, frame.rotation)
+    maps = shape_maps(model.scale_params, t, frame.rotation)
+    h = heading_jet(model.direction, frame.rotation)
+    for i in range(len(model.mass)):
+        reference_of_uav(model, i, frame, maps, h, out)
+
+
+@jit
+def reference_extrema(model: Model, times, frame: Frame, ref: Reference, best, when, clearance):
+    """Per UAV over ``times``: min of f_r / m (into best, its time into when) and the smallest
+    heading clearance (scenario.reference_thrust_per_mass)."""
+    best[:] = np.inf
+    when[:] = 0.0
+    clearance[:] = np.inf
+    for t in times:
+        references(model, t, frame, ref)
+        for i in range(len(model.mass)):
+            per_mass = ref.thrust[i] / model.mass[i]
+            if per_mass < best[i]:
+                best[i], when[i] = per_mass, t
+            clearance[i] = min(clearance[i], ref.heading_clearance[i])

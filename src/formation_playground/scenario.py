@@ -15,15 +15,13 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from . import backend
+from . import closed_loop
 from . import formation as fm
-from .closed_loop import Model
-from .controller import Gains, Sigma
 from .graph import Graph
-from .reference import Heading, ReferenceModel
+from .model import AXIS_X, AXIS_Y, PIN, TILT, Model, Sigma
 from .saturation import coefficient
 from .so3 import is_rotation, orthogonality_error
-from .state import Plant, State
+from .state import State
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -58,7 +56,7 @@ SigmaSpec = Annotated[BoundedSigma | LinearSigma, Field(discriminator="kind")]
 def _sigma_arrays(specs: list[SigmaSpec]) -> Sigma:
     k0 = np.array([s.k0 for s in specs], dtype=float)
     kinf = np.array([s.kinf if isinstance(s, BoundedSigma) else np.inf for s in specs])
-    return Sigma(k0=k0, c=coefficient(k0, kinf), kinf=kinf)
+    return Sigma(k0=k0, c=np.ascontiguousarray(coefficient(k0, kinf)))
 
 
 def _matrix(value: object, what: str) -> np.ndarray:
@@ -182,8 +180,9 @@ class LineFormation(_Formation):
     velocity: Vec3 = Field((1.0, 0.0, 0.0), description="rho_f', m/s; R_f = I")
     origin: Vec3 = Field((0.0, 0.0, 0.0), description="rho_f(0), m")
 
-    def motion(self) -> fm.FrameMotion:
-        return fm.Line(np.array(self.velocity, float), np.array(self.origin, float))
+    def motion(self) -> tuple[int, np.ndarray]:
+        """formation.LINE and its parameters (formation.py)."""
+        return fm.LINE, np.array([*self.origin, *self.velocity, 0.0, 0.0, 0.0], float)
 
 
 class _Periodic(_Formation):
@@ -198,9 +197,10 @@ class _Periodic(_Formation):
             raise ValueError("angular_velocity must be non-zero (use kind 'line' for no turn)")
         return v
 
-    def motion(self) -> fm.FrameMotion:
-        args = (np.array(self.center, float), self.radius, self.angular_velocity, self.phase)
-        return fm.Circle(*args) if self.kind == "circle" else fm.Loop(*args)
+    def motion(self) -> tuple[int, np.ndarray]:
+        """formation.CIRCLE or LOOP and its parameters (formation.py)."""
+        params = [*self.center, 0.0, 0.0, 0.0, self.radius, self.angular_velocity, self.phase]
+        return fm.CIRCLE if self.kind == "circle" else fm.LOOP, np.array(params, float)
 
 
 class CircleFormation(_Periodic):
@@ -312,53 +312,45 @@ class Scenario(_Model):
     def effective_velocity_edges(self) -> list[Edge]:
         return self.position_edges if self.velocity_edges is None else self.velocity_edges
 
-    def reference_model(self) -> ReferenceModel:
-        f = self.formation
+    def model(self) -> Model:
+        """The parameters of the closed loop, as the compiled maths reads them."""
+        f, c = self.formation, self.controller
         h = f.heading
-        return ReferenceModel(
-            motion=f.motion(),
-            shape=np.array([u.shape for u in self.uavs], dtype=float),
-            scale=fm.ShapeScale(f.breathing.amplitude, f.breathing.period, f.breathing.phase),
-            heading=Heading(h.kind, h.body_axis, np.array(h.direction, dtype=float)),
-            mass=np.array([u.mass for u in self.uavs], dtype=float),
-            gravity=self.gravity,
-        )
-
-    def plant(self) -> Plant:
-        return Plant(
-            mass=np.array([u.mass for u in self.uavs], dtype=float),
-            inertia=np.array([_matrix(u.inertia, "inertia") for u in self.uavs]),
-            gravity=self.gravity,
-        )
-
-    def gains(self) -> Gains:
-        c = self.controller
         per = [u.controller or UavController() for u in self.uavs]
         gp = Graph.from_edges(self.n, self.position_edges)
         gv = Graph.from_edges(self.n, self.effective_velocity_edges)
         pe = c.sigma_position_edge or c.sigma
         ve = c.sigma_velocity_edge or c.sigma
-        return Gains(
+        inertia = np.array([_matrix(u.inertia, "inertia") for u in self.uavs])
+        motion, params = f.motion()
+        return Model(
+            motion=motion,
+            motion_params=params,
+            scale_params=np.array([f.breathing.amplitude, f.breathing.period, f.breathing.phase]),
+            heading=TILT if h.kind == "tilt" else PIN,
+            body_axis=AXIS_X if h.body_axis == "x" else AXIS_Y,
+            direction=np.array(h.direction, dtype=float),
+            shape=np.array([u.shape for u in self.uavs], dtype=float).reshape(-1, 3),
+            mass=np.array([u.mass for u in self.uavs], dtype=float),
+            inertia=inertia,
+            inertia_inv=np.ascontiguousarray(np.linalg.inv(inertia)),
+            gravity=float(self.gravity),
             alpha=np.array([u.alpha for u in self.uavs], dtype=float),
             beta=np.array([u.beta for u in self.uavs], dtype=float),
-            position_graph=gp,
-            velocity_graph=gv,
             sigma_p=_sigma_arrays([o.sigma_position or c.sigma_position or c.sigma for o in per]),
             sigma_v=_sigma_arrays([o.sigma_velocity or c.sigma_velocity or c.sigma for o in per]),
+            position_edges=np.ascontiguousarray(gp.edges.reshape(-1, 2), dtype=np.int64),
             sigma_pe=_sigma_arrays([pe] * len(gp.edges)),
+            velocity_edges=np.ascontiguousarray(gv.edges.reshape(-1, 2), dtype=np.int64),
             sigma_ve=_sigma_arrays([ve] * len(gv.edges)),
             K_omega=np.array([_matrix(o.K_omega or c.K_omega, "K_omega") for o in per]),
-            k=np.array([o.k or c.k for o in per], dtype=float),
-            epsilon=np.zeros(self.n),
+            k=np.array([o.k or c.k for o in per], dtype=float).reshape(-1, 3),
         )
-
-    def model(self) -> Model:
-        return Model(plant=self.plant(), gains=self.gains(), reference=self.reference_model())
 
     def initial_state(self, model: Model | None = None) -> State:
         """The state at t = 0; missing initial entries are taken from the reference."""
         model = self.model() if model is None else model
-        ref = model.reference.at(0.0)
+        _, ref = closed_loop.reference_at(model, 0.0)
         pos, vel = ref.position.copy(), ref.velocity.copy()
         att, omega = ref.attitude.copy(), ref.angular_velocity.copy()
         for i, u in enumerate(self.uavs):
@@ -422,21 +414,7 @@ def reference_sample_times(scenario: Scenario) -> np.ndarray:
 def reference_thrust_per_mass(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per UAV over the sample times: min |g e3 - rho_r''| (= f_r,i^min / m_i), the time of
     that minimum, and the smallest heading clearance (distance from the heading singularity)."""
-    model = scenario.reference_model()
-    if backend.fast():
-        from . import kernel_bridge
-
-        return kernel_bridge.reference_extrema(model, reference_sample_times(scenario))
-    best = np.full(scenario.n, np.inf)
-    when = np.zeros(scenario.n)
-    clearance = np.full(scenario.n, np.inf)
-    for t in reference_sample_times(scenario):
-        ref = model.at(float(t))
-        per_mass = ref.thrust / model.mass
-        lower = per_mass < best
-        best[lower], when[lower] = per_mass[lower], t
-        clearance = np.minimum(clearance, ref.heading_clearance)
-    return best, when, clearance
+    return closed_loop.reference_extrema(scenario.model(), reference_sample_times(scenario))
 
 
 def _check_reference(s: Scenario) -> None:

@@ -13,10 +13,11 @@ from typing import BinaryIO
 
 import numpy as np
 
-from . import backend, integrate, metrics
-from .closed_loop import DivergenceError, Evaluation, Model, check, evaluate
+from . import closed_loop, metrics
+from .closed_loop import DivergenceError, evaluate
 from .guarantee import certify
 from .jets import Array
+from .model import Evaluation, Model
 from .scenario import Scenario
 from .state import State
 
@@ -171,26 +172,19 @@ def simulate(
     times = np.linspace(0.0, count * scenario.output_dt, count + 1)
     if times[-1] < t_end - 1e-12:
         times = np.append(times, t_end)
-    rec = Recorder()
-    stats: dict[str, float] = {}
     spec = scenario.integrator
-    if backend.fast():
-        return _simulate_kernel(scenario, model, state, times, t_end, progress)
+    report = None if progress is None else (lambda t: progress(t, t_end))
     if spec.method == "dop853":
-        st = integrate.Stats()
-        report = None if progress is None else (lambda t: progress(t, t_end))
-        for s, ev in integrate.adaptive(model, state, times, spec.rtol, spec.atol, report, st):
-            rec.add(s, ev)
-        stats = {"steps": st.steps, "evaluations": st.evaluations, "max_drift": st.max_drift}
+        rec, stats, error = closed_loop.run_adaptive(
+            model, state, times, spec.rtol, spec.atol, report
+        )
+        if error is not None:
+            raise error
     else:
         per_sample, dt, steps = _fixed_steps(scenario, times)
-        for k, (s, ev) in enumerate(integrate.fixed_step(model, state, dt, steps)):
-            if k % per_sample == 0:
-                rec.add(s, ev)
-                if progress is not None:
-                    progress(s.t, t_end)
+        rec = closed_loop.run_fixed(model, state, dt, steps, per_sample, report)
         stats = {"steps": steps, "evaluations": 4 * steps, "dt": dt}
-    return rec.result(scenario, stats)
+    return _result(scenario, rec._asdict(), stats)
 
 
 def _fixed_steps(scenario: Scenario, times: Array) -> tuple[int, float, int]:
@@ -198,32 +192,6 @@ def _fixed_steps(scenario: Scenario, times: Array) -> tuple[int, float, int]:
     per_sample = max(1, int(np.ceil(scenario.output_dt / scenario.integrator.dt - 1e-9)))
     dt = scenario.output_dt / per_sample
     return per_sample, dt, round(times[-1] / dt)
-
-
-def _simulate_kernel(
-    scenario: Scenario,
-    model: Model,
-    state: State,
-    times: Array,
-    t_end: float,
-    progress: Callable[[float, float], None] | None,
-) -> Result:
-    """simulate() with the whole run compiled (numba backend); the same samples and checks."""
-    from . import kernel_bridge
-
-    spec = scenario.integrator
-    report = None if progress is None else (lambda t: progress(t, t_end))
-    if spec.method == "dop853":
-        rec, stats, error = kernel_bridge.run_adaptive(
-            model, state, times, spec.rtol, spec.atol, report
-        )
-        if error is not None:
-            raise error
-    else:
-        per_sample, dt, steps = _fixed_steps(scenario, times)
-        rec = kernel_bridge.run_fixed(model, state, dt, steps, per_sample, report)
-        stats = {"steps": steps, "evaluations": 4 * steps, "dt": dt}
-    return _result(scenario, rec._asdict(), stats)
 
 
 class Simulation:
@@ -271,28 +239,8 @@ class Simulation:
     def step(self, steps: int = 1) -> State:
         """Advance ``steps`` RKMK4 steps of ``dt``. Raises DivergenceError and keeps the last
         good state if the run leaves the controller's domain."""
-        if backend.fast():
-            return self._step_kernel(steps)
-        state = self._state
-        for _ in range(steps):
-            ev = self.evaluation if state is self._state else evaluate(self._model, state)
-            check(state, ev.control)
-            new = integrate.rkmk4_step(self._model, state, self.dt, ev)
-            try:
-                check(new, None)
-            except DivergenceError:
-                self._state, self._evaluation = state, ev
-                raise
-            state = new
-            self._state, self._evaluation = state, None
-        return self._state
-
-    def _step_kernel(self, steps: int) -> State:
-        """step() with the steps and their checks compiled (numba backend)."""
-        from . import kernel_bridge
-
         try:
-            self._state = kernel_bridge.step(self._model, self._state, self.dt, steps)
+            self._state = closed_loop.step(self._model, self._state, self.dt, steps)
         except DivergenceError as exc:
             self._state = exc.state  # type: ignore[attr-defined]
             raise

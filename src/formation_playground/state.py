@@ -36,16 +36,3 @@ class State:
             and np.isfinite(self.attitude).all()
             and np.isfinite(self.angular_velocity).all()
         )
-
-
-@dataclass(frozen=True)
-class Plant:
-    """Mass m_i (kg) and inertia J_i (kg m^2, body frame) of each UAV: they may all differ."""
-
-    mass: Array  # (n,)
-    inertia: Array  # (n, 3, 3), symmetric positive definite
-    gravity: float
-
-    @property
-    def inertia_inv(self) -> Array:
-        return np.linalg.inv(self.inertia)

@@ -24,39 +24,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _numpy_until_compiled(scenario: object, dt: float) -> None:
-    """Serve on the numpy path while the numba kernel compiles, then switch to it.
+def _plain_python_until_compiled() -> None:
+    """Run the maths as plain Python while a child process compiles it, then switch to it.
 
-    After a fresh install numba compiles the kernel on first use (a minute or two on a small
-    machine; from its cache later it takes well under a second). The numpy path keeps the paper's
-    presets at real time meanwhile, so the page moves at once. Simulation.step and
-    closed_loop.evaluate consult the backend at every call, so the switch needs no restart.
-    An explicit FORMATION_PLAYGROUND_BACKEND is left alone.
+    After a fresh install numba compiles the maths on first use (tens of seconds; from its cache
+    later it loads in about a second). The plain-Python execution of the same functions keeps
+    the paper's presets at real time meanwhile, so the page moves at once; the compile runs in
+    another process, so it does not compete for this one's GIL.
     """
-    import os
+    from .. import closed_loop
 
-    from .. import backend
+    def report(message: str) -> None:
+        stream = sys.stderr if message.startswith("warning") else sys.stdout
+        print(message, file=stream, flush=True)
 
-    if backend.current() != "numba" or "FORMATION_PLAYGROUND_BACKEND" in os.environ:
-        return
-    backend.set("numpy")
-
-    def compile_kernel() -> None:
-        from .. import kernel_bridge
-
-        try:
-            model = scenario.model()  # type: ignore[attr-defined]
-            state = scenario.initial_state(model)  # type: ignore[attr-defined]
-            kernel_bridge.evaluate(model, state)
-            kernel_bridge.step(model, state, dt, 1)
-        except Exception as exc:  # stay on numpy: slower, still correct
-            print(f"warning: compiled kernel unavailable, staying on numpy: {exc!r}",
-                  file=sys.stderr, flush=True)  # fmt: skip
-            return
-        backend.set("numba")
-        print("compiled kernel ready: the simulations now run on numba", flush=True)
-
-    threading.Thread(target=compile_kernel, daemon=True, name="compile-kernel").start()
+    closed_loop.compile_in_background(report)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..app.server import Playground
 
-    _numpy_until_compiled(scenario, args.dt)
+    _plain_python_until_compiled()
     try:
         playground = Playground(
             scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt

@@ -28,6 +28,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from ..closed_loop import reference_at
 from ..scenario import Scenario
 from ..so3 import random_rotations
 from . import variants
@@ -139,7 +140,7 @@ def draw(spec: MonteCarloSpec, index: int, n: int) -> Draw:
 def sample_scenario(base: Scenario, spec: MonteCarloSpec, index: int, variant: Variant) -> Scenario:
     """Sample ``index`` as a replayable scenario (the draws do not depend on ``variant``)."""
     d = draw(spec, index, base.n)
-    ref = base.reference_model().at(0.0)
+    ref = reference_at(base.model(), 0.0)[1]
 
     def edit(data: dict[str, Any]) -> None:
         for i, u in enumerate(data["uavs"]):
@@ -176,7 +177,7 @@ def sample_scenario(base: Scenario, spec: MonteCarloSpec, index: int, variant: V
 def sample_features(scenario: Scenario) -> Row:
     """How hard a sample is: the largest initial tilt from the reference and position offset."""
     model = scenario.model()
-    ref = model.reference.at(0.0)
+    ref = reference_at(model, 0.0)[1]
     x0 = scenario.initial_state(model)
     e3 = np.array([0.0, 0.0, 1.0])
     cos = np.einsum("nij,j,nik,k->n", x0.attitude, e3, ref.attitude, e3)

@@ -11,6 +11,7 @@ from collections.abc import Callable
 from typing import Any, Literal
 
 from ..graph import topology
+from ..saturation import bound
 from ..scenario import Scenario
 
 Bound = float | Literal["linear"]
@@ -101,6 +102,6 @@ def set_run(duration: float | None = None, output_dt: float | None = None) -> Ed
 
 def is_saturated(scenario: Scenario) -> bool:
     """True when every σ the scenario uses is bounded (Proposition 15's saturation premise)."""
-    gains = scenario.gains()
-    sigmas = (gains.sigma_p, gains.sigma_v, gains.sigma_pe, gains.sigma_ve)
-    return all(bool((s.kinf < float("inf")).all()) for s in sigmas)
+    model = scenario.model()
+    sigmas = (model.sigma_p, model.sigma_v, model.sigma_pe, model.sigma_ve)
+    return all(bool((bound(s) < float("inf")).all()) for s in sigmas)

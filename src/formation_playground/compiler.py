@@ -1,0 +1,99 @@
+"""How the maths runs: compiled by numba, or the same functions executed as plain Python.
+
+Every function of the closed loop and the integrators is written once, UAV by UAV, on small
+tuples (``vec3``), and decorated with :data:`jit`. numba compiles it on first use and caches the
+machine code on disk (``cache=True``), so the compile (tens of seconds) is paid once per machine.
+:func:`plain_python` gives the same functions as ordinary Python (numba's ``py_func``, with every
+call between them rebound to the plain version): identical operations in the same order, about
+100 times slower, available at once. The playground runs on it while the compile runs in a
+background process (``closed_loop.compile_in_background``).
+
+numba's cache checks the source file of each compiled function, not of the functions it calls;
+the maths is spread over several modules, so each of them is stamped with a hash of all of them:
+editing any one recompiles every function that may inline it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import types
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any
+
+import numba
+from numba.core import caching
+from numba.core.dispatcher import Dispatcher
+
+PACKAGE = Path(__file__).resolve().parent
+
+#: The modules holding compiled maths, in dependency order.
+MODULES = (
+    "vec3",
+    "model",
+    "jets",
+    "saturation",
+    "tilt",
+    "formation",
+    "reference",
+    "controller",
+    "dynamics",
+    "loop",
+    "rkmk4",
+    "dop853",
+)
+
+
+def _package_stamp() -> str:
+    digest = hashlib.sha256()
+    for name in MODULES:
+        digest.update((PACKAGE / f"{name}.py").read_bytes())
+    return digest.hexdigest()
+
+
+_STAMP = _package_stamp()
+_file_stamp = caching._SourceFileBackedLocatorMixin.get_source_stamp
+
+
+def _stamp(self: Any) -> object:
+    own = _file_stamp(self)
+    if Path(self._py_file).resolve().parent == PACKAGE:
+        return (own, _STAMP)
+    return own
+
+
+caching._SourceFileBackedLocatorMixin.get_source_stamp = _stamp  # type: ignore[method-assign]
+
+jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+# Small functions that take tuples of arrays are inlined where they are called: passing a tuple
+# of arrays to a compiled call costs a reference-count update per array.
+inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+
+def plain_python(modules: Iterable[types.ModuleType]) -> dict[str, Callable[..., Any]]:
+    """Every compiled function of ``modules`` as plain Python, keyed "module.function" (the
+    module's last name); calls between them stay plain: each function runs in a copy of its
+    module's globals with the dispatchers replaced."""
+    modules = list(modules)
+    namespaces: dict[str, dict[str, Any]] = {m.__name__: {} for m in modules}
+    plain: dict[int, types.FunctionType] = {}
+    for module in modules:
+        for value in vars(module).values():
+            if isinstance(value, Dispatcher) and id(value) not in plain:
+                f = value.py_func
+                plain[id(value)] = types.FunctionType(
+                    f.__code__, namespaces[f.__module__], f.__name__, f.__defaults__, f.__closure__
+                )
+    for module in modules:
+        namespaces[module.__name__].update(
+            {
+                k: plain.get(id(v), v) if isinstance(v, Dispatcher) else v
+                for k, v in vars(module).items()
+            }
+        )
+    return {
+        f"{module.__name__.rsplit('.', 1)[-1]}.{key}": plain[id(value)]
+        for module in modules
+        for key, value in vars(module).items()
+        if isinstance(value, Dispatcher) and value.py_func.__module__ == module.__name__
+    }

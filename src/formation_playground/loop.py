@@ -1,0 +1,71 @@
+"""The closed loop at one state: references (6), controller (14)-(20) and dynamics (5).
+
+:func:`evaluate_into` writes every signal into an :class:`~.model.Evaluation`; the integrators
+(rkmk4.py, dop853.py) call it at each stage, and :func:`divergence` checks each state.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .compiler import inline, jit
+from .controller import control
+from .dynamics import acceleration, angular_acceleration
+from .formation import frame_rates
+from .model import Evaluation, Model
+from .reference import references
+from .vec3 import matrix, store_vector, vector
+
+# Codes the compiled runs return (closed_loop.raise_divergence turns them into exceptions).
+OK, STATE_NOT_FINITE, THRUST_DIRECTION, STEP_TOO_SMALL, STOPPED = 0, 1, 2, 3, 4
+
+
+@jit
+def evaluate_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation) -> None:
+    """One closed-loop evaluation at (t, rho, rho', R, omega)."""
+    frame, ref, c, rate = out.frame, out.reference, out.control, out.rate
+    references(model, t, frame, ref)
+    r_f = matrix(frame.rotation, 0)
+    w_f, dw_f = frame_rates(r_f, matrix(frame.rotation, 1), matrix(frame.rotation, 2))
+    control(model, r_f, w_f, dw_f, ref, pos, vel, att, omg, c)
+    rate.velocity[:] = vel
+    rate.body_rate[:] = omg
+    for i in range(len(model.mass)):
+        store_vector(
+            rate.acceleration, i,
+            acceleration(model.gravity, model.mass[i], c.thrust[i], matrix(att, i)),
+        )  # fmt: skip
+        store_vector(
+            rate.angular_acceleration, i,
+            angular_acceleration(
+                matrix(model.inertia, i), matrix(model.inertia_inv, i), vector(omg, i),
+                vector(c.torque, i),
+            ),
+        )  # fmt: skip
+
+
+@inline
+def divergence(pos, vel, att, omg, ev: Evaluation | None) -> tuple[int, int, float]:
+    """(OK, -1, 0) if fine; (STATE_NOT_FINITE, uav, 0) for a non-finite state;
+    (THRUST_DIRECTION, uav, f_d3) for a thrust direction with f_d3 <= 0 or a non-finite torque
+    (needs the evaluation at the state). Proposition 15's saturation bound keeps f_d3 > 0;
+    without it (a linear sigma, say) the desired thrust can point upwards relative to the
+    reference, where (17b) is no longer the controller of the paper and soon singular."""
+    for i in range(len(pos)):
+        ok = True
+        for a in range(3):
+            ok = ok and np.isfinite(pos[i, a]) and np.isfinite(vel[i, a]) and np.isfinite(omg[i, a])
+            for b in range(3):
+                ok = ok and np.isfinite(att[i, a, b])
+        if not ok:
+            return STATE_NOT_FINITE, i, 0.0
+    if ev is not None:
+        c = ev.control
+        for i in range(len(pos)):
+            f3 = c.thrust_direction[i, 2]
+            ok = np.isfinite(f3) and f3 > 0.0
+            for a in range(3):
+                ok = ok and np.isfinite(c.torque[i, a])
+            if not ok:
+                return THRUST_DIRECTION, i, f3
+    return OK, -1, 0.0

@@ -1,0 +1,145 @@
+"""RKMK4: a fixed-step Runge-Kutta-Munthe-Kaas method of order 4 (the real-time path).
+
+Positions, velocities and body rates take classical RK4 stages; the attitude is advanced as
+R0 exp(S(Theta)) in exponential coordinates, so R stays on SO(3) to rounding error with no
+re-projection. In body coordinates Theta' = dexp^{-1}_{-Theta}(omega)
+= omega + Theta x omega / 2 + Theta x (Theta x omega) / 12 + O(|Theta|^3), enough for order 4.
+
+Whole runs are compiled: :func:`advance` (Simulation.step) and :func:`run` (simulate with
+``rk4``, recording every ``every``-th state) work on chunks of steps, so Python can report
+progress between calls.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from .compiler import jit
+from .jets import Array
+from .loop import OK, divergence, evaluate_into
+from .model import Evaluation, Model, Recording, record
+from .vec3 import add, cross, exp_so3, mat_mul, matrix, scale, store_matrix, store_vector, vector
+
+
+class Stages(NamedTuple):
+    """Stage states and rates: k_* hold (rho', rho'', omega, omega') per stage, d the
+    dexp^{-1}-corrected body rates."""
+
+    pos: Array
+    vel: Array
+    att: Array
+    omg: Array
+    k_vel: Array  # (4, n, 3)
+    k_acc: Array
+    k_omg: Array
+    k_dom: Array
+    d: Array
+
+
+@jit
+def stages(n: int) -> Stages:
+    e = np.empty
+    v, k = (n, 3), (4, n, 3)
+    return Stages(e(v), e(v), e((n, 3, 3)), e(v), e(k), e(k), e(k), e(k), e(k))
+
+
+@jit
+def dexpinv(theta, omega):
+    """dexp^{-1}_{-Theta}(omega) = omega + Theta x omega / 2 + Theta x (Theta x omega) / 12."""
+    tw = cross(theta, omega)
+    return add(add(omega, scale(0.5, tw)), scale(1.0 / 12.0, cross(theta, tw)))
+
+
+@jit
+def keep_rates(s: int, vel, omg, ev: Evaluation, st: Stages) -> None:
+    st.k_vel[s] = vel
+    st.k_acc[s] = ev.rate.acceleration
+    st.k_omg[s] = omg
+    st.k_dom[s] = ev.rate.angular_acceleration
+
+
+@jit
+def stage_state(h: float, s: int, pos, vel, att, omg, st: Stages) -> None:
+    """The state advanced by h with the rates of stage s and Theta = h d_s."""
+    for i in range(len(pos)):
+        for a in range(3):
+            st.pos[i, a] = pos[i, a] + h * st.k_vel[s, i, a]
+            st.vel[i, a] = vel[i, a] + h * st.k_acc[s, i, a]
+            st.omg[i, a] = omg[i, a] + h * st.k_dom[s, i, a]
+        store_matrix(st.att, i, mat_mul(matrix(att, i), exp_so3(scale(h, vector(st.d[s], i)))))
+
+
+@jit
+def rk4_mean(k, i: int, a: int) -> float:
+    """The RK4 weights (k1 + 2 k2 + 2 k3 + k4) / 6."""
+    return (k[0, i, a] + 2.0 * k[1, i, a] + 2.0 * k[2, i, a] + k[3, i, a]) / 6.0
+
+
+@jit
+def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: Evaluation) -> None:
+    """One step in place; ev must hold the evaluation at the state (stage 1)."""
+    n = len(pos)
+    keep_rates(0, vel, omg, ev, st)
+    st.d[0] = omg
+    for s, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
+        stage_state(h, s - 1, pos, vel, att, omg, st)
+        evaluate_into(model, t + h, st.pos, st.vel, st.att, st.omg, ev)
+        keep_rates(s, st.vel, st.omg, ev, st)
+        for i in range(n):
+            store_vector(
+                st.d[s], i, dexpinv(scale(h, vector(st.d[s - 1], i)), vector(st.k_omg[s], i))
+            )
+    for i in range(n):
+        for a in range(3):
+            pos[i, a] += dt * rk4_mean(st.k_vel, i, a)
+            vel[i, a] += dt * rk4_mean(st.k_acc, i, a)
+            omg[i, a] += dt * rk4_mean(st.k_dom, i, a)
+        theta = (dt * rk4_mean(st.d, i, 0), dt * rk4_mean(st.d, i, 1), dt * rk4_mean(st.d, i, 2))
+        store_matrix(att, i, mat_mul(matrix(att, i), exp_so3(theta)))
+
+
+@jit
+def advance(
+    model: Model, t: float, dt: float, steps: int, pos, vel, att, omg, ev: Evaluation
+) -> tuple[int, float, float, int, float]:
+    """``steps`` steps in place with Simulation.step's checks: each state and its evaluation
+    before a step, each new state after it. Returns (code, t of the state kept, t of the
+    failure, uav, f_d3); on failure the arrays hold the last good state."""
+    st = stages(len(pos))
+    new = (pos.copy(), vel.copy(), att.copy(), omg.copy())
+    for _ in range(steps):
+        evaluate_into(model, t, pos, vel, att, omg, ev)
+        code, uav, value = divergence(pos, vel, att, omg, ev)
+        if code != OK:
+            return code, t, t, uav, value
+        new[0][:], new[1][:], new[2][:], new[3][:] = pos, vel, att, omg
+        step(model, t, dt, new[0], new[1], new[2], new[3], st, ev)
+        code, uav, value = divergence(new[0], new[1], new[2], new[3], None)
+        if code != OK:
+            return code, t, t + dt, uav, value
+        pos[:], vel[:], att[:], omg[:] = new[0], new[1], new[2], new[3]
+        t = t + dt
+    return OK, t, t, -1, 0.0
+
+
+@jit
+def run(
+    model: Model, t: float, dt: float, k0: int, k1: int, steps: int, every: int, pos, vel, att,
+    omg, ev: Evaluation, rec: Recording,
+) -> tuple[int, float, int, float]:  # fmt: skip
+    """simulate() with rk4, for step indices k0 <= k < k1 (k = steps is the final state): check
+    and, when k % every == 0, record each state, then step. Returns (code, t, uav, f_d3)."""
+    st = stages(len(pos))
+    for k in range(k0, k1):
+        evaluate_into(model, t, pos, vel, att, omg, ev)
+        code, uav, value = divergence(pos, vel, att, omg, ev)
+        if code != OK:
+            return code, t, uav, value
+        if k % every == 0:
+            record(rec, k // every, t, pos, vel, att, omg, ev)
+        if k < steps:
+            step(model, t, dt, pos, vel, att, omg, st, ev)
+            t = t + dt
+    return OK, t, -1, 0.0

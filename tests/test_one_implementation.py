@@ -1,0 +1,277 @@
+"""The maths exists once; these tests check the two ways it runs and the parts it copies.
+
+- The plain-Python execution (compiler.plain_python, used while numba compiles) and the compiled
+  one agree to 1e-12 on every signal, option by option: they run the same operations.
+- The compiled DOP853 takes the steps of scipy's DOP853 (driven by the same closed loop) and
+  agrees with it to rounding error accumulated over the run; its tableau is scipy's.
+- numba's cache is stamped with every module of compiled maths.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import DOP853
+
+from formation_playground import Scenario, Simulation, closed_loop, load_preset, preset_names
+from formation_playground import dop853_tableau as ours
+from formation_playground.compiler import MODULES, PACKAGE
+from formation_playground.scenario import reference_thrust_per_mass
+from formation_playground.simulation import simulate
+from formation_playground.so3 import random_rotations
+from formation_playground.state import State
+
+RTOL = 1e-12
+
+
+def _uavs(n: int, rng: np.random.Generator, **extra: object) -> list[dict[str, object]]:
+    return [{"shape": list(rng.uniform(-2, 2, 3)), **extra} for _ in range(n)]
+
+
+def _options() -> dict[str, dict[str, object]]:
+    """Scenarios covering every option of the reference and the controller."""
+    rng = np.random.default_rng(7)
+    inertia = [[0.03, 0.001, 0.0005], [0.001, 0.04, 0.0002], [0.0005, 0.0002, 0.06]]
+    hetero = [
+        {
+            "mass": m,
+            "inertia": inertia if i % 2 else [0.02 * m, 0.03 * m, 0.05 * m],
+            "alpha": 0.2 + i,
+            "beta": 1.5 - 0.3 * i,
+            "shape": list(rng.uniform(-2, 2, 3)),
+        }
+        for i, m in enumerate([0.5, 1.2, 2.0, 0.8])
+    ]
+    hetero[1]["controller"] = {
+        "K_omega": [[0.3, 0.01, 0.0], [0.01, 0.4, 0.02], [0.0, 0.02, 0.5]],
+        "k": [0.4, 0.7, 1.3],
+        "sigma_position": {"kind": "linear", "k0": 0.7},
+        "sigma_velocity": {"kind": "bounded", "k0": 2.0, "kinf": 0.5},
+    }
+    loop = {
+        "kind": "loop",
+        "center": [0, 0, -11],
+        "radius": 6.0,
+        "angular_velocity": 1.8,
+        "heading": {"kind": "pin", "body_axis": "y", "direction": [0, 1, 0]},
+    }
+    return {
+        "line-breathing": {
+            "uavs": _uavs(5, rng),
+            "position_edges": [[0, 1], [1, 2], [2, 3], [3, 4], [4, 0]],
+            "formation": {
+                "kind": "line",
+                "velocity": [1.0, -0.5, 0.2],
+                "origin": [1, 2, -3],
+                "breathing": {"amplitude": 0.3, "period": 4.0, "phase": 0.4},
+            },
+        },
+        "circle-pin-x": {
+            "uavs": _uavs(4, rng),
+            "position_edges": [[0, 1], [1, 2], [2, 3]],
+            "formation": {
+                "kind": "circle",
+                "radius": 4.0,
+                "angular_velocity": -0.6,
+                "phase": 0.3,
+                "heading": {"kind": "pin", "body_axis": "x", "direction": [1, 0.2, 0]},
+                "breathing": {"amplitude": 0.2, "period": 3.0},
+            },
+        },
+        "loop-pin-y-breathing": {
+            "uavs": _uavs(4, rng),
+            "position_edges": [[0, 1], [1, 2], [1, 3]],
+            "formation": {**loop, "breathing": {"amplitude": 0.1, "period": 5.0}},
+        },
+        "linear-sigma-different-graphs": {
+            "uavs": _uavs(5, rng),
+            "position_edges": [[0, 1], [1, 2], [2, 3], [3, 4]],
+            "velocity_edges": [[0, 2], [0, 4], [1, 3]],
+            "controller": {
+                "sigma": {"kind": "linear", "k0": 0.8},
+                "sigma_position_edge": {"kind": "bounded", "k0": 1.5, "kinf": 2.0},
+                "sigma_velocity": {"kind": "bounded", "k0": 0.5, "kinf": 3.0},
+            },
+        },
+        "heterogeneous-overrides": {
+            "uavs": hetero,
+            "position_edges": [[0, 1], [1, 2], [2, 3]],
+            "velocity_edges": [],
+            "formation": {"kind": "circle", "radius": 3.0, "angular_velocity": 0.4},
+            "controller": {"K_omega": [0.2, 0.25, 0.3], "k": [0.5, 0.6, 0.7]},
+        },
+        "no-edges-tilt": {"uavs": _uavs(3, rng), "position_edges": []},
+    }
+
+
+def _scenario(name: str) -> Scenario:
+    if name in preset_names():
+        return load_preset(name)
+    return Scenario.model_validate({"name": name, "duration": 10.0, **_options()[name]})
+
+
+CASES = sorted(preset_names()) + sorted(_options())
+
+
+def _perturbed(s: Scenario, t: float, seed: int) -> State:
+    """The reference state at t moved off it: positions, velocities, attitudes, body rates."""
+    rng = np.random.default_rng(seed)
+    _, ref = closed_loop.reference_at(s.model(), t)
+    n = s.n
+    return State(
+        t,
+        ref.position + rng.normal(0, 1.5, (n, 3)),
+        ref.velocity + rng.normal(0, 1.0, (n, 3)),
+        random_rotations(n, rng),
+        ref.angular_velocity + rng.normal(0, 0.5, (n, 3)),
+    )
+
+
+def _assert_close(a: object, b: object, what: str, rtol: float = RTOL) -> None:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    scale = max(1.0, float(np.abs(a).max(initial=0.0)))
+    err = float(np.abs(a - b).max(initial=0.0))
+    assert err <= rtol * scale, f"{what}: |plain - compiled| = {err:.3g} (scale {scale:.3g})"
+
+
+@pytest.fixture
+def plain(monkeypatch: pytest.MonkeyPatch):
+    """Run the body on the plain-Python execution."""
+
+    def use() -> None:
+        monkeypatch.setattr(closed_loop, "kernels", closed_loop.plain)
+
+    return use
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_plain_and_compiled_agree_on_every_signal_and_step(name, plain):
+    s = _scenario(name)
+    model = s.model()
+    state = _perturbed(s, 1.37, seed=len(name))
+    compiled = closed_loop.evaluate(model, state), closed_loop.step(model, state, 0.01, 3)
+    plain()
+    slow = closed_loop.evaluate(model, state), closed_loop.step(model, state, 0.01, 3)
+    for group in compiled[0]._fields:
+        a, b = getattr(compiled[0], group), getattr(slow[0], group)
+        for field in a._fields:
+            _assert_close(getattr(a, field), getattr(b, field), f"{name} {group}.{field}")
+    for field in ("position", "velocity", "attitude", "angular_velocity"):
+        _assert_close(getattr(compiled[1], field), getattr(slow[1], field), f"{name} {field}")
+
+
+@pytest.mark.parametrize("name", ["paper-social", "loop"])
+def test_plain_and_compiled_runs_and_reference_checks_agree(name, plain):
+    s = Scenario.model_validate({**_scenario(name).model_dump(), "duration": 0.3, "output_dt": 0.1})
+    compiled = simulate(s), reference_thrust_per_mass(s)
+    plain()
+    slow = simulate(s), reference_thrust_per_mass(s)
+    for field, value in compiled[0].arrays().items():
+        _assert_close(value, slow[0].arrays()[field], field)
+    assert compiled[0].stats["steps"] == slow[0].stats["steps"]
+    assert compiled[0].stats["max_drift"] == pytest.approx(slow[0].stats["max_drift"], abs=1e-14)
+    for a, b in zip(compiled[1], slow[1], strict=True):
+        _assert_close(a, b, "reference extrema")
+
+
+def test_divergence_is_reported_the_same_way_by_both(plain):
+    s = Scenario.model_validate(
+        {
+            "name": "diverge",
+            "uavs": [
+                {"shape": [0, 0, 0], "initial": {"position": [0, 0, 60]}},
+                {"shape": [1, 0, 0]},
+            ],
+            "position_edges": [[0, 1]],
+            "controller": {"sigma": {"kind": "linear", "k0": 3.0}},
+            "duration": 5.0,
+        }
+    )
+    errors = []
+    for run_plain in (False, True):
+        if run_plain:
+            plain()
+        sim = Simulation(s, dt=0.01)
+        with pytest.raises(closed_loop.DivergenceError) as info:
+            sim.step(500)
+        errors.append((str(info.value), sim.t))
+    assert errors[0] == errors[1]
+
+
+def _scipy_dop853(s: Scenario):
+    """simulate() with dop853, by scipy's solver on the same closed loop: samples from its dense
+    output, attitudes projected onto SO(3) by the SVD."""
+    model = s.model()
+    n = s.n
+    state = s.initial_state(model)
+    spec = s.integrator
+
+    def split(t, y):
+        p, v, r, w = np.split(y, [3 * n, 6 * n, 15 * n])
+        return State(t, p.reshape(n, 3), v.reshape(n, 3), r.reshape(n, 3, 3), w.reshape(n, 3))
+
+    def fun(t, y):
+        st = split(t, y)
+        rate = closed_loop.evaluate(model, st).rate
+        w = rate.body_rate
+        hat = np.zeros((n, 3, 3))
+        hat[:, 0, 1], hat[:, 0, 2], hat[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
+        hat -= np.swapaxes(hat, 1, 2)
+        d_att = st.attitude @ hat  # (5c)
+        return np.concatenate([rate.velocity.ravel(), rate.acceleration.ravel(), d_att.ravel(),
+                               rate.angular_acceleration.ravel()])  # fmt: skip
+
+    y0 = np.concatenate([state.position.ravel(), state.velocity.ravel(),
+                         state.attitude.ravel(), state.angular_velocity.ravel()])  # fmt: skip
+    times = np.linspace(0.0, s.duration, round(s.duration / s.output_dt) + 1)
+    solver = DOP853(fun, 0.0, y0, times[-1], rtol=spec.rtol, atol=spec.atol)
+    samples, index, steps = [], 0, 0
+    while index < len(times):
+        interp = solver.dense_output() if solver.t_old is not None else None
+        while index < len(times) and times[index] <= solver.t:
+            y = solver.y if interp is None else interp(times[index])
+            st = split(times[index], y)
+            u, _, vt = np.linalg.svd(st.attitude)
+            samples.append(st.replace(attitude=u @ vt))
+            index += 1
+        if index < len(times):
+            solver.step()
+            steps += 1
+    return samples, steps
+
+
+@pytest.mark.parametrize("name", ["paper-social", "loop", "heterogeneous-overrides"])
+def test_dop853_takes_scipys_steps(name):
+    s = Scenario.model_validate({**_scenario(name).model_dump(), "duration": 2.0,
+                                 "integrator": {"method": "dop853"}})  # fmt: skip
+    r = simulate(s)
+    samples, steps = _scipy_dop853(s)
+    assert r.stats["steps"] == steps
+    assert len(samples) == len(r.t)
+    for field in ("position", "velocity", "attitude", "angular_velocity"):
+        theirs = np.array([getattr(x, field) for x in samples])
+        err = np.abs(theirs - getattr(r, field)).max()
+        assert err < 1e-9, f"{field}: {err:.3g}"
+
+
+def test_dop853_tableau_is_scipys():
+    from scipy.integrate._ivp import dop853_coefficients as scipy_tableau
+
+    for name in ("A", "B", "C", "E3", "E5", "D"):
+        assert np.array_equal(getattr(ours, name), getattr(scipy_tableau, name)), name
+
+
+def test_every_module_with_compiled_maths_is_in_the_cache_stamp():
+    """numba checks only a function's own file; compiler.MODULES stamps all of them, so every
+    module that compiles must be listed (else editing it would leave stale callers cached)."""
+    compiling = set()
+    for path in Path(PACKAGE).glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module == "compiler":
+                if any(a.name in ("jit", "inline") for a in node.names):
+                    compiling.add(path.stem)
+    assert compiling == set(MODULES)
