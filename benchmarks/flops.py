@@ -1,6 +1,6 @@
 """Count the floating-point operations of one closed-loop evaluation per UAV.
 
-Runs the kernel's Python source (numba disabled) on arrays of counting floats: every +, -, *,
+Runs the maths' Python source (numba disabled) on arrays of counting floats: every +, -, *,
 / and sqrt on a UAV's data counts one flop (x**k counts k - 1 products, a fractional power
 one). The count for 2N UAVs minus the count for N, divided by N, is the cost per UAV including
 its share of the edges (ring graph: one position edge and one velocity edge per UAV), without
@@ -73,18 +73,37 @@ def _obj(a: np.ndarray) -> np.ndarray:
     return out
 
 
-def per_uav_flops() -> float:
-    from formation_playground import Scenario
-    from formation_playground import kernel as k
-    from formation_playground import kernel_bridge as kb
+def _counting(x: object) -> object:
+    """Float arrays (and floats) of a named tuple, recursively, as counting floats."""
+    if isinstance(x, tuple) and hasattr(x, "_fields"):
+        return type(x)(*(_counting(v) for v in x))
+    if isinstance(x, np.ndarray) and x.dtype == float:
+        return _obj(x)
+    if isinstance(x, float):
+        return C(x)
+    return x
 
-    k.math = types.SimpleNamespace(sqrt=_sqrt, sin=math.sin, cos=math.cos, copysign=math.copysign)
-    # scratch arrays made inside the kernel must hold counting floats too (a numpy float64
-    # operand would swallow the count)
-    k.np = types.SimpleNamespace(
-        **{name: getattr(np, name) for name in dir(np) if not name.startswith("__")}
-    )
-    k.np.zeros = lambda shape: _obj(np.zeros(shape))
+
+def per_uav_flops() -> float:
+    import importlib
+
+    from formation_playground import Scenario, compiler, loop
+    from formation_playground.model import evaluation
+
+    # with NUMBA_DISABLE_JIT the decorated functions are the plain Python ones: give every module
+    # of the maths a counting sqrt, and scratch arrays made inside the maths counting floats too
+    # (a numpy float64 operand would swallow the count)
+    for name in compiler.MODULES:
+        module = importlib.import_module(f"formation_playground.{name}")
+        if hasattr(module, "math"):
+            module.math = types.SimpleNamespace(
+                sqrt=_sqrt, sin=math.sin, cos=math.cos, copysign=math.copysign
+            )
+        if hasattr(module, "np"):
+            module.np = types.SimpleNamespace(
+                **{k: getattr(np, k) for k in dir(np) if not k.startswith("__")}
+            )
+            module.np.zeros = lambda shape: _obj(np.zeros(shape))
 
     def count(n: int) -> int:
         ang = 2 * np.pi * np.arange(n) / n
@@ -93,17 +112,12 @@ def per_uav_flops() -> float:
         s = Scenario.model_validate({"name": "ring", "uavs": uavs, "position_edges": edges})
         model = s.model()
         st = s.initial_state(model)
-        p = kb.pack(model)
-
         rng = np.random.default_rng(0)
-        ws = k.Workspace(*(_obj(np.zeros(a.shape)) for a in p.ws))
-        loop = k.KernelLoop(*(_obj(a) if isinstance(a, np.ndarray) and a.dtype == float else a
-                              for a in p.loop))  # fmt: skip
-        ref = k.KernelReference(*(_obj(a) if isinstance(a, np.ndarray) else a for a in p.ref))
+        ev = _counting(evaluation(n))
         state = [_obj(st.position + rng.normal(size=(n, 3))), _obj(st.velocity), _obj(st.attitude),
                  _obj(st.angular_velocity)]  # fmt: skip
         COUNT[0] = 0
-        k.closed_loop(ref, loop, C(0.3), *state, ws)
+        loop.evaluate_into(_counting(model), C(0.3), *state, ev)
         return COUNT[0]
 
     a, b = count(8), count(16)

@@ -12,6 +12,7 @@ makes sure the cache is loaded, so JIT time is excluded, as the issue asks.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import platform
 import resource
@@ -26,13 +27,25 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from formation_playground import Scenario, Simulation, backend, load_preset, simulate
-from formation_playground.kernel import closed_loop
+from formation_playground import Scenario, Simulation, closed_loop, load_preset, simulate
+from formation_playground.loop import evaluate_into
 
 ROOT = Path(__file__).resolve().parent.parent
 DT_CANDIDATES = [0.02, 0.01, 0.005]  # the stepping API uses the largest with error < 1 mm
 DT = 0.01  # replaced in main() by that choice
 FLOPS_PER_CYCLE = 16  # AVX2 + FMA, two 256-bit FMA pipes: 2 x 4 doubles x 2 flops
+
+
+@contextlib.contextmanager
+def execution(name: str):
+    """Run the body on the compiled maths ("numba") or its plain-Python execution ("plain", what
+    the playground runs while numba compiles on a first start)."""
+    saved = closed_loop.kernels
+    closed_loop.kernels = closed_loop.plain if name == "plain" else (lambda: closed_loop.COMPILED)
+    try:
+        yield name
+    finally:
+        closed_loop.kernels = saved
 
 
 def best(f: Callable[[], object], repeats: int) -> float:
@@ -99,11 +112,11 @@ def machine() -> dict[str, str]:
 
 def stepping_rtf(n: int, name: str, repeats: int, graph: str = "ring") -> tuple[float, float]:
     """(real-time factor, seconds per UAV-step) of Simulation.step at dt = DT."""
-    with backend.use(name):
+    with execution(name):
         sim = Simulation(swarm(n, graph), dt=DT)
         sim.step(1)
-        # about 0.3 s per repeat: ~7 us per UAV-step compiled, ~10 ms per step with numpy
-        per_step = 7e-6 * n + 5e-5 if name == "numba" else 1e-2 + 2e-5 * n
+        # about 0.3 s per repeat: ~7 us per UAV-step compiled, ~0.8 ms plain
+        per_step = 7e-6 * n + 5e-5 if name == "numba" else 8e-4 * n
         steps = max(3, min(3000, int(0.3 / per_step)))
         wall = best(lambda: sim.step(steps), repeats)
     return steps * DT / wall, wall / (steps * n)
@@ -112,7 +125,7 @@ def stepping_rtf(n: int, name: str, repeats: int, graph: str = "ring") -> tuple[
 def paced_cpu_fraction(n: int, repeats: int, frame_rate: float = 30.0) -> float:
     """CPU fraction of one core at real time when step() is called once per frame (as the
     playground does), so the per-call overhead counts: wall per call x frame rate."""
-    with backend.use("numba"):
+    with execution("numba"):
         sim = Simulation(swarm(n), dt=DT)
         per_frame = max(1, round(1.0 / (frame_rate * DT)))
         sim.step(per_frame)
@@ -127,7 +140,7 @@ def closed_loop_eval(n: int, name: str, repeats: int) -> float:
     s = swarm(n)
     model = s.model()
     st = s.initial_state(model)
-    with backend.use(name):
+    with execution(name):
         evaluate(model, st)
         calls = 200 if name == "numba" else 20
         return best(lambda: [evaluate(model, st) for _ in range(calls)], repeats) / calls
@@ -149,7 +162,7 @@ def rk4_error(dts: list[float]) -> dict[float, float]:
 def work_precision(repeats: int, quick: bool) -> tuple[list[tuple[str, float, float]], float]:
     """(method, max position error against a tight reference, wall s) for paper-social 30 s."""
     s = load_preset("paper-social")
-    with backend.use("numba"):
+    with execution("numba"):
         ref = simulate(with_integrator(s, method="dop853", rtol=1e-13, atol=1e-15))
         rows = []
         rtols = [1e-6, 1e-8, 1e-10] if quick else [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11]
@@ -166,12 +179,12 @@ def work_precision(repeats: int, quick: bool) -> tuple[list[tuple[str, float, fl
             err = float(np.abs(r.position - ref.position).max())
             rows.append((f"numba rk4 dt {dt:g}", err, wall))
         preset = best(lambda: simulate(s), repeats)
-    with backend.use("numpy"):
+    with execution("plain"):
         t0 = time.perf_counter()
         r = simulate(s)
         wall = time.perf_counter() - t0
         err = float(np.abs(r.position - ref.position).max())
-        rows.append(("numpy dop853 rtol 1e-08 atol 1e-10 (preset)", err, wall))
+        rows.append(("plain Python dop853 rtol 1e-08 atol 1e-10 (preset)", err, wall))
     return rows, preset
 
 
@@ -193,21 +206,20 @@ def cold_start(repeats: int) -> tuple[list[float], list[float]]:
     return times, cpu
 
 
-@numba.njit(cache=True)
-def _evaluations(ref, loop, pos, vel, att, omg, ws, count):
+@numba.njit  # not cached: numba would not see a change in evaluate_into (another file)
+def _evaluations(model, pos, vel, att, omg, ev, count):
     for i in range(count):
-        closed_loop(ref, loop, 0.001 * i, pos, vel, att, omg, ws)
+        evaluate_into(model, 0.001 * i, pos, vel, att, omg, ev)
 
 
 def evaluation_cost(n: int, repeats: int) -> float:
     """Seconds per UAV of one closed-loop evaluation, inside compiled code (ring graph)."""
-    from formation_playground import kernel_bridge
+    from formation_playground.model import evaluation
 
     s = swarm(n)
     model = s.model()
     st = s.initial_state(model)
-    p = kernel_bridge.pack(model)
-    args = (p.ref, p.loop, *kernel_bridge._state_arrays(st), p.ws)
+    args = (model, st.position, st.velocity, st.attitude, st.angular_velocity, evaluation(n))
     _evaluations(*args, 1)
     count = max(2, int(2e5 / n))
     return best(lambda: _evaluations(*args, count), repeats) / (count * n)
@@ -245,16 +257,16 @@ def main() -> None:
 
     # warm up: load (or build) the numba cache
     t0 = time.perf_counter()
-    with backend.use("numba"):
+    with execution("numba"):
         simulate(with_integrator(load_preset("paper-social"), method="rk4", dt=0.01))
         simulate(load_preset("paper-social"), duration=0.1)
         Simulation(swarm(5), dt=DT).step(2)
     print(f"warm-up (numba cache load or first compile): {time.perf_counter() - t0:.2f} s\n")
 
     print("## Closed-loop evaluation (closed_loop.evaluate, n = 5, per call)")
-    e_np, e_nb = closed_loop_eval(5, "numpy", rep), closed_loop_eval(5, "numba", rep)
-    print(f"numpy {e_np * 1e6:8.1f} us   numba {e_nb * 1e6:8.1f} us   ratio {e_np / e_nb:5.1f}x")
-    print("(the numba call includes copying every signal out into an Evaluation)\n")
+    e_np, e_nb = closed_loop_eval(5, "plain", rep), closed_loop_eval(5, "numba", rep)
+    print(f"plain {e_np * 1e6:8.1f} us   numba {e_nb * 1e6:8.1f} us   ratio {e_np / e_nb:5.1f}x")
+    print("(both include allocating the Evaluation's arrays)\n")
 
     print("## 1. Choice of the fixed step: RKMK4 vs DOP853 rtol 1e-12, paper-social, 30 s")
     errs = rk4_error(DT_CANDIDATES)
@@ -267,12 +279,12 @@ def main() -> None:
     print(f"## 1, 4. Stepping API (Simulation.step, ring graph, dt = {DT} s): real-time factor")
     sizes = [5, 50, 200, 1000, 5000]
     rtf: dict[int, float] = {}
-    print(f"{'n':>6} {'numba RTF':>10} {'numpy RTF':>10} {'speed-up':>9} {'us/UAV-step':>12}")
+    print(f"{'n':>6} {'numba RTF':>10} {'plain RTF':>10} {'speed-up':>9} {'us/UAV-step':>12}")
     for n in sizes:
         r_nb, c_nb = stepping_rtf(n, "numba", rep)
         rtf[n] = r_nb
-        if n <= 1000:
-            r_np, _ = stepping_rtf(n, "numpy", 1 if n >= 200 else rep)
+        if n <= 200:
+            r_np, _ = stepping_rtf(n, "plain", 1 if n >= 200 else rep)
             extra = f"{r_np:10.3f} {r_nb / r_np:8.0f}x"
         else:
             extra = f"{'-':>10} {'-':>9}"
@@ -290,7 +302,7 @@ def main() -> None:
     numpy_wall = rows[-1][2]
     preset_err = next(e for nm, e, _ in rows if nm.startswith("numba dop853 rtol 1e-08"))
     print(f"preset (rtol 1e-8): {preset_wall * 1e3:.1f} ms, error {preset_err:.1e} m; "
-          f"numpy {numpy_wall:.2f} s: {numpy_wall / preset_wall:.0f}x\n")  # fmt: skip
+          f"plain Python {numpy_wall:.2f} s: {numpy_wall / preset_wall:.0f}x\n")  # fmt: skip
 
     print("## 3. Cold start: `formation-playground run --preset paper-social --out run.npz`")
     cold, cold_cpu = cold_start(3 if quick else 5)

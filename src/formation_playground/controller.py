@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from . import tilt
-from .compiler import jit
+from .compiler import inline, jit
 from .model import Control, Model, Reference, Sigma
 from .saturation import sigma, sigma_acceleration, sigma_rate
 from .vec3 import (
@@ -45,7 +45,7 @@ from .vec3 import (
 
 
 # ---- steps 2, 6, 10: the virtual input (14) and its derivatives ---------------------------------
-@jit
+@inline
 def sigma_jet(order: int, x0, x1, x2, i: int, j: int, k0: float, c: float):
     """Derivative ``order`` of sigma(x_i - x_j) (j < 0: of sigma(x_i))."""
     d0 = vector(x0, i) if j < 0 else sub(vector(x0, i), vector(x0, j))
@@ -87,13 +87,13 @@ def virtual_input(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None
 
 
 # ---- the per-UAV steps --------------------------------------------------------------------------
-@jit
+@inline
 def tracking_errors(r_f, rho_r, drho_r, rho, drho):
     """1. (7) in the formation frame: p_e = R_f^T (rho_r - rho), v_e = R_f^T (rho_r' - rho')."""
     return mat_t_vec(r_f, sub(rho_r, rho)), mat_t_vec(r_f, sub(drho_r, drho))
 
 
-@jit
+@inline
 def thrust(m, f_r, m_rf, u_e):
     """3. (16), (17a): w = f_r e3 + m M u_e with M = R_r^T R_f; f = |w|, f_d = w / f."""
     w = add(scale(f_r, E3), scale(m, mat_vec(m_rf, u_e)))
@@ -101,7 +101,7 @@ def thrust(m, f_r, m_rf, u_e):
     return w, f, scale(1.0 / f, w)
 
 
-@jit
+@inline
 def actual_virtual_input(m, r_f, f, r, f_r, r_r):
     """4. (13) with the actual attitude R: u_bar = R_f^T (f R e3 - f_r R_r e3) / m."""
     return mat_t_vec(
@@ -109,13 +109,13 @@ def actual_virtual_input(m, r_f, f, r, f_r, r_r):
     )
 
 
-@jit
+@inline
 def error_rates(w_f, p_e, v_e, u_bar):
     """5. (12): p_e' = -S(omega_f) p_e + v_e, v_e' = -S(omega_f) v_e + u_bar."""
     return add(neg(cross(w_f, p_e)), v_e), add(neg(cross(w_f, v_e)), u_bar)
 
 
-@jit
+@inline
 def thrust_rates(m, df_r, m_rf, w_r, w_f, u_e, du_e, f, f_d):
     """7. M' = -S(omega_r) M + M S(omega_f); w' = f_r' e3 + m (M' u_e + M u_e');
     f' = f_d^T w', f_d' = (w' - f' f_d) / f."""
@@ -125,7 +125,7 @@ def thrust_rates(m, df_r, m_rf, w_r, w_f, u_e, du_e, f, f_d):
     return dm, dw, df, scale(1.0 / f, sub(dw, scale(df, f_d)))
 
 
-@jit
+@inline
 def actual_virtual_input_rate(m, r_f, w_f, u_bar, f, df, r, omega, f_r, df_r, r_r, w_r):
     """8. u_bar' = -S(omega_f) u_bar
     + R_f^T (f' R e3 + f R S(omega) e3 - f_r' R_r e3 - f_r R_r S(omega_r) e3) / m."""
@@ -136,7 +136,7 @@ def actual_virtual_input_rate(m, r_f, w_f, u_bar, f, df, r, omega, f_r, df_r, r_
     return add(neg(cross(w_f, u_bar)), mat_t_vec(r_f, scale(1.0 / m, inertial)))
 
 
-@jit
+@inline
 def error_accelerations(w_f, dw_f, p_e, dp_e, v_e, dv_e, du_bar):
     """9. p_e'' = -S(omega_f') p_e - S(omega_f) p_e' + v_e';  likewise v_e'' with u_bar'."""
     ddp_e = add(neg(add(cross(dw_f, p_e), cross(w_f, dp_e))), dv_e)
@@ -144,7 +144,7 @@ def error_accelerations(w_f, dw_f, p_e, dp_e, v_e, dv_e, du_bar):
     return ddp_e, ddv_e
 
 
-@jit
+@inline
 def thrust_direction_acceleration(
     m, ddf_r, m_rf, dm, w_r, dw_r, w_f, dw_f, u0, u1, u2, f, df, f_d, df_d, dw
 ):
@@ -163,7 +163,7 @@ def thrust_direction_acceleration(
     return scale(1.0 / f, sub(sub(ddw, scale(2.0 * df, df_d)), scale(ddf, f_d)))
 
 
-@jit
+@inline
 def torque(j, k_omega, k, r, omega, r_r, w_r, dw_r, r_d, omega_d, domega_d):
     """13. (19): R~ = R_d^T R_r^T R, omega~ = omega - R^T R_r omega_r - R~^T omega_d; and (20):
     tau = -(J omega) x omega + J R^T R_r omega_r' - J (omega~ x (omega - omega~)) - K_omega omega~

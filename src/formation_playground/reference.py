@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from . import tilt
-from .compiler import jit
+from .compiler import inline, jit
 from .formation import frame_jet, shape_maps
 from .jets import cross_jet, dot_jet, normalize, scale_jet
 from .model import AXIS_X, TILT, Frame, Model, Reference
@@ -45,7 +45,7 @@ def position_jet(p, frame_position, maps, k: int):
     return add(vector(frame_position, k), mat_vec(matrix(maps, k), p))
 
 
-@jit
+@inline
 def pinned_attitude(z0, z1, z2, h, body_axis: int):
     """R_r = [x y z] with one body axis along u = h - (h.z) z, the part of the pinned direction
     h = R_f d orthogonal to the thrust axis z; omega_r and omega_r' from R^T R' = S(omega) and
@@ -80,33 +80,26 @@ def heading_jet(direction, rotation):
 
 
 @jit
-def reference_of_uav(model: Model, i: int, frame: Frame, maps, h, out: Reference) -> None:
-    """UAV i's reference (6) into row i of out."""
-    p = vector(model.shape, i)
-    rho2 = position_jet(p, frame.position, maps, 2)
+def reference_of_uav(p, gravity: float, heading: int, body_axis: int, frame_position, maps, h):
+    """The reference (6) for shape p: rho_r, rho_r', rho_r'', R_r, omega_r, omega_r', the jet of
+    |g e3 - rho_r''| (= f_r / m) and the heading clearance. (Plain values and arrays only: a
+    named tuple passed per UAV would cost a reference count per array.)"""
+    rho2 = position_jet(p, frame_position, maps, 2)
     # (6b): f_r z_r = m a with a = g e3 - rho_r''; the jet of a needs the jerk and the snap
-    a0 = (-rho2[0], -rho2[1], model.gravity - rho2[2])
-    a1 = neg(position_jet(p, frame.position, maps, 3))
-    a2 = neg(position_jet(p, frame.position, maps, 4))
+    a0 = (-rho2[0], -rho2[1], gravity - rho2[2])
+    a1 = neg(position_jet(p, frame_position, maps, 3))
+    a2 = neg(position_jet(p, frame_position, maps, 4))
     z0, z1, z2, a_norm0, a_norm1, a_norm2 = normalize(a0, a1, a2)
-    if model.heading == TILT:  # the paper's minimal tilt (17b), (18)
+    if heading == TILT:  # the paper's minimal tilt (17b), (18)
         r_r = tilt.rotation(z0)
         omega = tilt.body_rate(z0, z1)
         omega_dot = tilt.body_rate_derivative(z0, z1, z2)
         clearance = 0.5 * (1.0 + z0[2])
     else:
-        r_r, omega, omega_dot, clearance = pinned_attitude(z0, z1, z2, h, model.body_axis)
-    store_vector(out.position, i, position_jet(p, frame.position, maps, 0))
-    store_vector(out.velocity, i, position_jet(p, frame.position, maps, 1))
-    store_vector(out.acceleration, i, rho2)
-    store_matrix(out.attitude, i, r_r)
-    store_vector(out.angular_velocity, i, omega)
-    store_vector(out.angular_acceleration, i, omega_dot)
-    m = model.mass[i]  # f_r = m |g e3 - rho_r''|
-    out.thrust[i], out.thrust_rate[i], out.thrust_acceleration[i] = (
-        m * a_norm0, m * a_norm1, m * a_norm2
-    )  # fmt: skip
-    out.heading_clearance[i] = clearance
+        r_r, omega, omega_dot, clearance = pinned_attitude(z0, z1, z2, h, body_axis)
+    rho0 = position_jet(p, frame_position, maps, 0)
+    rho1 = position_jet(p, frame_position, maps, 1)
+    return rho0, rho1, rho2, r_r, omega, omega_dot, (a_norm0, a_norm1, a_norm2), clearance
 
 
 @jit
@@ -116,7 +109,21 @@ def references(model: Model, t: float, frame: Frame, out: Reference) -> None:
     maps = shape_maps(model.scale_params, t, frame.rotation)
     h = heading_jet(model.direction, frame.rotation)
     for i in range(len(model.mass)):
-        reference_of_uav(model, i, frame, maps, h, out)
+        rho0, rho1, rho2, r_r, omega, omega_dot, a_norm, clearance = reference_of_uav(
+            vector(model.shape, i), model.gravity, model.heading, model.body_axis,
+            frame.position, maps, h,
+        )  # fmt: skip
+        store_vector(out.position, i, rho0)
+        store_vector(out.velocity, i, rho1)
+        store_vector(out.acceleration, i, rho2)
+        store_matrix(out.attitude, i, r_r)
+        store_vector(out.angular_velocity, i, omega)
+        store_vector(out.angular_acceleration, i, omega_dot)
+        m = model.mass[i]  # f_r = m |g e3 - rho_r''|
+        out.thrust[i] = m * a_norm[0]
+        out.thrust_rate[i] = m * a_norm[1]
+        out.thrust_acceleration[i] = m * a_norm[2]
+        out.heading_clearance[i] = clearance
 
 
 @jit

@@ -1,0 +1,80 @@
+"""The first start after a fresh install, from an empty numba cache (issue 10, item 2).
+
+    .venv/bin/python benchmarks/first_start.py
+
+Points NUMBA_CACHE_DIR at a new temporary folder and does what `formation-playground serve` does:
+``closed_loop.compile_in_background`` (a child process compiles every entry point of the maths
+into the cache; this process runs the same functions as plain Python meanwhile, then loads the
+compiled code). Meanwhile it steps paper-social at dt = 0.02 s as fast as it can and prints the
+real-time factor it reaches in each wall-clock second (what the playground can run: it needs
+1.0), the time until the compiled maths is in use, and the factor after. Last, the compile alone
+in one process (no plain execution beside it), for comparison.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+CHILD = "child"
+
+
+def stepping(cache: str) -> None:
+    os.environ["NUMBA_CACHE_DIR"] = cache
+    t0 = time.perf_counter()
+    from formation_playground import Simulation, closed_loop, load_preset
+
+    ready: list[float] = []
+    closed_loop.compile_in_background(lambda message: ready.append(time.perf_counter() - t0))
+    scenario = load_preset("paper-social")
+    sim = Simulation(scenario, dt=0.02)
+    print(f"import + plain-Python set-up + load_preset: {time.perf_counter() - t0:.2f} s")
+    plain, compiled = [], []
+    while len(compiled) < 5:
+        w0 = time.perf_counter()
+        simulated = 0.0
+        while time.perf_counter() - w0 < 1.0:
+            sim.step(5)
+            simulated += 5 * sim.dt
+        factor = simulated / (time.perf_counter() - w0)
+        on = "compiled" if closed_loop.kernels() is closed_loop.COMPILED else "plain"
+        (compiled if on == "compiled" else plain).append(factor)
+        print(f"t = {time.perf_counter() - t0:6.1f} s  {on:8s} real-time factor {factor:8.2f}")
+    print(
+        f"compiled maths in use {ready[0]:.1f} s after start; plain Python meanwhile: median "
+        f"{statistics.median(plain):.2f}x real time (min {min(plain):.2f}x, "
+        f"{len(plain)} one-second windows); compiled: median {statistics.median(compiled):.0f}x"
+    )
+
+
+def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == CHILD:
+        stepping(sys.argv[2])
+        return
+    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"# first start from an empty numba cache ({os.cpu_count()} cores, load {load})")
+    with tempfile.TemporaryDirectory() as cache:
+        subprocess.run([sys.executable, __file__, CHILD, cache], check=True)
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        t0 = time.perf_counter()
+        before = os.times()
+        subprocess.run([sys.executable, "-m", "formation_playground.warm_up"], check=True, env=env)
+        after = os.times()
+        cpu = after.children_user + after.children_system
+        cpu -= before.children_user + before.children_system
+        print(
+            f"compile of every entry point alone, empty cache: {time.perf_counter() - t0:.1f} s "
+            f"wall, {cpu:.1f} s CPU"
+        )
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "formation_playground.warm_up"], check=True, env=env)
+        print(f"the same from the warm cache (import + load): {time.perf_counter() - t0:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
