@@ -192,7 +192,7 @@ def torque(j, k_omega, k, r, omega, r_r, w_r, dw_r, r_d, omega_d, domega_d):
 
 
 # ---- the 13 steps for every UAV -----------------------------------------------------------------
-@jit
+@inline
 def control(model: Model, r_f, w_f, dw_f, ref: Reference, pos, vel, att, omg, c: Control) -> None:
     """The controller at the state (rho, rho', R, omega) = (pos, vel, att, omg), into c."""
     n = len(model.mass)

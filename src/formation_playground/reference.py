@@ -102,7 +102,7 @@ def reference_of_uav(p, gravity: float, heading: int, body_axis: int, frame_posi
     return rho0, rho1, rho2, r_r, omega, omega_dot, (a_norm0, a_norm1, a_norm2), clearance
 
 
-@jit
+@inline
 def references(model: Model, t: float, frame: Frame, out: Reference) -> None:
     """The frame jet and every UAV's reference at time t."""
     frame_jet(model.motion, model.motion_params, t, frame.position, frame.rotation)
