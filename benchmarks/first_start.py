@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/first_start.py
 
 Points NUMBA_CACHE_DIR at a new temporary folder and does what `formation-playground serve` does:
-``closed_loop.compile_in_background`` (a child process compiles every entry point of the maths
+``warm_up.compile_in_background`` (a child process compiles every entry point of the maths
 into the cache; this process runs the same functions as plain Python meanwhile, then loads the
 compiled code). Meanwhile it steps paper-social at dt = 0.02 s as fast as it can and prints the
 real-time factor it reaches in each wall-clock second (what the playground can run: it needs
@@ -27,9 +27,10 @@ def stepping(cache: str) -> None:
     os.environ["NUMBA_CACHE_DIR"] = cache
     t0 = time.perf_counter()
     from formation_playground import Simulation, closed_loop, load_preset
+    from formation_playground.warm_up import compile_in_background
 
     ready: list[float] = []
-    closed_loop.compile_in_background(lambda message: ready.append(time.perf_counter() - t0))
+    compile_in_background(lambda message: ready.append(time.perf_counter() - t0))
     scenario = load_preset("paper-social")
     sim = Simulation(scenario, dt=0.02)
     print(f"import + plain-Python set-up + load_preset: {time.perf_counter() - t0:.2f} s")

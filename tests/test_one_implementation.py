@@ -260,8 +260,9 @@ def test_dop853_takes_scipys_steps(name):
 def test_dop853_tableau_is_scipys():
     from scipy.integrate._ivp import dop853_coefficients as scipy_tableau
 
-    for name in ("A", "B", "C", "E3", "E5", "D"):
-        assert np.array_equal(getattr(ours, name), getattr(scipy_tableau, name)), name
+    for name, theirs in [("A", "A"), ("B", "B"), ("C", "C"), ("ERROR3", "E3"), ("ERROR5", "E5"),
+                         ("D", "D")]:  # fmt: skip
+        assert np.array_equal(getattr(ours, name), getattr(scipy_tableau, theirs)), name
 
 
 def test_every_module_with_compiled_maths_is_in_the_cache_stamp():

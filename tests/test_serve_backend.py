@@ -12,7 +12,7 @@ from formation_playground.commands.serve import _plain_python_until_compiled
 @pytest.fixture
 def restore():
     yield
-    closed_loop._compiling = None
+    closed_loop.plain_until(None)
 
 
 def test_plain_python_first_then_compiled(restore):

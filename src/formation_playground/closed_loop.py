@@ -2,18 +2,18 @@
 
 The maths (loop.py and the modules it calls) is compiled by numba on first use and cached on
 disk. Until then it can run as plain Python (compiler.plain_python): the same functions, the
-same operations, slower. :func:`compile_in_background` makes a process use the plain execution
-while a child process compiles and caches the maths, then load it: the playground moves at once
-after a fresh install. Everything else compiles on first use (once per machine).
+same operations, slower. ``warm_up.compile_in_background`` makes a process use the plain
+execution while a child process compiles and caches the maths, then load it: the playground
+moves at once after a fresh install. Everything else compiles on first use (once per machine).
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
-import subprocess
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -74,56 +74,33 @@ def plain() -> Kernels:
     )
 
 
-_compiling: threading.Event | None = None  # set while compile_in_background waits
+_compiling: threading.Event | None = None  # while set and not done: the plain execution
+_this_thread = threading.local()  # .kernels: an execution forced for one thread
 
 
 def kernels() -> Kernels:
-    """The compiled entry points, or the plain ones while compile_in_background is running."""
+    """The compiled entry points, or the plain ones until ``plain_until``'s event is set."""
+    forced = getattr(_this_thread, "kernels", None)
+    if forced is not None:
+        return forced
     waiting = _compiling
     return plain() if waiting is not None and not waiting.is_set() else COMPILED
 
 
-def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
-    """Run on the plain-Python maths while a child process compiles the maths into numba's cache
-    (it uses another core and does not hold this process's GIL); then load the compiled code
-    from the cache (about a second) and use it. ``on_ready`` gets a one-line message."""
+@contextlib.contextmanager
+def compiled_in_this_thread() -> Iterator[None]:
+    """Run the body on the compiled maths in this thread, whatever the others use."""
+    _this_thread.kernels = COMPILED
+    try:
+        yield
+    finally:
+        _this_thread.kernels = None
+
+
+def plain_until(done: threading.Event | None) -> None:
+    """Use the plain-Python execution until ``done`` is set (None: compiled from now on)."""
     global _compiling
-    done = threading.Event()
     _compiling = done
-    plain()  # built now, before any request needs it
-
-    def work() -> None:
-        child = subprocess.run(
-            [sys.executable, "-m", f"{__package__}.warm_up"], capture_output=True, text=True
-        )
-        if child.returncode != 0:
-            message = (
-                f"warning: compiling the maths failed, staying on plain Python: {child.stderr}"
-            )
-        else:
-            warm_up()  # loads what the child compiled
-            message = "compiled maths ready"
-        done.set()
-        if on_ready is not None:
-            on_ready(message)
-
-    thread = threading.Thread(target=work, daemon=True, name="compile-maths")
-    thread.start()
-    return thread
-
-
-def warm_up() -> None:
-    """Call every entry point once on a small scenario (compiles them, or loads the cache)."""
-    from .presets import load_preset
-
-    scenario = load_preset("paper-social")
-    model = scenario.model()
-    state = scenario.initial_state(model)
-    evaluate(model, state)
-    step(model, state, 0.01, 2)
-    run_fixed(model, state, 0.01, 2, 1)
-    run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
-    rkmk4_step(model, state, 0.01)
 
 
 # ---- calls --------------------------------------------------------------------------------------

@@ -6,7 +6,7 @@ machine code on disk (``cache=True``), so the compile (tens of seconds) is paid 
 :func:`plain_python` gives the same functions as ordinary Python (numba's ``py_func``, with every
 call between them rebound to the plain version): identical operations in the same order, about
 100 times slower, available at once. The playground runs on it while the compile runs in a
-background process (``closed_loop.compile_in_background``).
+background process (``warm_up.compile_in_background``).
 
 numba's cache checks the source file of each compiled function, not of the functions it calls;
 the maths is spread over several modules, so each of them is stamped with a hash of all of them:

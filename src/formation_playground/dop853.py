@@ -28,8 +28,8 @@ class Tableau(NamedTuple):
     A: Array  # (16, 16)
     B: Array  # (12,)
     C: Array  # (16,)
-    E3: Array  # (13,)
-    E5: Array  # (13,)
+    ERROR3: Array  # (13,) the error estimators
+    ERROR5: Array  # (13,)
     D: Array  # (4, 16)
 
 
@@ -161,8 +161,8 @@ def step(
             tol = atol + max(abs(y[a]), abs(sol.y_new[a])) * rtol
             x5, x3 = 0.0, 0.0
             for j in range(13):
-                x5 += sol.K[j, a] * tab.E5[j]
-                x3 += sol.K[j, a] * tab.E3[j]
+                x5 += sol.K[j, a] * tab.ERROR5[j]
+                x3 += sol.K[j, a] * tab.ERROR3[j]
             e5 += (x5 / tol) ** 2
             e3 += (x3 / tol) ** 2
         if e5 == 0.0 and e3 == 0.0:

@@ -32,13 +32,13 @@ def _plain_python_until_compiled() -> None:
     the paper's presets at real time meanwhile, so the page moves at once; the compile runs in
     another process, so it does not compete for this one's GIL.
     """
-    from .. import closed_loop
+    from ..warm_up import compile_in_background
 
     def report(message: str) -> None:
         stream = sys.stderr if message.startswith("warning") else sys.stdout
         print(message, file=stream, flush=True)
 
-    closed_loop.compile_in_background(report)
+    compile_in_background(report)
 
 
 def run(args: argparse.Namespace) -> int:
