@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import dop853, dop853_tableau, loop, reference, rkmk4
-from .compiler import plain_python
+from .compiler import MODULES, plain_python
 from .jets import Array
 from .model import Evaluation, Frame, Model, Recording, Reference, evaluation, recording
 from .state import State
@@ -59,9 +59,7 @@ COMPILED = Kernels(
 @functools.cache
 def plain() -> Kernels:
     """The same entry points executed as plain Python (no compile)."""
-    from . import compiler
-
-    modules = [sys.modules[f"{__package__}.{name}"] for name in compiler.MODULES]
+    modules = [sys.modules[f"{__package__}.{name}"] for name in MODULES]
     f = plain_python(modules)
     return Kernels(
         f["loop.evaluate_into"],
