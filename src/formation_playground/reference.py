@@ -45,7 +45,7 @@ def position_jet(p, frame_position, maps, k: int):
     return add(vector(frame_position, k), mat_vec(matrix(maps, k), p))
 
 
-@inline
+@jit
 def pinned_attitude(z0, z1, z2, h, body_axis: int):
     """R_r = [x y z] with one body axis along u = h - (h.z) z, the part of the pinned direction
     h = R_f d orthogonal to the thrust axis z; omega_r and omega_r' from R^T R' = S(omega) and
