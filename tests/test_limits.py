@@ -55,7 +55,7 @@ def test_the_environment_variable_sets_the_limit(monkeypatch) -> None:
         simulate(s)
 
 
-def test_step_limits_say_what_to_change(backend) -> None:
+def test_step_limits_say_what_to_change() -> None:
     s = support.scenario(duration=2.0, integrator={"method": "rk4", "dt": 1e-4})
     with pytest.raises(StepLimitError) as info:
         simulate(s, max_steps=1000)  # 20 000 steps needed: refused before running
@@ -134,7 +134,7 @@ def test_ctrl_c_stops_a_compiled_run_within_about_a_second(tmp_path: Path, integ
     f.write_text(json.dumps(data))
     out = tmp_path / "long.npz"
     argv = ["run", str(f), "--out", str(out), "--max-steps", str(10**12)]
-    code, took, err = _interrupt_after_progress(argv, {"FORMATION_PLAYGROUND_BACKEND": "numba"})
+    code, took, err = _interrupt_after_progress(argv, {})
     assert code == 130, err
     assert took < 2.0, f"took {took:.2f} s to stop"
     assert "interrupted: no output was written" in err and "Traceback" not in err
@@ -142,7 +142,7 @@ def test_ctrl_c_stops_a_compiled_run_within_about_a_second(tmp_path: Path, integ
 
 
 def test_kernel_calls_are_sized_for_a_prompt_ctrl_c() -> None:
-    from formation_playground import kernel_bridge as kb
+    from formation_playground import closed_loop as kb
 
     # one call covers at most WORK_PER_CALL UAV-steps, whatever n (at least one step)
     for n in (1, 5, 200, 5000, 20000, 10**6):
