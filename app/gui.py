@@ -18,8 +18,9 @@ import viser
 from formation_playground import Certificate, Scenario, load_preset, preset_names
 
 from . import edits, guarantee_panel
+from .camera import PRESETS
 from .edits import Draft
-from .scene import ViewOptions
+from .scene import BODY_SIZE, ViewOptions
 from .session import SPEEDS, Session, Status
 
 SPEED_LABELS = {
@@ -40,7 +41,11 @@ MASS_RANGE = (0.1, 10.0, 0.05)
 K_RANGE = (0.05, 5.0, 0.05)
 K_OMEGA_RANGE = (0.05, 10.0, 0.05)
 SIGMA_RANGE = (0.05, 10.0, 0.05)
+BODY_SIZE_RANGE = (0.1, 1.5, 0.05)
 KICK_LIMIT = 20.0
+#: Compare mode draws small bodies: a body much wider than the departures it should show
+#: hides them (the paper's social UAV 1 leaves its reference by 0.16 m).
+COMPARE_BODY_SIZE = 0.35
 
 
 class ControlPanel:
@@ -51,22 +56,29 @@ class ControlPanel:
         *,
         on_view: Callable[[ViewOptions, bool], None] = lambda options, follow: None,
         on_drag_toggle: Callable[[bool], None] = lambda enabled: None,
+        on_camera: Callable[[str, Any], None] = lambda preset, client: None,
+        on_frame_fleet: Callable[[Any], None] = lambda client: None,
+        before_run: Callable[[], None] = lambda: None,
     ) -> None:
         self.gui, self.session = gui, session
         self.on_view, self.on_drag_toggle = on_view, on_drag_toggle
+        self.on_camera, self.on_frame_fleet = on_camera, on_frame_fleet
+        self.fleet = 0  # the fleet the Gains controls edit (compare mode)
         self._local = threading.local()
         self._structure_lock = threading.Lock()
         self.edge_boxes: dict[tuple[str, int, int], viser.GuiCheckboxHandle] = {}
         self.n = 0
         scenario = session.scenario
         gui.configure_theme(show_share_button=False, control_width="large")
+        before_run()  # the Lesson folder, when there is one, comes first
         self._build_run(scenario)
-        # The lesson is in the plots and the guarantee, so they come right after Run.
-        self.plots_folder = gui.add_folder("Plots")
-        self.guarantee = gui.add_folder("Guarantee (Proposition 15)")
-        with self.guarantee:
-            self.guarantee_md = gui.add_markdown(guarantee_panel.markdown(session.certificate))
         self._build_gains(scenario)
+        # The lesson is in the plots, the trade-off and the guarantee: right after Gains.
+        self.plots_folder = gui.add_folder("Plots")
+        self.tradeoff_folder = gui.add_folder("Trade-off curve", expand_by_default=True)
+        self.guarantee = gui.add_folder("Guarantee (Proposition 15)", expand_by_default=False)
+        with self.guarantee:
+            self.guarantee_md = gui.add_markdown(self._guarantee_text())
         self._build_graphs()
         self._build_disturb()
         self._build_view()
@@ -102,9 +114,18 @@ class ControlPanel:
             self.pause_button = gui.add_button("Pause")
             self.resume_button = gui.add_button("Resume")
             self.step_button = gui.add_button("Step")
-            self.reset_button = gui.add_button("Reset")
+            compare = self.session.compare
+            self.reset_button = gui.add_button("Restart all" if compare else "Reset")
+            self.replay_button = gui.add_button("Replay")
             self.speed = gui.add_dropdown("Speed", tuple(SPEED_LABELS), initial_value="1×")
+            self.stop_at_end = gui.add_checkbox(
+                f"Stop at the end ({scenario.duration:g} s), then Replay", compare
+            )
         self.preset.on_update(self._guarded(self._on_preset))
+        self.replay_button.on_click(self._guarded(lambda e: self.session.replay()))
+        self.stop_at_end.on_update(
+            self._guarded(lambda e: self.session.set_stop_at_end(e.target.value))
+        )
         self.pause_button.on_click(self._guarded(lambda e: self.session.pause()))
         self.resume_button.on_click(self._guarded(lambda e: self.session.resume()))
         self.step_button.on_click(self._guarded(lambda e: self.session.step_once()))
@@ -116,6 +137,14 @@ class ControlPanel:
     def _build_gains(self, scenario: Scenario) -> None:
         gui, lo, hi, st = self.gui, *GAIN_RANGE
         with gui.add_folder("Gains"):
+            self.fleet_choice = None
+            if self.session.compare:
+                titles = tuple(spec.title for spec in self.session.specs)
+                gui.add_markdown(
+                    "α, β and α_i, β_i apply to the **fleet** chosen here; every other "
+                    "setting applies to all fleets, so they stay comparable."
+                )
+                self.fleet_choice = gui.add_dropdown("Fleet", titles, initial_value=titles[0])
             self.alpha_all = gui.add_slider("α (all UAVs)", lo, hi, st, 1.0)
             self.beta_all = gui.add_slider("β (all UAVs)", lo, hi, st, 1.0)
             self.count = gui.add_slider("UAV count", edits.MIN_UAVS, edits.MAX_UAVS, 1, 1)
@@ -131,15 +160,17 @@ class ControlPanel:
             self.sigma_k0 = gui.add_slider("σ k0 (slope at 0)", *SIGMA_RANGE, 1.0)
             self.sigma_kinf = gui.add_slider("σ k∞ (bound)", *SIGMA_RANGE, 1.0)
         g = self._guarded
+        if self.fleet_choice is not None:
+            self.fleet_choice.on_update(g(lambda e: self._choose_fleet(e.target.value)))
         self.alpha_all.on_update(g(lambda e: self._edit_all("alpha", e.target.value)))
         self.beta_all.on_update(g(lambda e: self._edit_all("beta", e.target.value)))
         self.alpha_one.on_update(g(lambda e: self._edit_one("alpha", e.target.value)))
         self.beta_one.on_update(g(lambda e: self._edit_one("beta", e.target.value)))
-        self.mass_one.on_update(g(lambda e: self._edit_one("mass", e.target.value)))
+        self.mass_one.on_update(g(lambda e: self._edit_one("mass", e.target.value, every=True)))
         self.count.on_update(
             g(lambda e: self._edit(lambda d: edits.resize(d, int(e.target.value))))
         )
-        self.selected.on_update(g(lambda e: self._sync_selected(self.session.draft())))
+        self.selected.on_update(g(lambda e: self._sync_selected(self.session.draft(self.fleet))))
         self.K_omega.on_update(
             g(lambda e: self._edit(lambda d: edits.set_k_omega(d, e.target.value)))
         )
@@ -158,7 +189,7 @@ class ControlPanel:
             self.topology_both = gui.add_button_group("Both graphs", TOPOLOGY_BUTTONS)
             self.topology_a = gui.add_button_group("Graph A", TOPOLOGY_BUTTONS)
             self.topology_b = gui.add_button_group("Graph B", TOPOLOGY_BUTTONS)
-            self.edges_folder = gui.add_folder("Edges", expand_by_default=True)
+            self.edges_folder = gui.add_folder("Edges", expand_by_default=False)
         for graph, group in (
             ("both", self.topology_both),
             ("position", self.topology_a),
@@ -189,17 +220,30 @@ class ControlPanel:
 
     def _build_view(self) -> None:
         gui = self.gui
-        with gui.add_folder("View", expand_by_default=False):
+        compare = self.session.compare
+        with gui.add_folder("View", expand_by_default=compare):
+            self.camera_buttons = gui.add_button_group("Camera", tuple(PRESETS))
+            self.frame_button = gui.add_button("Frame the fleet")
             self.follow = gui.add_checkbox("Camera follows formation", True)
-            self.show_trails = gui.add_checkbox("Trails", True)
+            self.body_size = gui.add_slider(
+                "Body size (m)", *BODY_SIZE_RANGE, COMPARE_BODY_SIZE if compare else BODY_SIZE
+            )
+            self.show_ghost_lines = gui.add_checkbox("Line from UAV to its ghost", True)
+            self.show_trails = gui.add_checkbox("Trails (formation frame)", True)
             self.show_thrust = gui.add_checkbox("Thrust arrows", False)
             self.show_ghosts = gui.add_checkbox("Reference ghosts", True)
             self.show_labels = gui.add_checkbox("Labels", True)
             self.show_edges = gui.add_checkbox("Graph edges", True)
-        for w in (self.follow, self.show_trails, self.show_thrust, self.show_ghosts):
+        view_widgets = (
+            self.follow, self.body_size, self.show_ghost_lines, self.show_trails,
+            self.show_thrust, self.show_ghosts, self.show_labels, self.show_edges,
+        )  # fmt: skip
+        for w in view_widgets:
             w.on_update(self._guarded(lambda e: self._view_changed()))
-        for w in (self.show_labels, self.show_edges):
-            w.on_update(self._guarded(lambda e: self._view_changed()))
+        self.camera_buttons.on_click(self._guarded(self._on_camera_button))
+        self.frame_button.on_click(
+            self._guarded(lambda e: self.on_frame_fleet(getattr(e, "client", None)))
+        )
 
     def _build_export(self) -> None:
         gui = self.gui
@@ -224,6 +268,8 @@ class ControlPanel:
             labels=self.show_labels.value,
             ghosts=self.show_ghosts.value,
             edges=self.show_edges.value,
+            ghost_lines=self.show_ghost_lines.value,
+            body_size=float(self.body_size.value),
         )
 
     def _view_changed(self) -> None:
@@ -232,19 +278,55 @@ class ControlPanel:
     def _k_values(self) -> tuple[float, float, float]:
         return (self.k[0].value, self.k[1].value, self.k[2].value)
 
-    def _edit(self, change: Callable[[Draft], Draft], edges: bool = False) -> None:
+    def _on_camera_button(self, event: Any) -> None:
+        preset = PRESETS[event.target.value]
+        self._set_guarded(self.follow, preset.follow)
+        self._view_changed()
+        self.on_camera(preset.name, getattr(event, "client", None))
+
+    def _set_guarded(self, handle: Any, value: Any) -> None:
+        previous = self.syncing
+        self._local.syncing = True
+        try:
+            self._set(handle, value)
+        finally:
+            self._local.syncing = previous
+
+    def _edit(
+        self, change: Callable[[Draft], Draft], edges: bool = False, fleet: int | None = None
+    ) -> None:
+        """Structure and controller edits go to every fleet (fleet None), gains to one."""
         self.show_message("")
-        self.session.edit(change)
+        self.session.edit(change, fleet=fleet)
         if edges:
-            self._sync_edges(self.session.draft())
+            self._sync_edges(self.session.draft(self.fleet))
 
     def _edit_all(self, field: str, value: float) -> None:
-        self._edit(lambda d: edits.set_uav_field(d, None, field, value))
-        self._sync_selected(self.session.draft())
+        self._edit(lambda d: edits.set_uav_field(d, None, field, value), fleet=self.fleet)
+        self._sync_selected(self.session.draft(self.fleet))
 
-    def _edit_one(self, field: str, value: float) -> None:
+    def _edit_one(self, field: str, value: float, every: bool = False) -> None:
         i = self.selected_uav()
-        self._edit(lambda d: edits.set_uav_field(d, i, field, value))
+        fleet = None if every else self.fleet
+        self._edit(lambda d: edits.set_uav_field(d, i, field, value), fleet=fleet)
+
+    def _choose_fleet(self, title: str) -> None:
+        titles = [spec.title for spec in self.session.specs]
+        self.fleet = titles.index(title)
+        self.sync_from_draft(self.session.draft(self.fleet))
+        self.show_certificate()
+
+    def _guarantee_text(self) -> str:
+        session = self.session
+        if not session.compare:
+            return guarantee_panel.markdown(session.certificate)
+        lines = [
+            f"- **{spec.title}**: {guarantee_panel.verdict(session.fleet_certificate(k))}"
+            for k, spec in enumerate(session.specs)
+        ]
+        detail = guarantee_panel.markdown(session.fleet_certificate(self.fleet))
+        return "\n".join([*lines, "", f"Details for *{session.specs[self.fleet].title}*:", "",
+                          detail])  # fmt: skip
 
     def _edit_sigma(self) -> None:
         kind = self.sigma_kind.value
@@ -259,17 +341,18 @@ class ControlPanel:
             self.session.load(load_preset(name))
 
     def _send_json(self, event: Any) -> None:
-        text = self.session.export_json()
-        name = f"{self.session.scenario.name}.json"
+        text = self.session.export_json(self.fleet)
+        name = f"{self.session.fleet_scenario(self.fleet).name}.json"
         self._download(event, name, text.encode())
 
     def _send_npz(self, event: Any) -> None:
         try:
-            content = self.session.export_npz()
+            content = self.session.export_npz(self.fleet)
         except ValueError as exc:
             self.show_message(f"⚠ {exc}")
             return
-        self._download(event, f"{self.session.scenario.name}-recent.npz", content)
+        name = self.session.fleet_scenario(self.fleet).name
+        self._download(event, f"{name}-recent.npz", content)
 
     def _download(self, event: Any, name: str, content: bytes) -> None:
         client = getattr(event, "client", None)
@@ -287,15 +370,21 @@ class ControlPanel:
             text = f"**{text}**"
         self.status_md.content = text
 
-    def show_certificate(self, certificate: Certificate) -> None:
-        self.guarantee_md.content = guarantee_panel.markdown(certificate)
+    def show_certificate(self, certificate: Certificate | None = None) -> None:
+        text = self._guarantee_text()
+        if self.guarantee_md.content != text:
+            self.guarantee_md.content = text
 
-    def on_scenario(self, scenario: Scenario, certificate: Certificate, reset: bool) -> None:
+    def on_scenario(
+        self, fleet: int, scenario: Scenario, certificate: Certificate, reset: bool
+    ) -> None:
         """The sim accepted new settings: update the panel; resync widgets after a load."""
-        self.show_certificate(certificate)
+        self.show_certificate()
+        if fleet != self.fleet:
+            return
         if reset or scenario.n != self.n:
             self.show_message("")
-            self.sync_from_draft(self.session.draft(), structure=scenario.n != self.n)
+            self.sync_from_draft(self.session.draft(self.fleet), structure=scenario.n != self.n)
 
     def on_rejected(self, message: str) -> None:
         self.show_message(

@@ -1,33 +1,105 @@
-"""Live uPlot charts over the sliding window of a :class:`~.history.PlotHistory`."""
+"""Live uPlot charts over the sliding window of one or more :class:`~.history.PlotHistory`.
+
+One fleet: one line per UAV (max and mean above 10 UAVs). Compare mode: the fleets overlaid
+in their colours (formation disagreement and ‖p_e,1‖ of each; min thrust and ε floor of each;
+largest attitude error of each).
+"""
 
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import viser
 
+from .fleet import FleetSpec
 from .history import PlotHistory, per_uav_series
 from .scene import colors
 
+PLACEHOLDER_T = np.array([0.0, 1e-3])
+#: Room above the top tick so its label is not cut off (px: top, right, bottom, left).
+PADDING = (14, 24, 0, 0)
+#: uPlot's default tick labels keep 3 decimals; a chart whose largest value is below
+#: READABLE is shown in a smaller unit (mm, µm; 10⁻³ deg, ...) so its ticks stay distinct.
+READABLE = 0.05
+PREFIXES = ((1.0, ""), (1e3, "m"), (1e6, "µ"), (1e9, "n"))
 
-def _hex(rgb: np.ndarray) -> str:
+
+def _hex(rgb: Sequence[int] | np.ndarray) -> str:
     return "#" + "".join(f"{int(c):02x}" for c in rgb)
 
 
-PLACEHOLDER_T = np.array([0.0, 1e-3])
+@dataclass(frozen=True)
+class Unit:
+    factor: float  # multiply values by this before plotting
+    label: str  # e.g. "m", "mm", "µm", "10⁻³ deg"
+
+
+def readable_unit(values: Sequence[np.ndarray], base: str) -> Unit:
+    """The largest unit in which the biggest finite |value| is at least READABLE (metric
+    prefixes for metres, powers of ten otherwise), so ticks never all read "0"."""
+    peak = 0.0
+    for v in values:
+        v = np.asarray(v, dtype=float)
+        finite = v[np.isfinite(v)]
+        if len(finite):
+            peak = max(peak, float(np.max(np.abs(finite))))
+    for factor, prefix in PREFIXES:
+        if peak * factor >= READABLE or factor == PREFIXES[-1][0]:
+            if factor == 1.0:
+                return Unit(1.0, base)
+            if base == "m":
+                return Unit(factor, f"{prefix}m")
+            exponent = int(round(np.log10(factor)))
+            return Unit(factor, f"10⁻{_superscript(exponent)} {base}")
+    return Unit(1.0, base)  # unreachable: the last prefix always matches
+
+
+def _superscript(k: int) -> str:
+    return str(k).translate(str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹"))
+
+
+def epsilon_floor(epsilon: np.ndarray) -> tuple[float, str]:
+    """The thrust floor line: min ε_i (Proposition 15) and its legend. Without a finite floor
+    (an unbounded, linear σ gives ε = −∞) the line is drawn at 0 N and says so: a NaN or
+    infinite value would blank the whole chart in viser's uPlot."""
+    eps = float(np.min(epsilon)) if len(epsilon) else -np.inf
+    if np.isfinite(eps):
+        return eps, "ε floor (min ε_i)"
+    return 0.0, "no ε floor (σ unbounded): 0 N shown"
 
 
 class PlotPanel:
-    """Three charts: formation/tracking errors, thrust with the eps floor, attitude error."""
+    """Three charts: formation/tracking errors, thrust with the ε floor, attitude error."""
 
-    def __init__(self, gui: viser.GuiApi, n: int, folder: object | None = None) -> None:
+    TITLES = (
+        ("Formation / tracking error", "m"),
+        ("Thrust f_i", "N"),
+        ("Attitude error angle of R̃", "deg"),
+    )
+
+    def __init__(
+        self,
+        gui: viser.GuiApi,
+        n: int,
+        folder: object | None = None,
+        fleets: Sequence[FleetSpec] = (),
+    ) -> None:
         self.gui = gui
         self.folder = folder  # rebuilt charts (a new UAV count) go back into this folder
+        self.fleets = tuple(fleets) if len(fleets) > 1 else ()
         self.n = 0
-        self.epsilon = np.zeros(n)
+        self.epsilon = [np.zeros(n) for _ in range(max(1, len(self.fleets)))]
+        self.floor_labels: tuple[str, ...] = ()
+        self.units = ["m", "N", "deg"]
         self.handles: list[viser.GuiUplotHandle] = []
         self.rebuild(n)
+
+    @property
+    def compare(self) -> bool:
+        return bool(self.fleets)
 
     def _series(self, first: list[dict], names: list[str]) -> tuple[dict, ...]:
         palette = colors(len(names))
@@ -35,61 +107,106 @@ class PlotPanel:
             {"label": name, "stroke": _hex(palette[i]), "width": 1.5}
             for i, name in enumerate(names)
         ]
-        return (
-            {"label": "t (s)"},
-            *first,
-            *per,
-        )
+        return ({"label": "t (s)"}, *first, *per)
+
+    def _chart_series(self) -> list[tuple[dict, ...]]:
+        floors = self.floor_labels
+        if self.compare:
+            err, thr, ang = [{"label": "t (s)"}], [{"label": "t (s)"}], [{"label": "t (s)"}]
+            for k, f in enumerate(self.fleets):
+                c = _hex(f.color)
+                short = f.title.split(":")[0]
+                err += [
+                    {"label": f"{short}: max‖p_e,i − p_e,j‖", "stroke": c, "width": 2.5},
+                    {"label": f"{short}: ‖p_e,1‖", "stroke": c, "width": 1.5, "dash": [6, 4]},
+                ]
+                thr += [
+                    {"label": f"{short}: min f_i", "stroke": c, "width": 2},
+                    {"label": f"{short}: {floors[k]}", "stroke": c, "width": 1, "dash": [3, 3]},
+                ]
+                ang += [{"label": f"{short}: max ∠R̃_i", "stroke": c, "width": 2}]
+            return [tuple(err), tuple(thr), tuple(ang)]
+        names, _ = per_uav_series(np.zeros((1, self.n)), self.n)
+        return [
+            self._series(
+                [{"label": "max‖p_e,i − p_e,j‖", "stroke": "#000000", "width": 2.5}],
+                [f"‖p_e‖ {k}" for k in names],
+            ),
+            self._series(
+                [{"label": floors[0], "stroke": "#d62728", "width": 2, "dash": [6, 4]}],
+                [f"f {k}" for k in names],
+            ),
+            self._series([], [f"∠R̃ {k}" for k in names]),
+        ]
+
+    def _title(self, index: int) -> str:
+        return f"{self.TITLES[index][0]} ({self.units[index]})"
 
     def rebuild(self, n: int) -> None:
         for h in self.handles:
             h.remove()
         self.n = n
-        names, _ = per_uav_series(np.zeros((1, n)), n)
+        self.floor_labels = tuple(epsilon_floor(e)[1] for e in self.epsilon)
         # Measured with viser 1.1.1: a uPlot created with empty arrays never draws later
         # updates, so each chart starts with two placeholder samples.
         empty = np.zeros(2)
-        scales = {"x": {"time": False}}
-        common = {"aspect": 1.6, "scales": scales}
-
-        errors = self._series(
-            [{"label": "max‖p_e,i − p_e,j‖", "stroke": "#000000", "width": 2.5}],
-            [f"‖p_e‖ {k}" for k in names],
-        )
-        thrust = self._series(
-            [{"label": "ε floor (min ε_i)", "stroke": "#d62728", "width": 2, "dash": [6, 4]}],
-            [f"f {k}" for k in names],
-        )
-        angle = self._series([], [f"∠R̃ {k}" for k in names])
-
-        def placeholder(series: tuple[dict, ...]) -> tuple[np.ndarray, ...]:
-            return (PLACEHOLDER_T, *[empty] * (len(series) - 1))
-
-        charts = (
-            (errors, "Formation / tracking error (m)"),
-            (thrust, "Thrust f_i (N)"),
-            (angle, "Attitude error angle of R̃ (deg)"),
-        )
+        common = {"aspect": 1.6, "scales": {"x": {"time": False}}, "padding": PADDING}
         with self.folder if self.folder is not None else contextlib.nullcontext():  # type: ignore[attr-defined]
             self.handles = [
-                self.gui.add_uplot(placeholder(series), series, title=title, **common)
-                for series, title in charts
+                self.gui.add_uplot(
+                    (PLACEHOLDER_T, *[empty] * (len(series) - 1)), series,
+                    title=self._title(i), **common,
+                )  # fmt: skip
+                for i, series in enumerate(self._chart_series())
             ]
 
-    def set_epsilon(self, epsilon: np.ndarray) -> None:
-        self.epsilon = np.asarray(epsilon, dtype=float)
+    def set_epsilon(self, epsilon: np.ndarray, fleet: int = 0) -> None:
+        self.epsilon[fleet] = np.asarray(epsilon, dtype=float)
 
-    def update(self, history: PlotHistory) -> None:
-        if history.n != self.n:
-            self.rebuild(history.n)
-        t = history.t
-        if len(t) < 2:
+    def _set_unit(self, index: int, unit: Unit) -> None:
+        if self.units[index] != unit.label:
+            self.units[index] = unit.label
+            self.handles[index].title = self._title(index)
+
+    def update(self, histories: Sequence[PlotHistory] | PlotHistory) -> None:
+        if isinstance(histories, PlotHistory):
+            histories = (histories,)
+        n = histories[0].n
+        labels = tuple(epsilon_floor(e)[1] for e in self.epsilon)
+        if n != self.n or labels != self.floor_labels:
+            self.rebuild(n)
+        length = min(len(h.t) for h in histories)
+        if length < 2:  # a reset: show an empty window, not the old run
+            for h in self.handles:
+                h.data = (PLACEHOLDER_T, *[np.zeros(2)] * (len(h.data) - 1))
             return
-        _, tracking = per_uav_series(history.tracking, history.n)
-        _, thrust = per_uav_series(history.thrust, history.n)
-        _, angle = per_uav_series(history.attitude_angle, history.n)
-        eps = float(np.min(self.epsilon)) if len(self.epsilon) else 0.0
-        eps_line = np.full(len(t), eps if np.isfinite(eps) else np.nan)
-        self.handles[0].data = (t, history.disagreement, *tracking)
-        self.handles[1].data = (t, eps_line, *thrust)
-        self.handles[2].data = (t, *angle)
+        t = histories[0].t[-length:]
+        if self.compare:
+            errors, thrust, angle = self._compare_series(histories, length)
+        else:
+            errors, thrust, angle = self._single_series(histories[0])
+        for index, (group, base) in enumerate(((errors, "m"), (angle, "deg"))):
+            unit = readable_unit(group, base)
+            chart = 0 if index == 0 else 2
+            self._set_unit(chart, unit)
+            scaled = [np.asarray(v) * unit.factor for v in group]
+            self.handles[chart].data = (t, *scaled)
+        self.handles[1].data = (t, *thrust)
+
+    def _single_series(self, h: PlotHistory) -> tuple[list, list, list]:
+        _, tracking = per_uav_series(h.tracking, h.n)
+        _, thrust = per_uav_series(h.thrust, h.n)
+        _, angle = per_uav_series(h.attitude_angle, h.n)
+        floor = np.full(len(h.t), epsilon_floor(self.epsilon[0])[0])
+        return [h.disagreement, *tracking], [floor, *thrust], list(angle)
+
+    def _compare_series(
+        self, histories: Sequence[PlotHistory], length: int
+    ) -> tuple[list, list, list]:
+        errors, thrust, angle = [], [], []
+        for k, h in enumerate(histories):
+            errors += [h.disagreement[-length:], h.tracking[-length:, 0]]
+            floor = np.full(length, epsilon_floor(self.epsilon[k])[0])
+            thrust += [h.thrust[-length:].min(axis=1), floor]
+            angle.append(h.attitude_angle[-length:].max(axis=1))
+        return errors, thrust, angle

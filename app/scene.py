@@ -1,9 +1,11 @@
-"""The 3D scene of one session: bodies, ghosts, frame axes, graph edges, trails, thrust.
+"""The 3D scene of one fleet: bodies, ghosts, ghost lines, frame axes, graph edges, trails.
 
 Everything is drawn from a :class:`~.snapshot.Snapshot`; nothing here knows the simulation.
 Coordinates are NED as they come; the scene's up direction is -z so down is down on screen.
 Moving bodies are two batched meshes (UAVs and reference ghosts) whatever n is, and every
-other node is created once and updated in place.
+other node is created once and updated in place. Each fleet hangs under its own frame
+(``/world/fleet<k>``) placed at its drawing offset; :class:`SceneRoot` owns ``/world``, the
+ground and the camera-following offset shared by the fleets.
 """
 
 from __future__ import annotations
@@ -20,10 +22,12 @@ import viser.transforms as vtf
 from . import quadrotor
 from .snapshot import Snapshot
 
-#: Bodies are drawn this much larger than life so a formation reads at a glance.
-BODY_SCALE = 1.5
-#: Per-UAV labels are drawn for at most this many UAVs (each is its own scene node).
-MAX_LABELS = 20
+#: The drawn width of a body (m, rotor tip to rotor tip) in single-fleet mode: larger than
+#: life so a formation reads at a glance. Compare mode draws smaller bodies (see gui.py).
+BODY_SIZE = 1.07
+#: Above this many UAVs only UAV 1, UAV n and the selected UAV are labelled: more labels
+#: pile into an unreadable blob.
+MAX_LABELS = 12
 TRAIL_POINTS = 50  # samples per trail
 TRAIL_SPACING = 0.1  # sim seconds between trail samples
 PALETTE = np.array(
@@ -38,10 +42,23 @@ POSITION_EDGE_COLOR = (30, 60, 160)
 VELOCITY_EDGE_COLOR = (240, 140, 0)
 #: Velocity edges are drawn this far above position edges (m, along -z) so both stay visible.
 VELOCITY_EDGE_LIFT = 0.12
+#: Width of the line from each UAV to its ghost, in screen pixels.
+GHOST_LINE_PX = 3.0
+#: A fleet's title floats this far above (m, along -z) its highest reference.
+TITLE_LIFT = 0.9
 
 
 def colors(n: int) -> np.ndarray:
     return PALETTE[np.arange(n) % len(PALETTE)]
+
+
+def fleet_colors(n: int, rgb: tuple[int, int, int]) -> np.ndarray:
+    """One colour per UAV of a compare-mode fleet: the fleet's colour, slightly darker for
+    higher UAV numbers so neighbours stay distinguishable."""
+    shade = np.linspace(1.0, 0.7, n) if n > 1 else np.ones(1)
+    return np.clip(np.asarray(rgb, dtype=float)[None, :] * shade[:, None], 0, 255).astype(
+        np.uint8
+    )
 
 
 def wxyz(rotations: np.ndarray) -> np.ndarray:
@@ -69,6 +86,20 @@ def trail_segments(trail: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarra
     return seg, age
 
 
+def label_indices(n: int, selected: int = 0) -> list[int]:
+    """The UAVs (0-based) that get a label: all of them up to MAX_LABELS, else only the
+    first, the last and the selected one, which stay readable however large the fleet."""
+    if n <= MAX_LABELS:
+        return list(range(n))
+    return sorted({0, n - 1, min(max(selected, 0), n - 1)})
+
+
+def body_scale(body_size: float, vertices: np.ndarray) -> float:
+    """The mesh scale that makes a body ``body_size`` m wide (rotor tip to rotor tip)."""
+    span = float(np.ptp(vertices[:, 0]))
+    return body_size / span
+
+
 @dataclass
 class ViewOptions:
     trails: bool = True
@@ -76,22 +107,15 @@ class ViewOptions:
     labels: bool = True
     ghosts: bool = True
     edges: bool = True
+    ghost_lines: bool = True
+    body_size: float = BODY_SIZE  # drawn width of a body, m
 
 
-class FormationScene:
-    """Owns the scene nodes of one session and redraws them from snapshots."""
+class SceneRoot:
+    """``/world``, the ground grid and the following offset shared by every fleet."""
 
-    def __init__(
-        self,
-        scene: viser.SceneApi,
-        atomic: Callable[[], AbstractContextManager[None]] | None = None,
-        options: ViewOptions | None = None,
-    ) -> None:
+    def __init__(self, scene: viser.SceneApi) -> None:
         self.scene = scene
-        self.atomic = atomic or contextlib.nullcontext
-        self.options = options or ViewOptions()
-        self.vertices, self.faces = quadrotor.load()
-        self.n = 0
         self.follow = True
         scene.set_up_direction("-z")
         # Everything hangs under /world, so following the formation is one offset per frame
@@ -105,90 +129,190 @@ class FormationScene:
             cell_size=1.0,
             section_size=5.0,
             infinite_grid=True,
-            position=(0.0, 0.0, 2.0),  # 2 m below the z = 0 flight level (NED: +z is down)
-        )
-        self.frame_axes = scene.add_frame(
-            "/world/formation_frame", axes_length=0.8, axes_radius=0.03
-        )
-        self.frame_label = scene.add_label(
-            "/world/formation_frame/label", "F", position=(0, 0, -0.3)
+            position=(0.0, 0.0, 3.0),  # 3 m below the z = 0 flight level (NED: +z is down)
         )
 
-    # ---- structure -------------------------------------------------------------------------
-    def _build(self, n: int) -> None:
-        """(Re)create the per-n nodes; re-adding a name replaces the old node."""
-        s, c = self.scene, colors(n)
-        ident = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
-        zeros = np.zeros((n, 3))
-        self.bodies = s.add_batched_meshes_simple(
-            "/world/uavs", self.vertices, self.faces, ident, zeros, batched_colors=c, side="double",
-            batched_scales=np.full(n, BODY_SCALE), material="toon3", cast_shadow=False,
-            receive_shadow=False,
-        )  # fmt: skip
-        ghost = (0.45 * c + 0.55 * BACKGROUND).astype(np.uint8)
-        self.ghosts = s.add_batched_meshes_simple(
-            "/world/references", self.vertices, self.faces, ident, zeros, batched_colors=ghost,
-            batched_scales=np.full(n, BODY_SCALE),
-            opacity=0.35, side="double", cast_shadow=False, receive_shadow=False,
-            visible=self.options.ghosts,
-        )  # fmt: skip
-        dummy = np.zeros((1, 2, 3))
-        self.position_edges = s.add_line_segments(
-            "/world/graph/position", dummy, POSITION_EDGE_COLOR, thickness=0.05
-        )
-        self.velocity_edges = s.add_line_segments(
-            "/world/graph/velocity", dummy, VELOCITY_EDGE_COLOR, thickness=0.02
-        )
-        self.trails = s.add_line_segments("/world/trails", dummy, (200, 200, 200), thickness=0.02)
-        self.thrust = s.add_arrows(
-            "/world/thrust", np.zeros((n, 2, 3)), (220, 30, 30), shaft_radius=0.02,
-            head_radius=0.05, visible=self.options.thrust_arrows,
-        )  # fmt: skip
-        self.labels = [
-            s.add_label(f"/world/labels/{i}", f"UAV {i + 1}", position=(0, 0, 0))
-            for i in range(min(n, MAX_LABELS))
-        ]
-        self.trail = np.zeros((TRAIL_POINTS, n, 3))
-        self.trail_count = 0
-        self.trail_t = -np.inf
-        self.n = n
-
-    def set_options(self, options: ViewOptions) -> None:
-        self.options = options
-        if self.n:
-            self.ghosts.visible = options.ghosts
-            self.thrust.visible = options.thrust_arrows
-            self.trails.visible = options.trails
-            for label in self.labels:
-                label.visible = options.labels
-
-    # ---- drawing ---------------------------------------------------------------------------
     def set_follow(self, follow: bool) -> None:
         self.follow = follow
         if not follow:
             self.world.position = (0.0, 0.0, 0.0)
 
-    def render(self, snap: Snapshot) -> None:
+    def track(self, snap: Snapshot) -> None:
+        """While following, keep the formation frame's origin ρ_f where the camera looks: the
+        ghosts then stand still on screen and each UAV's departure from its ghost is what
+        moves."""
+        if self.follow:
+            self.world.position = -snap.formation_position
+
+    @property
+    def shift(self) -> np.ndarray:
+        """Where /world currently sits (add to a scenario position to get a scene position)."""
+        return np.asarray(self.world.position, dtype=float)
+
+
+class FormationScene:
+    """Owns the scene nodes of one fleet and redraws them from snapshots."""
+
+    def __init__(
+        self,
+        scene: viser.SceneApi,
+        atomic: Callable[[], AbstractContextManager[None]] | None = None,
+        options: ViewOptions | None = None,
+        *,
+        root: str = "/world/fleet0",
+        title: str = "",
+        offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        color: tuple[int, int, int] | None = None,
+    ) -> None:
+        self.scene = scene
+        self.atomic = atomic or contextlib.nullcontext
+        self.options = options or ViewOptions()
+        self.root, self.title, self.color = root, title, color
+        self.offset = np.asarray(offset, dtype=float)
+        self.vertices, self.faces = quadrotor.load()
+        self.n = 0
+        self.selected = 0
+        self.labels: list[viser.LabelHandle] = []
+        self.frame = scene.add_frame(root, show_axes=False, position=self.offset)
+        small = color is not None  # compare mode: keep the frame axes from hiding UAVs
+        self.frame_axes = scene.add_frame(
+            f"{root}/formation_frame",
+            axes_length=0.35 if small else 0.8,
+            axes_radius=0.012 if small else 0.03,
+        )
+        self.edge_px = 2.5 if small else None  # graph edges in screen px in compare mode
+        self.frame_label = scene.add_label(
+            f"{root}/formation_frame/label", "F", position=(0, 0, -0.3)
+        )
+        # Labels are HTML overlays: under the moving /world frame they lag its motion by a
+        # frame or more and drift off their UAVs. They hang under a fixed root instead and
+        # carry their full scene position (following shift included) in every update.
+        self.label_root = f"/labels/{root.rsplit('/', 1)[-1]}"
+        self.title_label = (
+            scene.add_label(
+                f"{self.label_root}/title", title, position=(0, 0, -TITLE_LIFT), font_screen_scale=1.6,
+                anchor="bottom-center",
+            )
+            if title
+            else None
+        )  # fmt: skip
+
+    # ---- structure -------------------------------------------------------------------------
+    def uav_colors(self, n: int) -> np.ndarray:
+        return colors(n) if self.color is None else fleet_colors(n, self.color)
+
+    def _build(self, n: int) -> None:
+        """(Re)create the per-n nodes; re-adding a name replaces the old node."""
+        s, c, r = self.scene, self.uav_colors(n), self.root
+        ident = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        zeros = np.zeros((n, 3))
+        scale = np.full(n, body_scale(self.options.body_size, self.vertices))
+        self.bodies = s.add_batched_meshes_simple(
+            f"{r}/uavs", self.vertices, self.faces, ident, zeros, batched_colors=c, side="double",
+            batched_scales=scale, material="toon3", cast_shadow=False, receive_shadow=False,
+        )  # fmt: skip
+        ghost = (0.45 * c + 0.55 * BACKGROUND).astype(np.uint8)
+        self.ghosts = s.add_batched_meshes_simple(
+            f"{r}/references", self.vertices, self.faces, ident, zeros, batched_colors=ghost,
+            batched_scales=scale, opacity=0.35, side="double", cast_shadow=False,
+            receive_shadow=False, visible=self.options.ghosts,
+        )  # fmt: skip
+        dummy = np.zeros((1, 2, 3))
+        if self.edge_px is None:
+            thick_a, thick_b, units = 0.05, 0.02, "world"
+        else:
+            thick_a, thick_b, units = self.edge_px, 0.6 * self.edge_px, "screen"
+        self.position_edges = s.add_line_segments(
+            f"{r}/graph/position", dummy, POSITION_EDGE_COLOR, thickness=thick_a,
+            thickness_units=units,
+        )  # fmt: skip
+        self.velocity_edges = s.add_line_segments(
+            f"{r}/graph/velocity", dummy, VELOCITY_EDGE_COLOR, thickness=thick_b,
+            thickness_units=units,
+        )  # fmt: skip
+        self.trails = s.add_line_segments(
+            f"{r}/trails", dummy, (200, 200, 200), thickness=0.02, visible=self.options.trails
+        )
+        line = (60, 60, 60) if self.color is None else self.color
+        self.ghost_lines = s.add_line_segments(
+            f"{r}/ghost_lines", np.zeros((n, 2, 3)), line, thickness=GHOST_LINE_PX,
+            thickness_units="screen", visible=self.options.ghost_lines,
+        )  # fmt: skip
+        self.thrust = s.add_arrows(
+            f"{r}/thrust", np.zeros((n, 2, 3)), (220, 30, 30), shaft_radius=0.02,
+            head_radius=0.05, visible=self.options.thrust_arrows,
+        )  # fmt: skip
+        self.trail = np.zeros((TRAIL_POINTS, n, 3))
+        self.trail_count = 0
+        self.trail_t = -np.inf
+        self.n = n
+        self._build_labels()
+
+    def _build_labels(self) -> None:
+        """Labels for :func:`label_indices` only; stale ones (a smaller fleet) are removed."""
+        for label in self.labels:
+            label.remove()
+        self.label_uavs = label_indices(self.n, self.selected)
+        self.labels = [
+            self.scene.add_label(
+                f"{self.label_root}/{i}", f"UAV {i + 1}", position=(0, 0, 0),
+                visible=self.options.labels, anchor="bottom-center",
+            )
+            for i in self.label_uavs
+        ]  # fmt: skip
+
+    def set_selected(self, uav: int) -> None:
+        """The selected UAV keeps a label in a large fleet."""
+        self.selected = uav
+        if self.n and label_indices(self.n, uav) != self.label_uavs:
+            self._build_labels()
+
+    def set_options(self, options: ViewOptions) -> None:
+        size_changed = options.body_size != self.options.body_size
+        self.options = options
+        if self.n:
+            self.ghosts.visible = options.ghosts
+            self.thrust.visible = options.thrust_arrows
+            self.trails.visible = options.trails
+            self.ghost_lines.visible = options.ghost_lines
+            for label in self.labels:
+                label.visible = options.labels
+            if size_changed:
+                scale = np.full(self.n, body_scale(options.body_size, self.vertices))
+                self.bodies.batched_scales = scale
+                self.ghosts.batched_scales = scale
+
+    # ---- drawing ---------------------------------------------------------------------------
+    def render(self, snap: Snapshot, shift: np.ndarray | None = None) -> None:
+        """Draw ``snap``; ``shift`` is where /world sits (labels are placed outside it)."""
+        outside = self.offset + (np.zeros(3) if shift is None else shift)
         if snap.n != self.n:
             self._build(snap.n)
         if snap.t < self.trail_t:  # a reset: the old trail belongs to another run
             self.trail_count, self.trail_t = 0, -np.inf
         if snap.t >= self.trail_t + TRAIL_SPACING:
+            # Trails are kept in the formation frame's translation (relative to ρ_f), so they
+            # show each UAV's path around its place in the formation, not a streak along x.
             self.trail = np.roll(self.trail, -1, axis=0)
-            self.trail[-1] = snap.position
+            self.trail[-1] = snap.position - snap.formation_position
             self.trail_count += 1
             self.trail_t = snap.t
         opts = self.options
         with self.atomic():
-            if self.follow:  # the formation's centroid stays where the camera looks
-                self.world.position = -snap.position.mean(axis=0)
             self.bodies.batched_positions = snap.position
             self.bodies.batched_wxyzs = wxyz(snap.attitude)
             if opts.ghosts:
                 self.ghosts.batched_positions = snap.reference_position
                 self.ghosts.batched_wxyzs = wxyz(snap.reference_attitude)
+            if opts.ghost_lines:
+                self.ghost_lines.points = np.stack([snap.position, snap.reference_position], 1)
             self.frame_axes.position = snap.formation_position
             self.frame_axes.wxyz = wxyz(snap.formation_attitude)
+            if self.title_label is not None:
+                top = snap.reference_position[:, 2].min()
+                self.title_label.position = outside + np.array(
+                    [snap.formation_position[0], snap.formation_position[1], top - TITLE_LIFT]
+                )
             self._edges(self.position_edges, edge_segments(snap.position, snap.position_edges))
             self._edges(
                 self.velocity_edges,
@@ -197,16 +321,17 @@ class FormationScene:
             if opts.trails:
                 seg, age = trail_segments(self.trail, self.trail_count)
                 if len(seg):
-                    base = np.tile(colors(snap.n).astype(float), (len(seg) // snap.n, 1))
+                    base = np.tile(self.uav_colors(snap.n).astype(float), (len(seg) // snap.n, 1))
                     col = age[:, None] * base + (1 - age[:, None]) * BACKGROUND
-                    self.trails.points = seg
+                    self.trails.points = seg + snap.formation_position
                     self.trails.colors = np.repeat(col[:, None, :], 2, axis=1).astype(np.uint8)
             if opts.thrust_arrows:
                 tip = snap.position + 0.6 * snap.thrust_vector
                 self.thrust.points = np.stack([snap.position, tip], axis=1)
             if opts.labels:
-                for i, label in enumerate(self.labels):
-                    label.position = snap.position[i] + np.array([0.0, 0.0, -0.35])
+                lift = np.array([0.0, 0.0, -0.25 - 0.5 * opts.body_size])
+                for i, label in zip(self.label_uavs, self.labels, strict=True):
+                    label.position = outside + snap.position[i] + lift
 
     def _edges(self, handle: viser.LineSegmentsHandle, seg: np.ndarray) -> None:
         visible = self.options.edges and len(seg) > 0

@@ -8,9 +8,12 @@ import viser
 
 from formation_playground import Scenario, Simulation
 
+from .fleet import COMPARE_FLEETS, FleetSpec
 from .security import disable_share_url, exposure_warning
 from .session import Session
 from .session_view import SessionView
+
+LOADING_NOTE = "**formation-playground**: loading the simulation…"
 
 
 def warm_up(scenario: Scenario, dt: float) -> None:
@@ -32,8 +35,11 @@ class Playground:
         port: int = 8080,
         shared: bool = False,
         dt: float = 0.02,
+        compare: bool = False,
     ) -> None:
         self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
+        #: Compare mode: the lesson's fleets (non-social and social) on one clock.
+        self.fleets: tuple[FleetSpec, ...] | None = COMPARE_FLEETS if compare else None
         self.requested_port = port
         # A JIT backend compiles on the first step (tens of seconds): do it now, in the
         # background, so the URL is printed at once and tabs show the initial state meanwhile.
@@ -46,7 +52,7 @@ class Playground:
         self.views: dict[int, SessionView] = {}
         self.shared_view: SessionView | None = None
         if shared:
-            session = Session(scenario, dt=dt, name="shared")
+            session = self._session("shared")
             self.shared_view = SessionView(
                 session,
                 self.server.gui,
@@ -78,10 +84,18 @@ class Playground:
         if warning:
             out.append(warning)
         mode = "one shared simulation for every tab" if self.shared else "one simulation per tab"
+        if self.fleets:
+            mode += "; compare mode: " + " vs ".join(f.title for f in self.fleets)
         out.append(f"sessions: {mode}")
         return out
 
     # ---- sessions ----------------------------------------------------------------------------
+    def _session(self, name: str) -> Session:
+        return Session(
+            self.scenario, fleets=self.fleets, dt=self.dt, name=name,
+            stop_at_end=self.fleets is not None,
+        )  # fmt: skip
+
     def session_for(self, client_id: int) -> Session | None:
         if self.shared_view is not None:
             return self.shared_view.session
@@ -92,14 +106,25 @@ class Playground:
     def _connect(self, client: viser.ClientHandle) -> None:
         if self.shared_view is not None:
             self.shared_view.place_camera(client.camera)
+            if self.shared_view.compare:
+                self.shared_view.watch_first_camera(client)
             return
-        session = Session(self.scenario, dt=self.dt, name=f"tab{client.client_id}")
+        # The tab shows the playground's own panel and a note at once: building the session
+        # (validation, the first evaluation) takes a moment.
+        client.gui.configure_theme(show_share_button=False, control_width="large")
+        client.scene.set_up_direction("-z")
+        note = client.gui.add_markdown(LOADING_NOTE)
+        label = client.scene.add_label("/loading", "loading the simulation…", position=(0, 0, 0))
+        session = self._session(f"tab{client.client_id}")
         view = SessionView(
             session, client.gui, client.scene, cameras=lambda: [client.camera],
-            atomic=client.atomic,
+            atomic=client.atomic, message_buffer=_buffer(client),
         )  # fmt: skip
-        client.scene.set_up_direction("-z")
+        note.remove()
+        label.remove()
         view.place_camera(client.camera)
+        if view.compare:
+            view.watch_first_camera(client)
         with self._lock:
             self.views[client.client_id] = view
         session.start()
@@ -110,13 +135,21 @@ class Playground:
         with self._lock:
             view = self.views.pop(client.client_id, None)
         if view is not None:
-            view.session.close()
+            view.close()
 
     def close(self) -> None:
         with self._lock:
             views, self.views = list(self.views.values()), {}
         for view in views:
-            view.session.close()
+            view.close()
         if self.shared_view is not None:
-            self.shared_view.session.close()
+            self.shared_view.close()
         self.server.stop()
+
+
+def _buffer(client: viser.ClientHandle) -> object | None:
+    """The client's outgoing message buffer (viser 1.1.1), or None if it has none."""
+    try:
+        return client._websock_connection.get_message_buffer()
+    except AttributeError:
+        return None

@@ -1,9 +1,11 @@
-"""One playground session: a Simulation stepped in its own thread, paced to wall time.
+"""One playground session: one or more fleets stepped on one clock, paced to wall time.
 
-The sim thread owns the Simulation. Everything else (GUI callbacks, the validation worker)
-talks to it through :meth:`Session.request`-style methods that only put commands on a queue;
-the thread applies them before its next step. It calls the render hooks at fixed rates
-independent of dt: ``on_frame`` (scene, ~30 Hz wall), ``on_plot`` (~10 Hz) and ``on_status``.
+The sim thread owns the fleets (one Simulation each). Everything else (GUI callbacks, the
+validation workers) talks to it through :meth:`Session.request`-style methods that only put
+commands on a queue; the thread applies them before its next step. It calls the render hooks
+at fixed rates independent of dt: ``on_frame`` (scene, ~30 Hz wall), ``on_plot`` (~10 Hz) and
+``on_status``. Compare mode is the same loop with several fleets: every tick steps each fleet
+by the same dt, so they share one clock and one Pause/Reset.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import threading
 import time
 import traceback
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -23,17 +25,27 @@ from formation_playground import Certificate, DivergenceError, Scenario, Simulat
 
 from . import snapshot as snapshots
 from .edits import Draft
+from .fleet import SINGLE_FLEET, Fleet, FleetSpec, uniform_gain, with_gains
 from .history import PlotHistory
+from .provenance import mark_edited
 from .recent_run import RecentRun
-from .validation import Accepted, CertificateCache, ScenarioWorker
+from .validation import Accepted, ScenarioWorker, validate
 
 SPEEDS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 #: Sim time between plot/npz samples (s); also sets the plot window (capacity x this).
 SAMPLE_INTERVAL = 0.05
+#: The plot window covers the whole run up to this long (s), and at least MIN_WINDOW.
+MAX_WINDOW, MIN_WINDOW = 120.0, 20.0
 #: The real-time factor is measured over this much wall time (s).
 RTF_WINDOW = 2.0
 #: Backlog of sim time (in wall seconds of it) kept before the pacer gives up catching up.
 MAX_BACKLOG = 0.25
+
+
+def window_samples(duration: float) -> int:
+    """Plot samples that hold a whole run of ``duration`` s (clipped to the window bounds)."""
+    seconds = min(MAX_WINDOW, max(MIN_WINDOW, duration))
+    return int(np.ceil(seconds / SAMPLE_INTERVAL)) + 2
 
 
 @dataclass(frozen=True)
@@ -44,16 +56,25 @@ class Status:
     real_time_factor: float | None  # measured sim s per wall s (None: not measured yet)
     lagging: bool  # the machine cannot keep up with the requested speed
     dt: float
-    step_cost: float  # mean wall seconds per step, recent
+    step_cost: float  # mean wall seconds per clock tick (every fleet stepped once), recent
     diverged: str | None = None  # what happened, when; None while healthy
     error: str | None = None  # an unexpected failure the loop survived
+    finished: float | None = None  # the run stopped at this duration (s); None otherwise
+    fleets: int = 1
 
     def text(self) -> str:
         if self.diverged:
             return f"PAUSED: {self.diverged}. Press Reset."
+        if self.finished is not None:
+            return (
+                f"t = {self.t:.2f} s · **finished**: the run ends at the scenario's "
+                f"{self.finished:g} s. Press **Replay** to watch it again."
+            )
         state = "running" if self.running else "paused"
         rtf = "–" if self.real_time_factor is None else f"{self.real_time_factor:.2f}×"
         line = f"t = {self.t:.2f} s · {state} · asked {self.speed:g}× · real-time factor {rtf}"
+        if self.fleets > 1:
+            line += f" ({self.fleets} fleets)"
         if self.lagging:
             line += " ⚠ this machine cannot keep up: sim runs slower than asked"
         if self.error:
@@ -63,12 +84,15 @@ class Status:
 
 @dataclass
 class Hooks:
-    """Listeners called from the sim thread (frame, plot, status) or the worker (scenario)."""
+    """Listeners called from the sim thread (frame, plot, status) or a worker (scenario).
 
-    on_frame: Callable[[snapshots.Snapshot], None] = lambda snap: None
-    on_plot: Callable[[PlotHistory], None] = lambda history: None
+    ``on_frame`` and ``on_plot`` get one snapshot / history per fleet, in fleet order;
+    ``on_scenario`` gets the index of the fleet whose settings were accepted."""
+
+    on_frame: Callable[[tuple[snapshots.Snapshot, ...]], None] = lambda snaps: None
+    on_plot: Callable[[tuple[PlotHistory, ...]], None] = lambda histories: None
     on_status: Callable[[Status], None] = lambda status: None
-    on_scenario: Callable[[Scenario, Certificate, bool], None] = lambda s, c, r: None
+    on_scenario: Callable[[int, Scenario, Certificate, bool], None] = lambda k, s, c, r: None
     on_rejected: Callable[[str], None] = lambda message: None
 
 
@@ -77,6 +101,8 @@ class _Pacing:
     speed: float = 1.0
     running: bool = True
     debt: float = 0.0  # sim time owed to wall time
+    stop_at_end: bool = False  # pause at the scenario's duration (then Replay)
+    finished: bool = False  # paused because the run reached its duration
     samples: deque = field(default_factory=lambda: deque(maxlen=512))  # (wall, sim t)
     step_costs: deque = field(default_factory=lambda: deque(maxlen=200))
 
@@ -86,35 +112,41 @@ class Session:
         self,
         scenario: Scenario,
         *,
+        fleets: Sequence[FleetSpec] | None = None,
         dt: float = 0.02,
         frame_hz: float = 30.0,
         plot_hz: float = 10.0,
         status_hz: float = 4.0,
         hooks: Hooks | None = None,
         running: bool = True,
+        stop_at_end: bool = False,
         name: str = "session",
     ) -> None:
         self.hooks = hooks or Hooks()
         self.dt = dt
         self._frame_period, self._plot_period = 1.0 / frame_hz, 1.0 / plot_hz
         self._status_period = 1.0 / status_hz
-        self._sim = Simulation(scenario, dt=dt)
-        self._lock = threading.Lock()  # guards the draft and the published read-outs
-        self._draft: Draft = scenario.model_dump(mode="json")
-        self._scenario = scenario
-        self._certificate = CertificateCache().certify(scenario)
+        self.specs: tuple[FleetSpec, ...] = tuple(fleets) if fleets else (SINGLE_FLEET,)
+        self._lock = threading.Lock()  # guards the drafts and the published read-outs
+        window = window_samples(scenario.duration)
+        self._fleets = [
+            Fleet.start(spec, _fleet_scenario(scenario, spec), dt, window) for spec in self.specs
+        ]
         self._commands: queue.Queue[tuple] = queue.Queue()
-        self._pacing = _Pacing(running=running)
-        self._history = PlotHistory(scenario.n)
-        self._recent = RecentRun(scenario.n)
-        self._diverged: str | None = None
+        self._pacing = _Pacing(running=running, stop_at_end=stop_at_end)
         self._error: str | None = None
-        self._held: tuple[int, np.ndarray] | None = None
         self._stop = threading.Event()
         self._status = self._make_status()
         self.steps_taken = 0
         self.frames_published = 0
-        self._worker = ScenarioWorker(self._accepted, self._rejected, name=f"{name}-worker")
+        self._workers = [
+            ScenarioWorker(
+                lambda accepted, k=k: self._accepted(k, accepted),
+                self._rejected,
+                name=f"{name}-worker{k}",
+            )
+            for k in range(len(self._fleets))
+        ]
         self._thread = threading.Thread(target=self._loop, name=f"{name}-sim", daemon=True)
 
     # ---- lifecycle ---------------------------------------------------------------------------
@@ -125,7 +157,8 @@ class Session:
     def close(self) -> None:
         self._stop.set()
         self._commands.put(("wake",))
-        self._worker.close()
+        for worker in self._workers:
+            worker.close()
         if self._thread.is_alive():
             self._thread.join(timeout=5)
 
@@ -135,47 +168,108 @@ class Session:
 
     # ---- reading (any thread) ------------------------------------------------------------------
     @property
+    def fleet_count(self) -> int:
+        return len(self._fleets)
+
+    @property
+    def compare(self) -> bool:
+        return len(self._fleets) > 1
+
+    @property
     def scenario(self) -> Scenario:
-        """The scenario the simulation runs (the last accepted draft)."""
+        """The scenario fleet 0 runs (its last accepted draft)."""
+        return self.fleet_scenario(0)
+
+    def fleet_scenario(self, fleet: int) -> Scenario:
         with self._lock:
-            return self._scenario
+            return self._fleets[fleet].scenario
 
     @property
     def certificate(self) -> Certificate:
+        return self.fleet_certificate(0)
+
+    def fleet_certificate(self, fleet: int) -> Certificate:
         with self._lock:
-            return self._certificate
+            return self._fleets[fleet].certificate
 
     @property
     def status(self) -> Status:
         with self._lock:
             return self._status
 
-    def draft(self) -> Draft:
+    def draft(self, fleet: int = 0) -> Draft:
         with self._lock:
-            return copy.deepcopy(self._draft)
+            return copy.deepcopy(self._fleets[fleet].draft)
+
+    @property
+    def _recent(self) -> RecentRun:  # fleet 0's ring (tests read its length)
+        return self._fleets[0].recent
 
     def settled(self) -> bool:
         """No draft waiting for validation and no command waiting for the sim thread."""
-        return self._worker.idle() and self._commands.unfinished_tasks == 0
+        workers_idle = all(worker.idle() for worker in self._workers)
+        return workers_idle and self._commands.unfinished_tasks == 0
 
     # ---- requests (any thread; they only queue work) -----------------------------------------
-    def edit(self, change: Callable[[Draft], Draft]) -> None:
-        """Apply a pure edit to the draft; the worker validates it and the sim picks it up."""
-        with self._lock:
-            try:
-                self._draft = change(self._draft)
-            except (ValueError, KeyError, IndexError, TypeError) as exc:
-                self._report_rejected(str(exc))
-                return
-            draft = copy.deepcopy(self._draft)
-        self._worker.submit(draft)
+    def _targets(self, fleet: int | None) -> range:
+        if fleet is None:
+            return range(len(self._fleets))
+        if not 0 <= fleet < len(self._fleets):
+            raise ValueError(f"fleet must be in [0, {len(self._fleets) - 1}], not {fleet}")
+        return range(fleet, fleet + 1)
 
-    def load(self, scenario: Scenario) -> None:
-        """Replace every setting by ``scenario`` (a preset or file) and reset."""
-        with self._lock:
-            self._draft = scenario.model_dump(mode="json")
-            draft = copy.deepcopy(self._draft)
-        self._worker.submit(draft, reset=True)
+    def edit(self, change: Callable[[Draft], Draft], fleet: int | None = None) -> None:
+        """Apply a pure edit to the draft of ``fleet`` (None: every fleet); the worker
+        validates it and the sim picks it up."""
+        for k in self._targets(fleet):
+            with self._lock:
+                f = self._fleets[k]
+                try:
+                    f.draft = mark_edited(change(f.draft))
+                except (ValueError, KeyError, IndexError, TypeError) as exc:
+                    self._report_rejected(str(exc))
+                    return
+                draft = copy.deepcopy(f.draft)
+            self._workers[k].submit(draft)
+
+    def set_gains(self, fleet: int, alpha: float, beta: float) -> None:
+        """α_i = alpha and β_i = beta on every UAV of one fleet."""
+        self.edit(lambda d: with_gains(d, alpha, beta), fleet=fleet)
+
+    def gains(self, fleet: int) -> tuple[float, float]:
+        """The fleet's (α, β) as drafted: the common values, or the means."""
+        draft = self.draft(fleet)
+        return uniform_gain(draft, "alpha"), uniform_gain(draft, "beta")
+
+    def load(self, scenario: Scenario, keep_gains: bool | None = None) -> None:
+        """Replace every setting by ``scenario`` (a preset or file) and reset.
+
+        In compare mode (``keep_gains`` None or True) each fleet keeps its α, β: the fleets
+        stay a comparison of gains on the new scenario."""
+        keep = self.compare if keep_gains is None else keep_gains
+        base = scenario.model_dump(mode="json")
+        for k in range(len(self._fleets)):
+            draft = base
+            if keep:
+                alpha, beta = self.gains(k)
+                draft = with_gains(base, alpha, beta)
+                if draft["uavs"] != base["uavs"]:
+                    draft = mark_edited(draft)
+            with self._lock:
+                self._fleets[k].draft = draft
+                draft = copy.deepcopy(draft)
+            self._workers[k].submit(draft, reset=True)
+
+    def load_fleets(self, scenarios: Sequence[Scenario]) -> None:
+        """Give each fleet its own scenario (a lesson step), reset, and run."""
+        if len(scenarios) != len(self._fleets):
+            raise ValueError(f"need {len(self._fleets)} scenarios, got {len(scenarios)}")
+        for k, scenario in enumerate(scenarios):
+            draft = scenario.model_dump(mode="json")
+            with self._lock:
+                self._fleets[k].draft = copy.deepcopy(draft)
+            self._workers[k].submit(draft, reset=True)
+        self._commands.put(("running", True))
 
     def pause(self) -> None:
         self._commands.put(("running", False))
@@ -187,37 +281,50 @@ class Session:
         self._commands.put(("step",))
 
     def reset(self) -> None:
+        """Restart every fleet from the initial state (after a divergence or the end of the
+        run it also runs again; a paused session stays paused)."""
         self._commands.put(("reset",))
+
+    def replay(self) -> None:
+        """Restart every fleet and run."""
+        self._commands.put(("reset",))
+        self._commands.put(("running", True))
 
     def set_speed(self, speed: float) -> None:
         self._commands.put(("speed", float(min(8.0, max(0.125, speed)))))
 
-    def kick(self, uav: int, displacement: np.ndarray) -> None:
-        self._commands.put(("kick", int(uav), np.asarray(displacement, dtype=float)))
+    def set_stop_at_end(self, stop: bool) -> None:
+        """Pause when the run reaches the scenario's duration (Replay runs it again)."""
+        self._commands.put(("stop_at_end", bool(stop)))
 
-    def hold(self, uav: int, position: np.ndarray) -> None:
+    def kick(self, uav: int, displacement: np.ndarray, fleet: int | None = None) -> None:
+        """Displace one UAV of ``fleet`` (None: the same UAV of every fleet)."""
+        self._commands.put(("kick", int(uav), np.asarray(displacement, dtype=float), fleet))
+
+    def hold(self, uav: int, position: np.ndarray, fleet: int | None = None) -> None:
         """Hold a UAV at ``position`` (a mouse drag) until :meth:`release`."""
-        self._commands.put(("hold", int(uav), np.asarray(position, dtype=float)))
+        self._commands.put(("hold", int(uav), np.asarray(position, dtype=float), fleet))
 
     def release(self) -> None:
         self._commands.put(("release",))
 
-    def call(self, function: Callable[[Simulation], object]) -> None:
+    def call(self, function: Callable[[Simulation], object], fleet: int = 0) -> None:
         """Run ``function(sim)`` on the sim thread (tests, exports that need the live state)."""
-        self._commands.put(("call", function))
+        self._commands.put(("call", function, fleet))
 
-    def export_json(self) -> str:
-        return self.scenario.to_json()
+    def export_json(self, fleet: int = 0) -> str:
+        return self.fleet_scenario(fleet).to_json()
 
-    def export_npz(self) -> bytes:
+    def export_npz(self, fleet: int = 0) -> bytes:
         done: queue.Queue = queue.Queue()
-        self.call(lambda sim: done.put((sim.scenario, self._recent.copy())))
+        f = self._fleets[fleet]
+        self.call(lambda sim: done.put((sim.scenario, f.recent.copy())), fleet)
         scenario, ring = done.get(timeout=10)
         return ring.npz_bytes(scenario)
 
     # ---- worker callbacks ----------------------------------------------------------------------
-    def _accepted(self, accepted: Accepted) -> None:
-        self._commands.put(("apply", accepted))
+    def _accepted(self, fleet: int, accepted: Accepted) -> None:
+        self._commands.put(("apply", accepted, fleet))
 
     def _rejected(self, message: str) -> None:
         self._report_rejected(message)
@@ -250,12 +357,12 @@ class Session:
                     self._publish_frame()
                 if now >= next_plot:
                     next_plot = max(next_plot + self._plot_period, now)
-                    self._call(self.hooks.on_plot, self._history)
+                    self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
                 if now >= next_status:
                     next_status = max(next_status + self._status_period, now)
                     self._publish_status()
                 wait = min(next_frame, next_plot, next_status) - time.monotonic()
-                if self._pacing.running and self._diverged is None:
+                if self._pacing.running and not self._halted():
                     owed = (self.dt - self._pacing.debt) / self._pacing.speed
                     wait = min(wait, owed)
                 self._wait_for_command(max(0.0, wait))
@@ -266,13 +373,19 @@ class Session:
                 self._publish_status()
                 self._wait_for_command(0.1)
 
+    def _halted(self) -> bool:
+        """A fleet diverged or the run reached its end: the clock stands still."""
+        return self._pacing.finished or any(f.diverged for f in self._fleets)
+
     def _wait_for_command(self, timeout: float) -> None:
         try:
             item = self._commands.get(timeout=timeout)
         except queue.Empty:
             return
-        self._apply(item)
-        self._commands.task_done()
+        try:
+            self._apply(item)
+        finally:
+            self._commands.task_done()
 
     def _drain_commands(self) -> None:
         while True:
@@ -287,64 +400,93 @@ class Session:
 
     def _apply(self, item: tuple) -> None:
         kind = item[0]
-        sim, pacing = self._sim, self._pacing
+        pacing = self._pacing
         if kind == "running":
             pacing.running = bool(item[1])
             pacing.debt = 0.0
             pacing.samples.clear()
             if pacing.running:
                 self._error = None
+                if pacing.finished:  # Resume after the end replays from the start
+                    self._reset_all()
         elif kind == "speed":
             pacing.speed = item[1]
             pacing.samples.clear()
+        elif kind == "stop_at_end":
+            pacing.stop_at_end = item[1]
+            if not item[1] and pacing.finished:
+                pacing.finished = False
+                pacing.running = True
         elif kind == "step":
             pacing.running = False
-            self._step(1)
+            if not self._halted():
+                self._step(1)
         elif kind == "reset":
-            sim.reset()
-            self._after_reset()
+            halted = self._halted()
+            self._reset_all()
+            if halted:  # a divergence or the end stopped the clock, not the user: run again
+                pacing.running = True
         elif kind == "kick":
-            sim.kick(item[1], item[2])
+            for k in self._targets(item[3]):
+                self._fleets[k].sim.kick(item[1], item[2])
         elif kind == "hold":
-            if 0 <= item[1] < sim.model.n:
-                self._held = (item[1], item[2])
-                self._hold_now()
+            for k in self._targets(item[3]):
+                f = self._fleets[k]
+                if 0 <= item[1] < f.sim.model.n:
+                    f.held = (item[1], item[2])
+                    self._hold_now(f)
         elif kind == "release":
-            self._held = None
+            for f in self._fleets:
+                f.held = None
         elif kind == "apply":
-            self._apply_scenario(item[1])
+            self._apply_scenario(item[2], item[1])
         elif kind == "call":
-            item[1](sim)
+            item[1](self._fleets[item[2]].sim)
         self._publish_status()
 
-    def _apply_scenario(self, accepted: Accepted) -> None:
-        old_n = self._sim.model.n
+    def _reset_all(self) -> None:
+        for f in self._fleets:
+            f.sim.reset()
+        self._after_reset()
+
+    def _apply_scenario(self, k: int, accepted: Accepted) -> None:
+        f = self._fleets[k]
+        old_n = f.sim.model.n
         if accepted.reset:
-            self._sim.reset(accepted.scenario)
+            f.sim.reset(accepted.scenario)
         else:
-            self._sim.update(accepted.scenario)
+            f.sim.update(accepted.scenario)
         with self._lock:
-            self._scenario, self._certificate = accepted.scenario, accepted.certificate
+            f.scenario, f.certificate = accepted.scenario, accepted.certificate
         if accepted.reset or accepted.scenario.n != old_n:
-            self._held = None
+            f.held = None
+            # One clock: a fleet that restarts restarts them all, so they stay comparable.
+            for other in self._fleets:
+                if other is not f:
+                    other.sim.reset()
             self._after_reset()
         else:
-            self._recent.clear()  # a Result pairs its arrays with one scenario
-        self._call(self.hooks.on_scenario, accepted.scenario, accepted.certificate, accepted.reset)
+            f.recent.clear()  # a Result pairs its arrays with one scenario
+        self._call(
+            self.hooks.on_scenario, k, accepted.scenario, accepted.certificate, accepted.reset
+        )
         self._publish_frame()
 
     def _after_reset(self) -> None:
-        n = self._sim.model.n
-        self._diverged = self._error = None
+        self._error = None
         self._pacing.debt = 0.0
+        self._pacing.finished = False
         self._pacing.samples.clear()
-        self._history = PlotHistory(n)
-        self._recent.clear(n)
+        for f in self._fleets:
+            f.diverged = None
+            f.history = PlotHistory(f.sim.model.n, window_samples(f.scenario.duration))
+            f.recent.clear(f.sim.model.n)
         self._publish_frame()
+        self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
 
     def _advance(self, wall_elapsed: float, deadline: float) -> None:
         pacing = self._pacing
-        if not pacing.running or self._diverged is not None:
+        if not pacing.running or self._halted():
             return
         pacing.debt += wall_elapsed * pacing.speed
         # Never build an unbounded backlog: beyond MAX_BACKLOG the sim simply runs slower than
@@ -354,42 +496,56 @@ class Session:
             if not self._step(1):
                 return
             pacing.debt -= self.dt
-        pacing.samples.append((time.monotonic(), self._sim.t))
+        pacing.samples.append((time.monotonic(), self._fleets[0].sim.t))
 
     def _step(self, count: int) -> bool:
-        sim = self._sim
+        """One clock tick per count: every fleet steps dt. False when the clock stopped."""
         for _ in range(count):
             start = time.perf_counter()
-            try:
-                sim.step(1)
-            except DivergenceError as exc:
-                self._pacing.running = False
-                self._diverged = f"UAV {exc.uav + 1} diverged at t = {exc.t:.3f} s: {exc.reason}"
-                self._publish_status()
-                self._publish_frame()
-                return False
+            for f in self._fleets:
+                try:
+                    f.sim.step(1)
+                except DivergenceError as exc:
+                    prefix = f"{f.spec.title}: " if f.spec.title else ""
+                    f.diverged = (
+                        f"{prefix}UAV {exc.uav + 1} diverged at t = {exc.t:.3f} s: {exc.reason}"
+                    )
+                    self._publish_status()
+                    self._publish_frame()
+                    return False
+                if f.held is not None:
+                    self._hold_now(f)
             self._pacing.step_costs.append(time.perf_counter() - start)
             self.steps_taken += 1
-            if self._held is not None:
-                self._hold_now()
             per_sample = max(1, round(SAMPLE_INTERVAL / self.dt))
             if self.steps_taken % per_sample == 0:
-                ev = sim.evaluation
-                self._history.add(snapshots.build(sim.scenario, sim.state, ev))
-                self._recent.add(sim.state, ev)
+                for f in self._fleets:
+                    ev = f.sim.evaluation
+                    f.history.add(snapshots.build(f.sim.scenario, f.sim.state, ev))
+                    f.recent.add(f.sim.state, ev)
+            if self._pacing.stop_at_end and self._fleets[0].sim.t >= self._end_time() - 1e-9:
+                self._pacing.finished = True
+                self._publish_status()
+                return False
         return True
 
-    def _hold_now(self) -> None:
-        assert self._held is not None
-        uav, position = self._held
-        state = self._sim.state
+    def _end_time(self) -> float:
+        return self._fleets[0].scenario.duration
+
+    @staticmethod
+    def _hold_now(f: Fleet) -> None:
+        assert f.held is not None
+        uav, position = f.held
+        state = f.sim.state
         pos, vel = state.position.copy(), state.velocity.copy()
         pos[uav], vel[uav] = position, 0.0
-        self._sim.set_state(replace(state, position=pos, velocity=vel))
+        f.sim.set_state(replace(state, position=pos, velocity=vel))
 
     def _publish_frame(self) -> None:
-        snap = snapshots.build(self._sim.scenario, self._sim.state, self._sim.evaluation)
-        self._call(self.hooks.on_frame, snap)
+        snaps = tuple(
+            snapshots.build(f.sim.scenario, f.sim.state, f.sim.evaluation) for f in self._fleets
+        )
+        self._call(self.hooks.on_frame, snaps)
         self.frames_published += 1
 
     def _make_status(self) -> Status:
@@ -401,18 +557,22 @@ class Session:
             (w0, t0), (w1, t1) = p.samples[0], p.samples[-1]
             if w1 - w0 > 0.5:
                 rtf = (t1 - t0) / (w1 - w0)
-        lagging = bool(p.running and rtf is not None and rtf < 0.9 * p.speed)
+        diverged = "; ".join(f.diverged for f in self._fleets if f.diverged) or None
+        running = p.running and not self._halted()
+        lagging = bool(running and rtf is not None and rtf < 0.9 * p.speed)
         cost = float(np.mean(p.step_costs)) if p.step_costs else 0.0
         return Status(
-            t=self._sim.t,
-            running=p.running and self._diverged is None,
+            t=self._fleets[0].sim.t,
+            running=running,
             speed=p.speed,
-            real_time_factor=rtf if p.running else None,
+            real_time_factor=rtf if running else None,
             lagging=lagging,
             dt=self.dt,
             step_cost=cost,
-            diverged=self._diverged,
+            diverged=diverged,
             error=self._error,
+            finished=self._end_time() if p.finished else None,
+            fleets=len(self._fleets),
         )
 
     def _publish_status(self) -> None:
@@ -426,3 +586,14 @@ class Session:
             hook(*args)
         except Exception as exc:  # rendering problems must not stop the simulation
             self._error = f"display: {type(exc).__name__}: {exc}"
+
+
+def _fleet_scenario(scenario: Scenario, spec: FleetSpec) -> Scenario:
+    """The scenario of one fleet: ``scenario`` with the spec's gains (validated again)."""
+    if spec.alpha is None and spec.beta is None:
+        return scenario
+    base = scenario.model_dump(mode="json")
+    draft = with_gains(base, spec.alpha, spec.beta)
+    if draft["uavs"] == base["uavs"]:
+        return scenario
+    return validate(mark_edited(draft))

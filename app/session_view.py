@@ -1,4 +1,5 @@
-"""Wires one Session to what a tab shows: control panel, plots, 3D scene, cameras, drag gizmo.
+"""Wires one Session to what a tab shows: lesson, control panel, plots, trade-off curve, the
+3D scene of each fleet, camera presets and the drag gizmo.
 
 In the default mode every tab gets its own SessionView on its own ``client.gui`` and
 ``client.scene``; with ``--shared`` one SessionView lives on ``server.gui``/``server.scene``
@@ -9,23 +10,53 @@ from __future__ import annotations
 
 import contextlib
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager
 from typing import Any
 
 import numpy as np
 import viser
+from viser import _messages
 
 from formation_playground import Certificate, Scenario
 
-from .gui import ControlPanel
+from . import camera as cameras_math
+from .gui import COMPARE_BODY_SIZE, ControlPanel
+from .lesson import Step
+from .lesson_panel import LessonPanel
 from .plots import PlotPanel
-from .scene import FormationScene, ViewOptions
+from .scene import FormationScene, SceneRoot, ViewOptions
 from .session import Hooks, Session
 from .snapshot import Snapshot
+from .tradeoff import TradeoffWorker
+from .tradeoff_plot import TradeoffPanel
 
 #: Where a new camera sits relative to the formation (NED: -z is up): behind, left, above.
 CAMERA_OFFSET = np.array([-6.0, -5.0, -4.5])
+#: Canvas aspect assumed until a client reports its own (the lesson's 1600 × 1000).
+DEFAULT_ASPECT = 1.6
+#: Viser's camera keys (arrows) also fire while a GUI slider has focus: the camera listens on
+#: ``document``. React handles the key at its root (inside <body>), so stopping the event on
+#: <body> keeps the slider working and the camera still.
+SLIDER_KEYS_JS = """
+if (!window.__formationPlaygroundKeys) {
+  window.__formationPlaygroundKeys = true;
+  const arrows = new Set(["ArrowUp", "ArrowDown", "ArrowLeft", "ArrowRight"]);
+  const widgets = '[role="slider"], [role="combobox"], [role="listbox"], [role="option"],'
+    + ' [role="radiogroup"], [role="radio"], input, textarea, select, button';
+  const stop = (event) => {
+    if (!arrows.has(event.key) && !arrows.has(event.code)) return;
+    const target = event.target;
+    if (target && target.closest && target.closest(widgets)) event.stopPropagation();
+  };
+  document.body.addEventListener("keydown", stop);
+  document.body.addEventListener("keyup", stop);
+}
+"""
+
+
+def inject_slider_keys_fix(gui: viser.GuiApi) -> None:
+    gui._websock_interface.queue_message(_messages.RunJavascriptMessage(source=SLIDER_KEYS_JS))
 
 
 class SessionView:
@@ -36,48 +67,141 @@ class SessionView:
         scene: viser.SceneApi,
         cameras: Callable[[], list[viser.CameraHandle]],
         atomic: Callable[[], AbstractContextManager[None]] | None = None,
+        message_buffer: Any = None,
     ) -> None:
         self.session = session
         self.cameras = cameras
-        self.follow = True
-        self._last_centroid: np.ndarray | None = None
+        self.compare = session.compare
+        self._message_buffer = message_buffer
+        self._detached = False
+        self._render_lock = threading.Lock()
+        self._last: tuple[Snapshot, ...] = ()
+        self._initial: tuple[Snapshot, ...] = ()  # the fleets at t = 0 of the current run
+        self._pending_camera: tuple[str, Any] | None = None
         self._dragging = False
-        self._lock = threading.Lock()
-        self.scene = FormationScene(scene, atomic=atomic)
+        self.camera_preset = "broadside" if self.compare else "follow"
+        options = ViewOptions(body_size=COMPARE_BODY_SIZE) if self.compare else ViewOptions()
+        self.root = SceneRoot(scene)
+        self.scenes = [
+            FormationScene(
+                scene, atomic=atomic, options=options, root=f"/world/fleet{k}",
+                title=spec.title, offset=spec.offset, color=spec.color if self.compare else None,
+            )
+            for k, spec in enumerate(session.specs)
+        ]  # fmt: skip
+        self.scene = self.scenes[0]
+        inject_slider_keys_fix(gui)
+        self.lesson: LessonPanel | None = None
+
+        def lesson_first() -> None:
+            if self.compare:
+                self.lesson = LessonPanel(
+                    gui, session, self.apply_camera_after_reset, self._on_lesson
+                )
+
         self.panel = ControlPanel(
-            gui, session, on_view=self._on_view, on_drag_toggle=self._on_drag_toggle
+            gui, session, on_view=self._on_view, on_drag_toggle=self._on_drag_toggle,
+            on_camera=self.apply_camera, on_frame_fleet=self.frame_fleet, before_run=lesson_first,
+        )  # fmt: skip
+        fleets = session.specs if self.compare else ()
+        self.plots = PlotPanel(gui, session.scenario.n, folder=self.panel.plots_folder,
+                               fleets=fleets)  # fmt: skip
+        for k in range(session.fleet_count):
+            self.plots.set_epsilon(session.fleet_certificate(k).epsilon, k)
+        self.tradeoff = TradeoffPanel(gui, session.specs, self.panel.tradeoff_folder)
+        self.tradeoff_worker = TradeoffWorker(
+            self._on_curve, self._on_dots, fleets=session.fleet_count
         )
-        self.plots = PlotPanel(gui, session.scenario.n, folder=self.panel.plots_folder)
-        self.plots.set_epsilon(session.certificate.epsilon)
+        for k in range(session.fleet_count):
+            self.tradeoff_worker.request(k, session.fleet_scenario(k))
         self.gizmo = scene.add_transform_controls(
             "/world/drag", scale=0.9, disable_rotations=True, depth_test=False, visible=False
         )
         self.gizmo.on_update(self._on_gizmo)
         session.hooks = Hooks(
-            on_frame=self._on_frame,
-            on_plot=self.plots.update,
-            on_status=self.panel.show_status,
-            on_scenario=self._on_scenario,
-            on_rejected=self.panel.on_rejected,
+            on_frame=self._guard(self._on_frame),
+            on_plot=self._guard(self.plots.update),
+            on_status=self._guard(self.panel.show_status),
+            on_scenario=self._guard(self._on_scenario),
+            on_rejected=self._guard(self.panel.on_rejected),
         )
 
-    # ---- hooks from the session --------------------------------------------------------------
-    def _on_frame(self, snap: Snapshot) -> None:
-        self.scene.render(snap)
-        if self.gizmo.visible and not self._dragging:
-            i = self.panel.selected_uav()
-            if i < snap.n:
-                self.gizmo.position = snap.position[i]
-        self._last_centroid = snap.position.mean(axis=0)
+    # ---- lifetime ----------------------------------------------------------------------------
+    def _guard(self, hook: Callable[..., None]) -> Callable[..., None]:
+        """A hook that does nothing once the view is detached (its tab closed)."""
 
-    def _on_scenario(self, scenario: Scenario, certificate: Certificate, reset: bool) -> None:
-        self.plots.set_epsilon(certificate.epsilon)
-        self.panel.on_scenario(scenario, certificate, reset)
+        def run(*args: Any) -> None:
+            with self._render_lock, self._dead_writes_ok():
+                if not self._detached:
+                    hook(*args)
+
+        return run
+
+    @contextlib.contextmanager
+    def _dead_writes_ok(self) -> Iterator[None]:
+        # A frame already on its way when the tab closes is harmless: it is dropped. Viser
+        # warns about any write to a closed connection; this one is expected, so say so.
+        if self._message_buffer is None:
+            yield
+            return
+        with self._message_buffer.sanctioned_dead_writes():
+            yield
+
+    def detach(self) -> None:
+        """Stop drawing (the tab closed); call before closing the session."""
+        with self._render_lock:
+            self._detached = True
+        self.tradeoff_worker.close()
+
+    def close(self) -> None:
+        self.detach()
+        self.session.close()
+
+    # ---- hooks from the session --------------------------------------------------------------
+    def _on_frame(self, snaps: tuple[Snapshot, ...]) -> None:
+        selected = self.panel.selected_uav()
+        self.root.track(snaps[0])
+        for scene, snap in zip(self.scenes, snaps, strict=True):
+            scene.set_selected(selected)
+            scene.render(snap, self.root.shift)
+        if self.gizmo.visible and not self._dragging:
+            if selected < snaps[0].n:
+                self.gizmo.position = snaps[0].position[selected] + self.scenes[0].offset
+        self._last = snaps
+        if snaps[0].t == 0.0:
+            self._initial = snaps
+            if self._pending_camera is not None:
+                preset, client = self._pending_camera
+                self._pending_camera = None
+                self.apply_camera(preset, client)
+
+    def _on_scenario(
+        self, fleet: int, scenario: Scenario, certificate: Certificate, reset: bool
+    ) -> None:
+        self.plots.set_epsilon(certificate.epsilon, fleet)
+        self.panel.on_scenario(fleet, scenario, certificate, reset)
+        self.tradeoff_worker.request(fleet, scenario)
+
+    def _on_curve(self, curve: Any) -> None:
+        with self._render_lock, self._dead_writes_ok():
+            if not self._detached:
+                self.tradeoff.show_curve(curve)
+
+    def _on_dots(self, dots: Any) -> None:
+        with self._render_lock, self._dead_writes_ok():
+            if not self._detached:
+                self.tradeoff.show_dots(dots)
+
+    def _on_lesson(self, step: Step) -> None:
+        self.panel._set_guarded(self.panel.stop_at_end, True)
+        if step.show_me.open_folder == "Guarantee (Proposition 15)":
+            self.panel.guarantee.expand_by_default = True
 
     # ---- GUI-side events ---------------------------------------------------------------------
     def _on_view(self, options: ViewOptions, follow: bool) -> None:
-        self.scene.set_options(options)
-        self.scene.set_follow(follow)
+        for scene in self.scenes:
+            scene.set_options(options)
+        self.root.set_follow(follow)
 
     def _on_drag_toggle(self, enabled: bool) -> None:
         self.gizmo.visible = enabled
@@ -89,18 +213,112 @@ class SessionView:
         phase = getattr(event, "phase", "update")
         if phase == "start":
             self._dragging = True
-        position = np.asarray(event.target.position, dtype=float)
+        position = np.asarray(event.target.position, dtype=float) - self.scenes[0].offset
         if phase == "end":
             self._dragging = False
             self.session.release()
             return
         self.session.hold(self.panel.selected_uav(), position)
 
+    # ---- cameras -----------------------------------------------------------------------------
+    def scene_points(self, snaps: tuple[Snapshot, ...]) -> np.ndarray:
+        """Every UAV and ghost of every fleet where the scene draws (or drew) them, padded
+        by half a body and room for the labels."""
+        pts = [
+            np.concatenate([snap.position, snap.reference_position])
+            + scene.offset
+            - (snap.formation_position if self.root.follow else 0.0)
+            for scene, snap in zip(self.scenes, snaps, strict=False)
+        ]
+        if not pts:
+            return np.zeros((1, 3))
+        size = self.scenes[0].options.body_size
+        return cameras_math.padded(np.concatenate(pts), 0.5 * size, 0.2 + 0.5 * size)
+
+    def _targets(self, client: Any) -> list[viser.CameraHandle]:
+        if client is not None and not self.session_shared():
+            return [client.camera]
+        return list(self.cameras())
+
+    def session_shared(self) -> bool:
+        return False
+
+    def apply_camera(self, preset_name: str, client: Any = None) -> None:
+        """Point the cameras (the clicking client's, or all) along a preset, framing the
+        fleets as they are at the start of the run (the whole transient stays in view)."""
+        preset = cameras_math.PRESETS[preset_name]
+        self.camera_preset = preset_name
+        self.root.set_follow(preset.follow)
+        self.panel._set_guarded(self.panel.follow, preset.follow)
+        for cam in self._targets(client):
+            self._place(cam, preset, self._initial or self._last)
+
+    def apply_camera_after_reset(self, preset_name: str, client: Any = None) -> None:
+        """As apply_camera, once the next run's first frame (t = 0) has been drawn."""
+        with self._render_lock:
+            self._pending_camera = (preset_name, client)
+
+    def frame_fleet(self, client: Any = None) -> None:
+        """Frame the fleets where they are now, along the current preset's direction."""
+        preset = cameras_math.PRESETS[self.camera_preset]
+        for cam in self._targets(client):
+            self._place(cam, preset, self._last)
+
+    def _place(
+        self,
+        cam: viser.CameraHandle,
+        preset: cameras_math.CameraPreset,
+        snaps: tuple[Snapshot, ...] = (),
+    ) -> None:
+        fov = np.radians(preset.fov_deg)
+        aspect = _aspect(cam)
+        points = self.scene_points(snaps or self._initial or self._last)
+        width = cam._state.image_width or DEFAULT_ASPECT * 1000
+        centre_u = cameras_math.visible_centre(width)
+        position, look_at = cameras_math.frame(
+            points, preset.direction, fov, aspect, preset.margin, centre_u
+        )
+        with contextlib.suppress(Exception):
+            cam.up_direction = cameras_math.WORLD_UP
+        with contextlib.suppress(Exception):
+            cam.fov = float(fov)
+            cam.position = position
+            cam.look_at = look_at
+
+    def watch_first_camera(self, client: viser.ClientHandle) -> None:
+        """Frame the current preset again once the tab has reported its canvas size (the
+        first placement had to assume an aspect ratio)."""
+        placed = threading.Event()
+
+        def on_update(cam: viser.CameraHandle) -> None:
+            if placed.is_set() or self._detached or cam._state.image_width <= 0:
+                return
+            if not self._initial:  # no frame yet: the first frame places the camera
+                return
+            placed.set()
+            self._place(cam, cameras_math.PRESETS[self.camera_preset], self._initial)
+
+        client.camera.on_update(on_update)
+
     def place_camera(self, camera: viser.CameraHandle) -> None:
-        """Point a newly connected camera at the formation (at the origin while following)."""
+        """Point a newly connected camera: the lesson's broadside in compare mode, else the
+        chase view at the formation (at the origin while following)."""
+        if self.compare:
+            if self._initial:
+                self._place(camera, cameras_math.PRESETS["broadside"], self._initial)
+            else:
+                self.apply_camera_after_reset("broadside")
+            return
         centroid = np.zeros(3)
-        if not self.scene.follow and self._last_centroid is not None:
-            centroid = self._last_centroid
+        if not self.root.follow and self._last:
+            centroid = self._last[0].position.mean(axis=0)
         with contextlib.suppress(Exception):
             camera.position = centroid + CAMERA_OFFSET
             camera.look_at = centroid
+
+
+def _aspect(cam: viser.CameraHandle) -> float:
+    state = cam._state  # the client's canvas size, once it has reported one
+    if state.image_width > 0 and state.image_height > 0:
+        return state.image_width / state.image_height
+    return DEFAULT_ASPECT

@@ -1,4 +1,5 @@
-"""formation-playground serve [--preset NAME | FILE.json] [--host H] [--port P] [--shared]"""
+"""formation-playground serve [--preset NAME | FILE.json] [--host H] [--port P] [--shared]
+[--compare]"""
 
 from __future__ import annotations
 
@@ -19,6 +20,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8080, help="port (default 8080; 0: any free)")
     p.add_argument("--shared", action="store_true", help="one simulation for every tab")
+    p.add_argument(
+        "--compare",
+        action="store_true",
+        help="the lesson: non-social (α = β = 3) and social (α = β = 1/3) fleets side by side "
+        "on one clock, with the in-page lesson and the live trade-off curve",
+    )
     p.add_argument(
         "--dt", type=float, default=0.02, help="fixed RK4 step of the live simulation, s"
     )
@@ -83,8 +90,9 @@ def run(args: argparse.Namespace) -> int:
     _numpy_until_compiled(scenario, args.dt)
     try:
         playground = Playground(
-            scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt
-        )
+            scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt,
+            compare=args.compare,
+        )  # fmt: skip
     except OSError as exc:
         print(f"error: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
         return 2
