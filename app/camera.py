@@ -37,10 +37,10 @@ class CameraPreset:
 #: formation takes less width; the departures of the paper's run (mostly along x) are seen at
 #: nearly full length and a narrow fov keeps depth from shrinking the far UAVs. (Chosen by
 #: projecting the paper's runs: the social UAV 1 then leaves its ghost by ~30 px at
-#: 1600 × 1000, the non-social one by ~0.2 px.) Top-down: looking down (+z in NED), tilted by 3° so that "up" on screen is
-#: defined: the direction of flight (+x) points up. Follow: the chase view from behind, left
-#: and above. Free: the formation moves in absolute coordinates and the camera stays put
-#: (use "frame the fleet").
+#: 1600 × 1000, the non-social one by ~0.2 px.) Top-down: looking down (+z in NED), tilted
+#: by 3° so that "up" on screen is defined: the direction of flight (+x) points up. Follow:
+#: the chase view from behind, left and above. Free: the formation moves in absolute
+#: coordinates and the camera stays put (use "frame the fleet").
 PRESETS = {
     "broadside": CameraPreset("broadside", (-0.171, -0.970, 0.174), 12.0, True, 0.05),
     "top-down": CameraPreset("top-down", (0.05, 0.0, 1.0), 12.0, True),

@@ -45,7 +45,7 @@ BODY_SIZE_RANGE = (0.1, 1.5, 0.05)
 KICK_LIMIT = 20.0
 #: Compare mode draws small bodies: a body much wider than the departures it should show
 #: hides them (the paper's social UAV 1 leaves its reference by 0.16 m).
-COMPARE_BODY_SIZE = 0.35
+COMPARE_BODY_SIZE = 0.22
 
 
 class ControlPanel:
@@ -393,9 +393,9 @@ class ControlPanel:
             + "\n```"
         )
 
-    def _set(self, handle: Any, value: Any) -> None:
-        if handle.value != value:
-            handle.value = value
+    def _set(self, handle: Any, value: Any, prop: str = "value") -> None:
+        if getattr(handle, prop) != value:
+            setattr(handle, prop, value)
 
     def sync_from_draft(self, draft: Draft, structure: bool = False) -> None:
         self._local.syncing = True
@@ -451,26 +451,21 @@ class ControlPanel:
         finally:
             self._local.syncing = previous
 
-    def _rebuild_edges(self, n: int) -> None:
-        for box in self.edge_boxes.values():
-            box.remove()
-        self.edge_boxes = {}
-        if n > edits.MAX_UAVS_WITH_EDGE_CHECKBOXES:
-            if not hasattr(self, "_edge_note"):
-                with self.edges_folder:
-                    self._edge_note = self.gui.add_markdown("")
-            self._edge_note.content = (
-                f"Per-edge checkboxes are shown for up to "
-                f"{edits.MAX_UAVS_WITH_EDGE_CHECKBOXES} UAVs; use the topology buttons."
-            )
-            return
-        if hasattr(self, "_edge_note"):
-            self._edge_note.content = ""
+    def _build_edge_pool(self) -> None:
+        """One checkbox per possible edge of the largest fleet that gets checkboxes, made
+        once and shown or hidden as the fleet changes. Removing and re-adding them on every
+        count change made viser's client log "Tried to update non-existent component"."""
+        m = edits.MAX_UAVS_WITH_EDGE_CHECKBOXES
+        self._edge_pool: dict[tuple[str, int, int], viser.GuiCheckboxHandle] = {}
         with self.edges_folder:
+            self._edge_note = self.gui.add_markdown(
+                f"Per-edge checkboxes are shown for up to {m} UAVs; use the topology buttons.",
+                visible=False,
+            )
             for graph, tag in (("position", "A"), ("velocity", "B")):
-                for i in range(n):
-                    for j in range(i + 1, n):
-                        box = self.gui.add_checkbox(f"{tag}: {i + 1}–{j + 1}", False)
+                for i in range(m):
+                    for j in range(i + 1, m):
+                        box = self.gui.add_checkbox(f"{tag}: {i + 1}–{j + 1}", False, visible=False)
                         box.on_update(
                             self._guarded(
                                 lambda e, graph=graph, i=i, j=j: self._edit(
@@ -478,7 +473,19 @@ class ControlPanel:
                                 )
                             )
                         )
-                        self.edge_boxes[(graph, i, j)] = box
+                        self._edge_pool[(graph, i, j)] = box
+
+    def _rebuild_edges(self, n: int) -> None:
+        if not hasattr(self, "_edge_pool"):
+            self._build_edge_pool()
+        too_many = n > edits.MAX_UAVS_WITH_EDGE_CHECKBOXES
+        self._set(self._edge_note, too_many, prop="visible")
+        self.edge_boxes = {}
+        for key, box in self._edge_pool.items():
+            shown = not too_many and key[2] < n
+            self._set(box, shown, prop="visible")
+            if shown:
+                self.edge_boxes[key] = box
 
     def _sync_edges(self, draft: Draft) -> None:
         previous = getattr(self._local, "syncing", False)

@@ -15,7 +15,7 @@ import numpy as np
 import viser
 
 from .fleet import FleetSpec
-from .history import PlotHistory, per_uav_series
+from .history import MAX_PER_UAV_SERIES, PlotHistory, per_uav_series
 from .scene import colors
 
 PLACEHOLDER_T = np.array([0.0, 1e-3])
@@ -52,7 +52,7 @@ def readable_unit(values: Sequence[np.ndarray], base: str) -> Unit:
                 return Unit(1.0, base)
             if base == "m":
                 return Unit(factor, f"{prefix}m")
-            exponent = int(round(np.log10(factor)))
+            exponent = round(np.log10(factor))
             return Unit(factor, f"10⁻{_superscript(exponent)} {base}")
     return Unit(1.0, base)  # unreachable: the last prefix always matches
 
@@ -72,7 +72,13 @@ def epsilon_floor(epsilon: np.ndarray) -> tuple[float, str]:
 
 
 class PlotPanel:
-    """Three charts: formation/tracking errors, thrust with the ε floor, attitude error."""
+    """Three charts: formation/tracking errors, thrust with the ε floor, attitude error.
+
+    The charts are made once with a fixed number of series (per-UAV slots for up to
+    MAX_PER_UAV_SERIES UAVs); a new UAV count or ε floor only relabels and shows or hides
+    series. Removing and re-adding charts made viser's client log "Tried to update
+    non-existent component": its client applies removals before the updates of a batch.
+    """
 
     TITLES = (
         ("Formation / tracking error", "m"),
@@ -88,31 +94,39 @@ class PlotPanel:
         fleets: Sequence[FleetSpec] = (),
     ) -> None:
         self.gui = gui
-        self.folder = folder  # rebuilt charts (a new UAV count) go back into this folder
+        self.folder = folder
         self.fleets = tuple(fleets) if len(fleets) > 1 else ()
-        self.n = 0
+        self.n = n
         self.epsilon = [np.zeros(n) for _ in range(max(1, len(self.fleets)))]
-        self.floor_labels: tuple[str, ...] = ()
         self.units = ["m", "N", "deg"]
-        self.handles: list[viser.GuiUplotHandle] = []
-        self.rebuild(n)
+        self.layout = self._chart_series()
+        empty = np.zeros(2)
+        # Measured with viser 1.1.1: a uPlot created with empty arrays never draws later
+        # updates, so each chart starts with two placeholder samples.
+        common = {"aspect": 1.6, "scales": {"x": {"time": False}}, "padding": PADDING}
+        with self.folder if self.folder is not None else contextlib.nullcontext():  # type: ignore[attr-defined]
+            self.handles: list[viser.GuiUplotHandle] = [
+                self.gui.add_uplot(
+                    (PLACEHOLDER_T, *[empty] * (len(series) - 1)),
+                    series,
+                    title=self._title(i),
+                    **common,
+                )
+                for i, series in enumerate(self.layout)
+            ]
 
     @property
     def compare(self) -> bool:
         return bool(self.fleets)
 
-    def _series(self, first: list[dict], names: list[str]) -> tuple[dict, ...]:
-        palette = colors(len(names))
-        per = [
-            {"label": name, "stroke": _hex(palette[i]), "width": 1.5}
-            for i, name in enumerate(names)
-        ]
-        return ({"label": "t (s)"}, *first, *per)
+    def _floor_labels(self) -> tuple[str, ...]:
+        return tuple(epsilon_floor(e)[1] for e in self.epsilon)
 
     def _chart_series(self) -> list[tuple[dict, ...]]:
-        floors = self.floor_labels
+        floors = self._floor_labels()
+        t = {"label": "t (s)"}
         if self.compare:
-            err, thr, ang = [{"label": "t (s)"}], [{"label": "t (s)"}], [{"label": "t (s)"}]
+            err, thr, ang = [t], [t], [t]
             for k, f in enumerate(self.fleets):
                 c = _hex(f.color)
                 short = f.title.split(":")[0]
@@ -127,38 +141,37 @@ class PlotPanel:
                 ang += [{"label": f"{short}: max ∠R̃_i", "stroke": c, "width": 2}]
             return [tuple(err), tuple(thr), tuple(ang)]
         names, _ = per_uav_series(np.zeros((1, self.n)), self.n)
+        slots = MAX_PER_UAV_SERIES
+        palette = colors(slots)
+
+        def per(prefix: str) -> list[dict]:
+            return [
+                {
+                    "label": f"{prefix} {names[i]}" if i < len(names) else f"{prefix} –",
+                    "stroke": _hex(palette[i]),
+                    "width": 1.5,
+                    "show": i < len(names),
+                }
+                for i in range(slots)
+            ]
+
         return [
-            self._series(
-                [{"label": "max‖p_e,i − p_e,j‖", "stroke": "#000000", "width": 2.5}],
-                [f"‖p_e‖ {k}" for k in names],
-            ),
-            self._series(
-                [{"label": floors[0], "stroke": "#d62728", "width": 2, "dash": [6, 4]}],
-                [f"f {k}" for k in names],
-            ),
-            self._series([], [f"∠R̃ {k}" for k in names]),
-        ]
+            (t, {"label": "max‖p_e,i − p_e,j‖", "stroke": "#000000", "width": 2.5},
+             *per("‖p_e‖")),
+            (t, {"label": floors[0], "stroke": "#d62728", "width": 2, "dash": [6, 4]},
+             *per("f")),
+            (t, *per("∠R̃")),
+        ]  # fmt: skip
 
     def _title(self, index: int) -> str:
         return f"{self.TITLES[index][0]} ({self.units[index]})"
 
-    def rebuild(self, n: int) -> None:
-        for h in self.handles:
-            h.remove()
-        self.n = n
-        self.floor_labels = tuple(epsilon_floor(e)[1] for e in self.epsilon)
-        # Measured with viser 1.1.1: a uPlot created with empty arrays never draws later
-        # updates, so each chart starts with two placeholder samples.
-        empty = np.zeros(2)
-        common = {"aspect": 1.6, "scales": {"x": {"time": False}}, "padding": PADDING}
-        with self.folder if self.folder is not None else contextlib.nullcontext():  # type: ignore[attr-defined]
-            self.handles = [
-                self.gui.add_uplot(
-                    (PLACEHOLDER_T, *[empty] * (len(series) - 1)), series,
-                    title=self._title(i), **common,
-                )  # fmt: skip
-                for i, series in enumerate(self._chart_series())
-            ]
+    def _relayout(self) -> None:
+        layout = self._chart_series()
+        if layout != self.layout:
+            self.layout = layout
+            for handle, series in zip(self.handles, layout, strict=True):
+                handle.series = series
 
     def set_epsilon(self, epsilon: np.ndarray, fleet: int = 0) -> None:
         self.epsilon[fleet] = np.asarray(epsilon, dtype=float)
@@ -168,30 +181,35 @@ class PlotPanel:
             self.units[index] = unit.label
             self.handles[index].title = self._title(index)
 
+    def _fill(self, index: int, t: np.ndarray, columns: list) -> tuple[np.ndarray, ...]:
+        """``columns`` padded with zeros to the chart's series count (hidden slots)."""
+        count = len(self.layout[index]) - 1
+        zeros = np.zeros(len(t))
+        cols = [np.asarray(c, dtype=float) for c in columns[:count]]
+        return (t, *cols, *[zeros] * (count - len(cols)))
+
     def update(self, histories: Sequence[PlotHistory] | PlotHistory) -> None:
         if isinstance(histories, PlotHistory):
             histories = (histories,)
-        n = histories[0].n
-        labels = tuple(epsilon_floor(e)[1] for e in self.epsilon)
-        if n != self.n or labels != self.floor_labels:
-            self.rebuild(n)
+        self.n = histories[0].n
+        self._relayout()
         length = min(len(h.t) for h in histories)
         if length < 2:  # a reset: show an empty window, not the old run
-            for h in self.handles:
-                h.data = (PLACEHOLDER_T, *[np.zeros(2)] * (len(h.data) - 1))
+            for i, h in enumerate(self.handles):
+                h.data = self._fill(i, PLACEHOLDER_T, [])
             return
         t = histories[0].t[-length:]
         if self.compare:
             errors, thrust, angle = self._compare_series(histories, length)
         else:
             errors, thrust, angle = self._single_series(histories[0])
-        for index, (group, base) in enumerate(((errors, "m"), (angle, "deg"))):
+        for chart, group, base in ((0, errors, "m"), (2, angle, "deg")):
             unit = readable_unit(group, base)
-            chart = 0 if index == 0 else 2
             self._set_unit(chart, unit)
-            scaled = [np.asarray(v) * unit.factor for v in group]
-            self.handles[chart].data = (t, *scaled)
-        self.handles[1].data = (t, *thrust)
+            self.handles[chart].data = self._fill(
+                chart, t, [np.asarray(v) * unit.factor for v in group]
+            )
+        self.handles[1].data = self._fill(1, t, thrust)
 
     def _single_series(self, h: PlotHistory) -> tuple[list, list, list]:
         _, tracking = per_uav_series(h.tracking, h.n)

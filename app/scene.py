@@ -56,9 +56,7 @@ def fleet_colors(n: int, rgb: tuple[int, int, int]) -> np.ndarray:
     """One colour per UAV of a compare-mode fleet: the fleet's colour, slightly darker for
     higher UAV numbers so neighbours stay distinguishable."""
     shade = np.linspace(1.0, 0.7, n) if n > 1 else np.ones(1)
-    return np.clip(np.asarray(rgb, dtype=float)[None, :] * shade[:, None], 0, 255).astype(
-        np.uint8
-    )
+    return np.clip(np.asarray(rgb, dtype=float)[None, :] * shade[:, None], 0, 255).astype(np.uint8)
 
 
 def wxyz(rotations: np.ndarray) -> np.ndarray:
@@ -84,6 +82,13 @@ def trail_segments(trail: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarra
     seg = np.stack([pts[:-1], pts[1:]], axis=2).reshape(-1, 2, 3)  # (k-1)*n segments
     age = np.repeat(np.linspace(0.1, 1.0, k - 1), pts.shape[1])  # 1 = newest
     return seg, age
+
+
+def departure_text(uav: int, departure: float) -> str:
+    """A label with the UAV's distance from its own reference, e.g. "UAV 1 · 16 cm"."""
+    if departure < 1.0:
+        return f"UAV {uav + 1} · {100 * departure:.0f} cm"
+    return f"UAV {uav + 1} · {departure:.1f} m"
 
 
 def label_indices(n: int, selected: int = 0) -> list[int]:
@@ -190,8 +195,8 @@ class FormationScene:
         self.label_root = f"/labels/{root.rsplit('/', 1)[-1]}"
         self.title_label = (
             scene.add_label(
-                f"{self.label_root}/title", title, position=(0, 0, -TITLE_LIFT), font_screen_scale=1.6,
-                anchor="bottom-center",
+                f"{self.label_root}/title", title, position=(0, 0, -TITLE_LIFT),
+                font_screen_scale=1.6, anchor="bottom-center",
             )
             if title
             else None
@@ -214,7 +219,7 @@ class FormationScene:
         ghost = (0.45 * c + 0.55 * BACKGROUND).astype(np.uint8)
         self.ghosts = s.add_batched_meshes_simple(
             f"{r}/references", self.vertices, self.faces, ident, zeros, batched_colors=ghost,
-            batched_scales=scale, opacity=0.35, side="double", cast_shadow=False,
+            batched_scales=scale, opacity=0.5, side="double", cast_shadow=False,
             receive_shadow=False, visible=self.options.ghosts,
         )  # fmt: skip
         dummy = np.zeros((1, 2, 3))
@@ -330,8 +335,15 @@ class FormationScene:
                 self.thrust.points = np.stack([snap.position, tip], axis=1)
             if opts.labels:
                 lift = np.array([0.0, 0.0, -0.25 - 0.5 * opts.body_size])
+                # Compare mode reads out each UAV's departure from its ghost in the label.
+                readout = self.color is not None
+                departure = np.linalg.norm(snap.position - snap.reference_position, axis=1)
                 for i, label in zip(self.label_uavs, self.labels, strict=True):
                     label.position = outside + snap.position[i] + lift
+                    if readout:
+                        text = departure_text(i, float(departure[i]))
+                        if label.text != text:
+                            label.text = text
 
     def _edges(self, handle: viser.LineSegmentsHandle, seg: np.ndarray) -> None:
         visible = self.options.edges and len(seg) > 0

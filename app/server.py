@@ -12,6 +12,7 @@ from .fleet import COMPARE_FLEETS, FleetSpec
 from .security import disable_share_url, exposure_warning
 from .session import Session
 from .session_view import SessionView
+from .tradeoff import TradeoffService
 
 LOADING_NOTE = "**formation-playground**: loading the simulation…"
 
@@ -49,6 +50,8 @@ class Playground:
         self.share_refusal = disable_share_url(self.server)
         self.server.scene.set_up_direction("-z")
         self._lock = threading.Lock()
+        #: One trade-off computation for every tab (they share the scenario).
+        self.tradeoff = TradeoffService()
         self.views: dict[int, SessionView] = {}
         self.shared_view: SessionView | None = None
         if shared:
@@ -59,6 +62,7 @@ class Playground:
                 self.server.scene,
                 cameras=lambda: [c.camera for c in self.server.get_clients().values()],
                 atomic=self.server.atomic,
+                tradeoff=self.tradeoff,
             )
             session.start()
         self.server.on_client_connect(self._connect)
@@ -118,7 +122,7 @@ class Playground:
         session = self._session(f"tab{client.client_id}")
         view = SessionView(
             session, client.gui, client.scene, cameras=lambda: [client.camera],
-            atomic=client.atomic, message_buffer=_buffer(client),
+            atomic=client.atomic, message_buffer=_buffer(client), tradeoff=self.tradeoff,
         )  # fmt: skip
         note.remove()
         label.remove()
@@ -144,6 +148,7 @@ class Playground:
             view.close()
         if self.shared_view is not None:
             self.shared_view.close()
+        self.tradeoff.close()
         self.server.stop()
 
 

@@ -28,7 +28,7 @@ from .plots import PlotPanel
 from .scene import FormationScene, SceneRoot, ViewOptions
 from .session import Hooks, Session
 from .snapshot import Snapshot
-from .tradeoff import TradeoffWorker
+from .tradeoff import FleetTradeoff, TradeoffService
 from .tradeoff_plot import TradeoffPanel
 
 #: Where a new camera sits relative to the formation (NED: -z is up): behind, left, above.
@@ -68,13 +68,14 @@ class SessionView:
         cameras: Callable[[], list[viser.CameraHandle]],
         atomic: Callable[[], AbstractContextManager[None]] | None = None,
         message_buffer: Any = None,
+        tradeoff: TradeoffService | None = None,
     ) -> None:
         self.session = session
         self.cameras = cameras
         self.compare = session.compare
         self._message_buffer = message_buffer
         self._detached = False
-        self._render_lock = threading.Lock()
+        self._render_lock = threading.RLock()
         self._last: tuple[Snapshot, ...] = ()
         self._initial: tuple[Snapshot, ...] = ()  # the fleets at t = 0 of the current run
         self._pending_camera: tuple[str, Any] | None = None
@@ -109,8 +110,10 @@ class SessionView:
         for k in range(session.fleet_count):
             self.plots.set_epsilon(session.fleet_certificate(k).epsilon, k)
         self.tradeoff = TradeoffPanel(gui, session.specs, self.panel.tradeoff_folder)
-        self.tradeoff_worker = TradeoffWorker(
-            self._on_curve, self._on_dots, fleets=session.fleet_count
+        self._own_service = tradeoff is None
+        self.tradeoff_service = tradeoff or TradeoffService()
+        self.tradeoff_worker = FleetTradeoff(
+            self.tradeoff_service, session.fleet_count, self._on_curve, self._on_dots
         )
         for k in range(session.fleet_count):
             self.tradeoff_worker.request(k, session.fleet_scenario(k))
@@ -152,6 +155,8 @@ class SessionView:
         with self._render_lock:
             self._detached = True
         self.tradeoff_worker.close()
+        if self._own_service:
+            self.tradeoff_service.close()
 
     def close(self) -> None:
         self.detach()

@@ -11,11 +11,12 @@ fleet's current setting) are separate, single runs, so a slider move costs one r
 
 from __future__ import annotations
 
-import copy
 import json
 import threading
 import time
+from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +29,8 @@ from formation_playground.study.outcome import simulate_row
 GAINS = tuple(float(g) for g in np.geomspace(0.1, 10.0, 30))
 #: Wall-time limit of one run (s): a stalled run becomes a recorded failure.
 RUN_TIMEOUT = 20.0
+#: Curve points computed side by side (the machine this was built for has 2 cores).
+WORKERS = 2
 
 
 @dataclass(frozen=True)
@@ -76,93 +79,206 @@ def run_point(scenario: Scenario) -> Point:
     return point_of(scenario, simulate_row(scenario, RUN_TIMEOUT))
 
 
-class TradeoffWorker:
-    """Computes curves and dots off the sim thread; reports through the two callbacks."""
+class TradeoffService:
+    """One background thread per playground that computes curves and points, caching both.
 
-    def __init__(
-        self,
-        on_curve: Callable[[Curve], None],
-        on_dots: Callable[[tuple[Point | None, ...]], None],
-        fleets: int = 1,
-        gains: Sequence[float] = GAINS,
-        name: str = "tradeoff",
-    ) -> None:
-        self.on_curve, self.on_dots = on_curve, on_dots
+    Every tab of a playground asks for the same curve (the same scenario up to the gains), so
+    it is computed once; a point (a fleet's current setting) is cached by its scenario. Jobs
+    are tagged with an ``owner`` (a tab's view): :meth:`cancel` drops an owner's pending
+    callbacks, and a curve nobody waits for any more is abandoned between two points. Points
+    go before curves: they answer a slider at once.
+    """
+
+    def __init__(self, gains: Sequence[float] = GAINS, name: str = "tradeoff") -> None:
         self.gains = tuple(gains)
         self._cond = threading.Condition()
-        self._curve_request: Scenario | None = None
-        self._dot_requests: dict[int, Scenario] = {}
-        self._key: str | None = None
+        self._curve_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
+        self._point_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
+        self._curves: OrderedDict[str, Curve] = OrderedDict()
+        self._points: OrderedDict[str, Point] = OrderedDict()
+        self._deliveries: deque[tuple[Callable, object]] = deque()
         self._stop = False
-        self.dots: list[Point | None] = [None] * fleets
-        self.curve: Curve | None = None
+        self.curves_computed = 0
+        self._pool = ThreadPoolExecutor(WORKERS, thread_name_prefix=f"{name}-run")
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
-    def request(self, fleet: int, scenario: Scenario) -> None:
-        """The fleet's settings changed: recompute its dot, and the curve if the scenario
-        changed beyond the gains."""
+    # ---- requests (any thread) -----------------------------------------------------------
+    def request_curve(self, scenario: Scenario, owner: object, callback: Callable) -> None:
+        """``callback(curve)`` once the curve of ``scenario`` (gains ignored) is known; this
+        replaces the owner's earlier curve requests."""
+        key = curve_key(scenario)
         with self._cond:
-            self._dot_requests[fleet] = scenario
-            key = curve_key(scenario)
-            if key != self._key:
-                self._key = key
-                self._curve_request = scenario
+            self._drop(self._curve_jobs, owner)
+            cached = self._curves.get(key)
+            if cached is None:
+                _, callbacks = self._curve_jobs.setdefault(key, (scenario, []))
+                callbacks.append((owner, callback))
+                self._cond.notify()
+        if cached is not None:
+            self._deliver(callback, cached)
+
+    def request_point(self, scenario: Scenario, owner: object, callback: Callable) -> None:
+        """``callback(point)`` with the metrics of ``scenario`` itself."""
+        key = scenario.model_dump_json()
+        with self._cond:
+            cached = self._points.get(key)
+            if cached is None:
+                _, callbacks = self._point_jobs.setdefault(key, (scenario, []))
+                callbacks.append((owner, callback))
+                self._cond.notify()
+        if cached is not None:
+            self._deliver(callback, cached)
+
+    def _deliver(self, callback: Callable, value: object) -> None:
+        """Report a cached result from the service's thread, never the caller's (a caller may
+        hold a lock the callback needs, or be the sim thread, which must not draw)."""
+        with self._cond:
+            self._deliveries.append((callback, value))
             self._cond.notify()
+
+    def cancel(self, owner: object) -> None:
+        with self._cond:
+            self._drop(self._curve_jobs, owner)
+            self._drop(self._point_jobs, owner)
 
     def close(self) -> None:
         with self._cond:
             self._stop = True
             self._cond.notify()
+        self._pool.shutdown(wait=False, cancel_futures=True)
 
-    def _superseded(self, key: str) -> bool:
+    @staticmethod
+    def _drop(jobs: OrderedDict, owner: object) -> None:
+        for key in list(jobs):
+            _, callbacks = jobs[key]
+            callbacks[:] = [cb for cb in callbacks if cb[0] is not owner]
+            if not callbacks:
+                del jobs[key]
+
+    # ---- the thread ----------------------------------------------------------------------
+    def _next(self) -> tuple[str, str, Scenario] | None:
         with self._cond:
-            return self._stop or self._key != key
+            while (
+                not self._stop
+                and not self._point_jobs
+                and not self._curve_jobs
+                and not self._deliveries
+            ):
+                self._cond.wait()
+            if self._stop:
+                return None
+            if self._deliveries:
+                callback, value = self._deliveries.popleft()
+                return "deliver", "", (callback, value)  # type: ignore[return-value]
+            if self._point_jobs:
+                key = next(iter(self._point_jobs))
+                return "point", key, self._point_jobs[key][0]
+            key = next(iter(self._curve_jobs))
+            return "curve", key, self._curve_jobs[key][0]
+
+    def _finish(self, jobs: OrderedDict, cache: OrderedDict, key: str, value: object) -> None:
+        with self._cond:
+            cache[key] = value
+            while len(cache) > CACHE_SIZE:
+                cache.popitem(last=False)
+            _, callbacks = jobs.pop(key, (None, []))
+        for _, callback in callbacks:
+            _report(callback, value)
 
     def _run(self) -> None:
         while True:
-            with self._cond:
-                while not self._stop and self._curve_request is None and not self._dot_requests:
-                    self._cond.wait()
-                if self._stop:
-                    return
-                dots, self._dot_requests = self._dot_requests, {}
-                curve_base, self._curve_request = self._curve_request, None
+            job = self._next()
+            if job is None:
+                return
+            kind, key, scenario = job
             try:
-                if dots:  # the dots first: they answer a slider at once
-                    for fleet, scenario in dots.items():
-                        if fleet < len(self.dots):
-                            self.dots[fleet] = run_point(scenario)
-                    self._report(self.on_dots, tuple(self.dots))
-                if curve_base is not None:
-                    curve = self._curve(curve_base)
+                if kind == "deliver":
+                    _report(*scenario)  # type: ignore[misc]
+                elif kind == "point":
+                    self._finish(self._point_jobs, self._points, key, run_point(scenario))
+                else:
+                    curve = self._curve(key, scenario)
                     if curve is not None:
-                        self.curve = curve
-                        self._report(self.on_curve, curve)
-            except Exception as exc:  # a failed curve is reported, never kills the worker
-                print(f"formation-playground: trade-off curve failed: {exc!r}")
+                        self.curves_computed += 1
+                        self._finish(self._curve_jobs, self._curves, key, curve)
+            except Exception as exc:  # a failed run is reported, never kills the thread
+                print(f"formation-playground: trade-off {kind} failed: {exc!r}")
+                with self._cond:
+                    (self._point_jobs if kind == "point" else self._curve_jobs).pop(key, None)
 
-    def _curve(self, base: Scenario) -> Curve | None:
-        key = curve_key(base)
+    def _curve(self, key: str, base: Scenario) -> Curve | None:
         start = time.perf_counter()
         grid = Grid(alpha_beta=list(self.gains))
-        points = []
-        for point in grid.points():
-            if self._superseded(key):
-                return None
-            with self._cond:  # a dot request waiting? answer it between two curve points
-                dots, self._dot_requests = self._dot_requests, {}
-            for fleet, scenario in dots.items():
-                if fleet < len(self.dots):
-                    self.dots[fleet] = run_point(scenario)
-            if dots:
-                self._report(self.on_dots, tuple(self.dots))
-            points.append(run_point(point_scenario(base, grid, point)))
+        scenarios = [point_scenario(base, grid, point) for point in grid.points()]
+        points: list[Point] = []
+        for first in range(0, len(scenarios), WORKERS):
+            with self._cond:
+                if self._stop or key not in self._curve_jobs:
+                    return None  # nobody waits for this curve any more
+                waiting = next(iter(self._point_jobs.items()), None)
+            if waiting is not None:  # answer a slider between two curve points
+                point_key, (scenario, _) = waiting
+                self._finish(self._point_jobs, self._points, point_key, run_point(scenario))
+            # The compiled kernel releases the GIL: WORKERS runs go side by side.
+            points += self._pool.map(run_point, scenarios[first : first + WORKERS])
         return Curve(key, tuple(points), base.duration, time.perf_counter() - start)
 
-    @staticmethod
-    def _report(callback: Callable, value: object) -> None:
-        try:
-            callback(copy.copy(value))
-        except Exception as exc:
-            print(f"formation-playground: trade-off listener failed: {exc!r}")
+
+_Callback = tuple[object, Callable]
+#: Curves and points kept (a curve is ~30 runs: keep the recent scenarios of every tab).
+CACHE_SIZE = 64
+
+
+def _report(callback: Callable, value: object) -> None:
+    try:
+        callback(value)
+    except Exception as exc:
+        print(f"formation-playground: trade-off listener failed: {exc!r}")
+
+
+class FleetTradeoff:
+    """One view's use of the service: the curve of its scenario and one dot per fleet."""
+
+    def __init__(
+        self,
+        service: TradeoffService,
+        fleets: int,
+        on_curve: Callable[[Curve], None],
+        on_dots: Callable[[tuple[Point | None, ...]], None],
+    ) -> None:
+        self.service, self.on_curve, self.on_dots = service, on_curve, on_dots
+        self.dots: list[Point | None] = [None] * fleets
+        self.curve: Curve | None = None
+        self._wanted: list[str | None] = [None] * fleets
+        self._key: str | None = None
+        self._lock = threading.Lock()
+
+    def request(self, fleet: int, scenario: Scenario) -> None:
+        """The fleet's settings changed: its dot, and the curve if the scenario changed
+        beyond the gains (fleet 0's scenario defines the curve)."""
+        wanted = scenario.model_dump_json()
+        with self._lock:
+            self._wanted[fleet] = wanted
+        self.service.request_point(scenario, self, lambda p, k=fleet, w=wanted: self._dot(k, w, p))
+        key = curve_key(scenario)
+        if fleet == 0 and key != self._key:
+            self._key = key
+            self.service.request_curve(scenario, self, lambda c, k=key: self._curve(k, c))
+
+    def _dot(self, fleet: int, wanted: str, point: Point) -> None:
+        with self._lock:
+            if self._wanted[fleet] != wanted:
+                return  # a newer setting is on its way
+            self.dots[fleet] = point
+            dots = tuple(self.dots)
+        self.on_dots(dots)
+
+    def _curve(self, key: str, curve: Curve) -> None:
+        if key != self._key:
+            return
+        self.curve = curve
+        self.on_curve(curve)
+
+    def close(self) -> None:
+        self.service.cancel(self)

@@ -19,9 +19,10 @@ from matplotlib.figure import Figure
 from .fleet import FleetSpec
 from .tradeoff import Curve, Point
 
-SIZE_PX = (760, 520)
+SIZE_PX = (560, 470)  # drawn at the panel's width or so, so that its text reads on a projector
 DPI = 100
 LABELLED_GAINS = (0.1, 1.0, 10.0)
+FONT = 13
 
 
 def _rgb(color: Sequence[int]) -> tuple[float, float, float]:
@@ -30,7 +31,7 @@ def _rgb(color: Sequence[int]) -> tuple[float, float, float]:
 
 def _times(points: Sequence[Point], field: str, ceiling: float) -> tuple[np.ndarray, np.ndarray]:
     values = [getattr(p, field) for p in points]
-    never = np.array([v is None for v in values])
+    never = np.array([v is None for v in values], dtype=bool)
     return np.array([ceiling if v is None else v for v in values], dtype=float), never
 
 
@@ -41,37 +42,33 @@ def render(
     fig = Figure(figsize=(SIZE_PX[0] / DPI, SIZE_PX[1] / DPI), dpi=DPI)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    ax.set_xlabel("social measure: mean departure from own reference (m)", fontsize=11)
-    ax.set_ylabel("time to settle (s)", fontsize=11)
+    ax.set_xlabel("how far UAVs leave their own path (m)", fontsize=FONT)
+    ax.set_ylabel("time to settle (s)", fontsize=FONT)
+    ax.tick_params(labelsize=FONT - 2)
     ceiling = curve.duration if curve is not None else 30.0
     if curve is None:
-        ax.text(0.5, 0.5, "computing the curve…", ha="center", va="center", fontsize=14,
+        ax.text(0.5, 0.5, "computing the curve…", ha="center", va="center", fontsize=FONT + 2,
                 transform=ax.transAxes)  # fmt: skip
     else:
         ok = [p for p in curve.points if p.status == "ok" and p.social is not None]
         ok.sort(key=lambda p: p.social)  # type: ignore[arg-type, return-value]
         x = np.array([p.social for p in ok], dtype=float)
         for field, style, name in (
-            ("formation_time", "-", "formation time (group closes up)"),
-            ("tracking_time", "--", "tracking time (back on own paths)"),
+            ("formation_time", "-", "● group closes up"),
+            ("tracking_time", "--", "■ back on own paths"),
         ):
             y, never = _times(ok, field, ceiling)
-            ax.plot(x, y, style, color="0.25", lw=2, label=name, zorder=2)
-            ax.plot(x[~never], y[~never], "o", color="0.25", ms=3, zorder=2)
+            ax.plot(x, y, style, color="0.3", lw=2.2, label=name, zorder=2)
             if never.any():
-                ax.plot(x[never], y[never], "^", mfc="white", color="0.25", ms=6, zorder=2)
+                ax.plot(x[never], y[never], "^", mfc="white", color="0.3", ms=7, zorder=2)
         for g in LABELLED_GAINS:
             p = min(ok, key=lambda q: abs(np.log(q.alpha / g)), default=None)
             if p is not None and p.formation_time is not None:
                 ax.annotate(f"α=β={g:g}", (p.social, p.formation_time), textcoords="offset points",
-                            xytext=(4, -14), fontsize=9, color="0.3")  # fmt: skip
-        failed = len(curve.points) - len(ok)
-        if failed:
-            ax.text(0.99, 0.02, f"{failed} settings diverged or stalled (not drawn)",
-                    ha="right", fontsize=9, transform=ax.transAxes)  # fmt: skip
-        ax.set_ylim(0, ceiling * 1.08)
+                            xytext=(-10, -18), fontsize=FONT - 2, color="0.35")  # fmt: skip
+        ax.set_ylim(0, ceiling * 1.1)
         ax.axhline(ceiling, color="0.6", lw=0.8, ls=":")
-        ax.text(0.01, ceiling, f" never (> {ceiling:g} s)", va="bottom", fontsize=8,
+        ax.text(0.02, ceiling, f"never (> {ceiling:g} s)", va="bottom", fontsize=FONT - 3,
                 color="0.4", transform=ax.get_yaxis_transform())  # fmt: skip
     for spec, dot in zip(fleets, dots, strict=False):
         if dot is None or dot.social is None:
@@ -79,13 +76,15 @@ def render(
         c = _rgb(spec.color)
         for field, marker in (("formation_time", "o"), ("tracking_time", "s")):
             v = getattr(dot, field)
-            ax.plot(dot.social, ceiling if v is None else v, marker, color=c, ms=13,
+            ax.plot(dot.social, ceiling if v is None else v, marker, color=c, ms=14,
                     mec="black", mew=1.2, zorder=5)  # fmt: skip
-        ax.plot([], [], "o", color=c, ms=10, mec="black",
-                label=f"{spec.title or 'current'} (α={dot.alpha:.3g}, β={dot.beta:.3g})")  # fmt: skip
+        name = spec.title.split(":")[0] if spec.title else "now"
+        label = f"{name}: α={dot.alpha:.2g}, β={dot.beta:.2g}"
+        ax.plot([], [], "o", color=c, ms=11, mec="black", label=label)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=9, loc="upper right", framealpha=0.9)
-    ax.set_title("Social vs fast: α = β from 0.1 to 10 (● formation, ■ tracking)", fontsize=11)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=FONT - 3, loc="upper right", framealpha=0.9)
+    ax.set_title("The trade-off: social costs time", fontsize=FONT + 1)
     fig.tight_layout()
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()

@@ -1,9 +1,12 @@
 """Measured rates of the playground's session loop and scene, headless (no browser).
 
-    python benchmarks/playground_rates.py [--seconds 8]
+    python benchmarks/playground_rates.py [--seconds 8] [--only compare]
 
 For n = 5 and n = 200 at speed 1x and 8x: the measured real-time factor, frames and plot
 updates published per wall second, and the cost of one scene render and one draft edit.
+Compare mode (``serve --compare``): the same for two fleets of the paper's five UAVs on one
+clock, and the wall time of the trade-off curve (30 runs, as the page computes it), cold
+(first in this process) and again.
 """
 
 from __future__ import annotations
@@ -30,7 +33,9 @@ def fleet(n: int) -> Scenario:
     return Scenario.model_validate(base)
 
 
-def measure(scenario: Scenario, speed: float, seconds: float) -> dict[str, float]:
+def measure(
+    scenario: Scenario, speed: float, seconds: float, fleets: tuple = ()
+) -> dict[str, float]:
     counts = {"frames": 0, "plots": 0}
     last = {}
 
@@ -43,7 +48,8 @@ def measure(scenario: Scenario, speed: float, seconds: float) -> dict[str, float
     def status(s: object) -> None:
         last["status"] = s
 
-    session = Session(scenario, hooks=Hooks(on_frame=frame, on_plot=plot, on_status=status))
+    hooks = Hooks(on_frame=frame, on_plot=plot, on_status=status)
+    session = Session(scenario, hooks=hooks, fleets=fleets or None)
     session.set_speed(speed)
     session.start()
     time.sleep(2.0)  # JIT warm-up and settling
@@ -88,10 +94,46 @@ def edit_cost(scenario: Scenario, repeats: int = 200) -> float:
     return (time.perf_counter() - t) / repeats
 
 
+def curve_seconds() -> tuple[float, int]:
+    """Wall time of one trade-off curve for paper-social, computed as the page does."""
+    from formation_playground.app.tradeoff import TradeoffService
+
+    service = TradeoffService()
+    done: list = []
+    start = time.perf_counter()
+    service.request_curve(load_preset("paper-social"), object(), done.append)
+    while not done:
+        time.sleep(0.01)
+    seconds = time.perf_counter() - start
+    service.close()
+    return seconds, len(done[0].points)
+
+
+def compare(seconds: float) -> None:
+    from formation_playground.app.fleet import COMPARE_FLEETS
+
+    scenario = load_preset("paper-social")
+    print("compare mode: two fleets of 5 UAVs on one clock (non-social and social)")
+    for speed in (1.0, 8.0):
+        r = measure(scenario, speed, seconds, fleets=COMPARE_FLEETS)
+        print(
+            f"  asked {speed:g}x: real-time factor {r['rtf']:.2f}, tick (both fleets) "
+            f"{r['step_ms']:.2f} ms, {r['frames_per_s']:.1f} frames/s, "
+            f"{r['plots_per_s']:.1f} plot updates/s"
+        )
+    for label in ("first", "again"):
+        wall, count = curve_seconds()
+        print(f"  trade-off curve ({label} in this process): {count} runs in {wall:.2f} s")
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--seconds", type=float, default=8.0)
+    p.add_argument("--only", choices=("compare",), help="only the compare-mode figures")
     args = p.parse_args()
+    compare(args.seconds)
+    if args.only == "compare":
+        return
     for n in (5, 200):
         scenario = load_preset("paper-social") if n == 5 else fleet(n)
         print(f"n = {n}: render {render_cost(scenario) * 1e3:.2f} ms, "

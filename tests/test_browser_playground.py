@@ -2,13 +2,13 @@
 
 It moves the alpha slider, toggles an edge, switches preset and presses reset, and checks the
 server-side simulation after each; then opens a second tab and checks it has its own session.
-The screenshot goes to docs/playground.png and to the test's artifact directory.
+The screenshot goes to the test's artifact directory (artifacts/ when PLAYGROUND_ARTIFACTS
+says so), never into docs/: ``python scripts/docs_screenshots.py`` regenerates those.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -19,12 +19,13 @@ import support
 from formation_playground import load_preset
 from formation_playground.app.server import Playground
 
+pytestmark = pytest.mark.browser
+
 CHROMIUM = "/usr/bin/chromium"
 ARGS = [
     "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]  # fmt: skip
-DOCS_SHOT = Path(__file__).resolve().parents[1] / "docs" / "playground.png"
 TIMEOUT = 90.0
 
 
@@ -131,8 +132,6 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
             time.sleep(2.0)  # let the trails and plots fill for the screenshot
             shot = artifact_dir / "playground.png"
             page.screenshot(path=str(shot))
-            DOCS_SHOT.parent.mkdir(exist_ok=True)
-            shutil.copyfile(shot, DOCS_SHOT)
             ctx.close()
     finally:
         pg.close()

@@ -1,0 +1,187 @@
+"""Compare mode and the defects of issue 8, server side: a real Playground on port 0 driven
+by headless protocol tabs (see test_app_server.py); assertions read the Sessions."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+
+import numpy as np
+import pytest
+
+import support
+from formation_playground import load_preset
+from formation_playground.app.fleet import COMPARE_FLEETS
+from formation_playground.app.lesson import STEPS
+from formation_playground.app.protocol_client import ProtocolClient
+from formation_playground.app.server import Playground
+from formation_playground.app.session_view import SessionView
+from formation_playground.app.tradeoff import GAINS
+
+TIMEOUT = 150.0
+
+
+def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT) -> object:
+    return support.wait_until(condition, what, timeout)
+
+
+@pytest.fixture
+def compare() -> Iterator[Playground]:
+    pg = Playground(load_preset("paper-social"), port=0, compare=True)
+    yield pg
+    pg.close()
+
+
+@pytest.fixture
+def single() -> Iterator[Playground]:
+    pg = Playground(load_preset("paper-social"), port=0)
+    yield pg
+    pg.close()
+
+
+def open_tab(pg: Playground) -> tuple[ProtocolClient, SessionView]:
+    before = set(pg.views)
+    client = ProtocolClient(pg.url)
+    ids = wait_until(lambda: set(pg.views) - before, "a session for the new tab")
+    view = pg.views[next(iter(ids))]  # type: ignore[arg-type]
+    wait_until(lambda: view.session.status.t > 0.1, "the simulation to run")
+    return client, view
+
+
+def positions(view: SessionView, fleet: int) -> tuple[float, np.ndarray]:
+    box: list = []
+    view.session.call(lambda sim: box.append((sim.t, sim.state.position.copy())), fleet)
+    wait_until(lambda: box, "the live state")
+    return box[0]
+
+
+def test_two_fleets_share_one_clock_and_start_alike(compare: Playground) -> None:
+    client, view = open_tab(compare)
+    session = view.session
+    assert session.fleet_count == 2
+    gains = [session.gains(k) for k in range(2)]
+    assert gains == [(3.0, 3.0), (pytest.approx(1 / 3), pytest.approx(1 / 3))]
+    client.click(view.panel.pause_button)
+    wait_until(lambda: not session.status.running, "paused")
+    client.click(view.panel.reset_button)  # "Restart all"
+    wait_until(lambda: session.status.t == 0.0, "both fleets back at t = 0")
+    (t0, p0), (t1, p1) = positions(view, 0), positions(view, 1)
+    assert t0 == t1 == 0.0 and np.array_equal(p0, p1)  # the same initial state
+    client.click(view.panel.step_button)
+    wait_until(lambda: session.status.t > 0, "one step")
+    (t0, p0), (t1, p1) = positions(view, 0), positions(view, 1)
+    assert t0 == t1 == pytest.approx(session.dt)
+    assert not np.array_equal(p0, p1)  # different gains, different motion
+    assert view.panel.reset_button.label == "Restart all"
+    client.close()
+
+
+def test_each_fleets_gains_stay_editable(compare: Playground) -> None:
+    client, view = open_tab(compare)
+    session = view.session
+    client.set_value(view.panel.fleet_choice, COMPARE_FLEETS[1].title)
+    wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen")
+    client.set_value(view.panel.alpha_all, 1.5)
+    wait_until(lambda: session.fleet_scenario(1).uavs[0].alpha == 1.5, "social α = 1.5")
+    assert session.fleet_scenario(0).uavs[0].alpha == 3.0  # the other fleet is untouched
+    assert session.fleet_scenario(1).name == "paper-social-edited"
+    # A structure edit applies to every fleet: they stay comparable.
+    client.set_value(view.panel.count, 4)
+    wait_until(lambda: all(session.fleet_scenario(k).n == 4 for k in range(2)), "4 UAVs each")
+    client.close()
+
+
+def test_the_tradeoff_curve_is_computed_and_its_dot_follows_alpha(compare: Playground) -> None:
+    client, view = open_tab(compare)
+    worker = view.tradeoff_worker
+    wait_until(lambda: worker.curve is not None, "the trade-off curve")
+    curve = worker.curve
+    assert [p.alpha for p in curve.points] == pytest.approx(list(GAINS))
+    assert 20 <= len(curve.points) <= 40 and GAINS[0] == 0.1 and GAINS[-1] == pytest.approx(10)
+    ok = [p for p in curve.points if p.status == "ok"]
+    # More social (smaller α = β) means a larger mean departure: the curve's trade-off.
+    assert ok[0].social > ok[-1].social
+    wait_until(lambda: all(d is not None for d in worker.dots), "the dots")
+    before = worker.dots[1]
+    redraws = view.tradeoff.redraws
+    client.set_value(view.panel.fleet_choice, COMPARE_FLEETS[1].title)
+    wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen")
+    client.set_value(view.panel.alpha_all, 1.0)
+    client.set_value(view.panel.beta_all, 1.0)
+    wait_until(lambda: worker.dots[1] is not None and worker.dots[1].beta == 1.0, "dot moved")
+    assert worker.dots[1].social < before.social
+    assert worker.curve is curve  # a gain change moves the dot, not the curve
+    wait_until(lambda: view.tradeoff.redraws > redraws, "the picture redrawn")
+    # A graph change recomputes the curve.
+    client.set_value(view.panel.topology_both, "complete")
+    wait_until(lambda: worker.curve is not curve, "a new curve for the complete graph")
+    client.close()
+
+
+def test_reset_after_a_divergence_runs_again_with_a_fresh_plot(single: Playground) -> None:
+    client, view = open_tab(single)
+    session = view.session
+    client.set_value(view.panel.sigma_kind, "linear")
+    wait_until(lambda: session.scenario.controller.sigma.kind == "linear", "linear σ")
+    client.set_value(view.panel.selected, "5")
+    client.set_value(view.panel.kick_vector, (0.0, 0.0, 20.0))
+    client.click(view.panel.kick_button)
+    wait_until(lambda: session.status.diverged, "the divergence")
+    assert "UAV" in session.status.diverged and not session.status.running
+    client.click(view.panel.reset_button)
+    wait_until(lambda: not session.status.diverged, "reset clears it")
+    wait_until(lambda: session.status.running and session.status.t > 0.2, "running again")
+    assert session._fleets[0].history.t[0] < 1.0  # the plot window restarted with the run
+    client.close()
+
+
+def test_the_run_stops_at_its_duration_and_replays(compare: Playground) -> None:
+    client, view = open_tab(compare)
+    session = view.session
+    client.set_value(view.panel.speed, "8×")
+    wait_until(lambda: session.status.finished is not None, "the end of the 30 s run", 300)
+    status = session.status
+    assert status.t == pytest.approx(30.0, abs=0.05) and not status.running
+    assert "Replay" in status.text()
+    client.click(view.panel.replay_button)
+    wait_until(lambda: session.status.finished is None and session.status.running, "replay")
+    assert session.status.t < 10.0
+    client.close()
+
+
+def test_every_show_me_step_loads_its_scenarios(compare: Playground) -> None:
+    client, view = open_tab(compare)
+    session = view.session
+    assert view.lesson is not None
+    for step, button in zip(STEPS, view.lesson.buttons, strict=True):
+        client.click(button)
+        wait_until(lambda step=step: view.lesson.shown is step, f"{step.title} shown")
+        wait_until(session.settled, "the step's scenarios applied")
+        if step.show_me.sigma == "linear":
+            wait_until(lambda: session.status.diverged, "the uncapped push fails")
+        else:
+            wait_until(lambda: session.status.t > 0.1, f"{step.title} running")
+        wanted = [g[0] for g in step.show_me.gains]
+        assert [session.fleet_scenario(k).uavs[0].alpha for k in range(2)] == pytest.approx(wanted)
+    client.close()
+
+
+def test_labels_of_a_shrunk_fleet_are_removed(single: Playground) -> None:
+    client, view = open_tab(single)
+    client.set_value(view.panel.count, 8)
+    wait_until(lambda: view.scene.n == 8, "eight UAVs drawn")
+    client.set_value(view.panel.count, 3)
+    wait_until(lambda: view.scene.n == 3, "three UAVs drawn")
+    assert [lb.text for lb in view.scene.labels] == ["UAV 1", "UAV 2", "UAV 3"]
+    client.close()
+
+
+def test_closing_a_tab_warns_nothing(single: Playground) -> None:
+    import warnings
+
+    client, view = open_tab(single)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        client.close()
+        wait_until(lambda: not single.views, "the session freed")
+        wait_until(lambda: not view.session.alive, "its thread stopped")
+    assert not [w for w in caught if "closed connection" in str(w.message)]

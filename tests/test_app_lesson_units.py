@@ -1,0 +1,242 @@
+"""Unit tests of the lesson's pure parts: labels, plot units and ranges, the ε floor, camera
+maths, fleets' gains, edited names and the lesson's scenarios."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from formation_playground import Scenario, certify, load_preset
+from formation_playground.app import camera, edits, lesson, plots, provenance, scene
+from formation_playground.app.fleet import COMPARE_FLEETS, uniform_gain, with_gains
+from formation_playground.app.lesson_panel import step_scenarios
+from formation_playground.app.session import window_samples
+from formation_playground.app.validation import validate
+
+
+# ---- labels (5.1, 5.11) --------------------------------------------------------------------
+def test_every_uav_of_a_small_fleet_is_labelled() -> None:
+    assert scene.label_indices(5) == [0, 1, 2, 3, 4]
+    assert scene.label_indices(scene.MAX_LABELS) == list(range(scene.MAX_LABELS))
+
+
+def test_a_large_fleet_labels_only_first_last_and_selected() -> None:
+    assert scene.label_indices(50, selected=17) == [0, 17, 49]
+    assert scene.label_indices(200, selected=0) == [0, 199]
+    assert scene.label_indices(60, selected=500) == [0, 59]  # out of range: clipped
+
+
+class _Label:
+    """Stands in for a viser label: records removal and visibility."""
+
+    def __init__(self, name: str, text: str, visible: bool) -> None:
+        self.name, self.text, self.visible, self.removed = name, text, visible, False
+        self.position = np.zeros(3)
+
+    def remove(self) -> None:
+        self.removed = True
+
+
+class _Node:
+    def __init__(self, **kw: object) -> None:
+        self.__dict__.update(kw)
+        self.visible = kw.get("visible", True)
+
+    def remove(self) -> None:
+        pass
+
+
+class _FakeScene:
+    """Just enough of viser's SceneApi for FormationScene (records the labels)."""
+
+    def __init__(self) -> None:
+        self.labels: list[_Label] = []
+
+    def add_label(self, name: str, text: str, visible: bool = True, **kw: object) -> _Label:
+        label = _Label(name, text, visible)
+        self.labels.append(label)
+        return label
+
+    def __getattr__(self, name: str):  # add_frame, add_batched_meshes_simple, ...
+        return lambda *a, **kw: _Node(**kw)
+
+
+def _snap(n: int):
+    from formation_playground import Simulation
+    from formation_playground.app.snapshot import build
+
+    base = load_preset("paper-social").model_dump(mode="json")
+    s = validate(edits.resize(base, n))
+    sim = Simulation(s, dt=0.02)
+    return build(s, sim.state, sim.evaluation)
+
+
+def test_shrinking_the_fleet_removes_the_stale_labels() -> None:
+    fake = _FakeScene()
+    fs = scene.FormationScene(fake, options=scene.ViewOptions())  # type: ignore[arg-type]
+    fs.render(_snap(8))
+    first = [lb for lb in fake.labels if lb.text.startswith("UAV")]
+    assert [lb.text for lb in first] == [f"UAV {k}" for k in range(1, 9)]
+    fs.render(_snap(3))
+    alive = [lb for lb in fake.labels if lb.text.startswith("UAV") and not lb.removed]
+    assert [lb.text for lb in alive] == ["UAV 1", "UAV 2", "UAV 3"]
+    assert all(lb.removed for lb in first)  # "UAV 4"–"UAV 8" are gone, not left behind
+
+
+def test_labels_follow_the_labels_checkbox_even_when_rebuilt() -> None:
+    fake = _FakeScene()
+    fs = scene.FormationScene(fake, options=scene.ViewOptions(labels=False))  # type: ignore[arg-type]
+    fs.render(_snap(5))
+    uav_labels = [lb for lb in fake.labels if lb.text.startswith("UAV")]
+    assert uav_labels and not any(lb.visible for lb in uav_labels)
+    fs.set_options(scene.ViewOptions(labels=True))
+    assert all(lb.visible for lb in uav_labels)
+
+
+# ---- plot units and ranges (5.3) -----------------------------------------------------------
+def _ticks(lo: float, hi: float, count: int = 5) -> list[str]:
+    """Evenly spaced ticks formatted as uPlot's default does (at most 3 decimals)."""
+    return [f"{round(v, 3):g}" for v in np.linspace(lo, hi, count)]
+
+
+@pytest.mark.parametrize("peak", [0.0015, 2.3e-4, 7e-6, 0.03])
+def test_small_errors_get_a_unit_whose_ticks_are_distinct(peak: float) -> None:
+    values = [np.linspace(0.0, peak, 50)]
+    unit = plots.readable_unit(values, "m")
+    assert unit.factor > 1.0 and unit.label.endswith("m")
+    ticks = _ticks(0.0, peak * unit.factor)
+    assert len(set(ticks)) == len(ticks)  # no two ticks read the same (e.g. all "0")
+    if peak < 0.002:
+        raw = _ticks(0.0, peak)
+        assert len(set(raw)) < len(raw)  # in metres they would collide
+
+
+def test_errors_of_a_metre_stay_in_metres() -> None:
+    unit = plots.readable_unit([np.array([0.0, 2.2]), np.array([np.nan, np.inf])], "m")
+    assert unit == plots.Unit(1.0, "m")
+
+
+def test_degrees_get_a_power_of_ten() -> None:
+    unit = plots.readable_unit([np.array([1e-4, 3e-4])], "deg")
+    assert unit.factor == 1e3 and unit.label == "10⁻³ deg"  # the largest readable unit
+    assert 3e-4 * unit.factor >= plots.READABLE
+
+
+def test_charts_leave_room_for_the_top_tick_label() -> None:
+    assert plots.PADDING[0] >= 10  # viser's default top padding of 0 clips the top label
+
+
+# ---- the ε floor under linear σ (5.2) ------------------------------------------------------
+def test_epsilon_floor_is_finite_under_linear_sigma() -> None:
+    base = load_preset("paper-social").model_dump(mode="json")
+    linear = validate(edits.set_sigma(base, "linear", 1.0, 1.0))
+    cert = certify(linear)
+    assert not np.isfinite(np.min(cert.epsilon))  # the guarantee gives no floor
+    value, label = plots.epsilon_floor(cert.epsilon)
+    assert value == 0.0 and "no ε floor" in label
+
+
+def test_epsilon_floor_is_min_epsilon_when_bounded() -> None:
+    cert = certify(load_preset("paper-social"))
+    value, label = plots.epsilon_floor(cert.epsilon)
+    assert value == pytest.approx(float(np.min(cert.epsilon)))
+    assert label.startswith("ε floor")
+
+
+# ---- camera maths ----------------------------------------------------------------------------
+def test_projection_matches_a_hand_computed_pinhole() -> None:
+    R = camera.basis((0.0, 1.0, 0.0))  # looking along +y, -z up
+    # x right = y_down × z_forward = (0,0,1) × (0,1,0) = (-1,0,0): +x appears on the left.
+    assert np.allclose(R[:, 0], [-1, 0, 0]) and np.allclose(R[:, 1], [0, 0, 1])
+    position = np.array([0.0, -10.0, 0.0])
+    fov = np.radians(60.0)
+    uv, depth = camera.project(np.array([[1.0, 0.0, -0.5]]), position, R, fov, 800, 600)
+    focal = 300.0 / np.tan(np.radians(30.0))
+    assert depth[0] == pytest.approx(10.0)
+    assert uv[0, 0] == pytest.approx(400.0 - focal * 1.0 / 10.0)
+    assert uv[0, 1] == pytest.approx(300.0 - focal * 0.5 / 10.0)
+
+
+def test_basis_agrees_with_the_rotation_viser_reports() -> None:
+    import viser.transforms as vtf
+
+    R = camera.basis((0.3, -0.9, 0.2))
+    assert np.allclose(camera.rotation(vtf.SO3.from_matrix(R).wxyz), R, atol=1e-9)
+
+
+def test_framed_points_land_inside_the_visible_part_of_the_canvas() -> None:
+    rng = np.random.default_rng(3)
+    points = rng.normal(size=(40, 3)) * (3.0, 2.0, 1.0)
+    preset = camera.PRESETS["broadside"]
+    fov, width, height = np.radians(preset.fov_deg), 1600, 1000
+    centre = camera.visible_centre(width)
+    position, _ = camera.frame(points, preset.direction, fov, 1.6, 0.05, centre)
+    uv, depth = camera.project(points, position, camera.basis(preset.direction), fov, width,
+                               height)  # fmt: skip
+    assert np.all(depth > 0)
+    assert uv[:, 0].min() >= 0 and uv[:, 0].max() <= width - camera.PANEL_PX + 1e-6
+    assert uv[:, 1].min() >= 0 and uv[:, 1].max() <= height
+    # ... and fill it: one side touches its margin.
+    assert uv[:, 1].min() < 0.06 * height or uv[:, 0].min() < 0.06 * width
+
+
+# ---- fleets, names, the lesson ----------------------------------------------------------------
+def test_with_gains_sets_every_uav_and_leaves_the_input_alone() -> None:
+    base = load_preset("paper-social").model_dump(mode="json")
+    out = with_gains(base, 3.0, 2.0)
+    assert [u["alpha"] for u in out["uavs"]] == [3.0] * 5
+    assert uniform_gain(out, "beta") == 2.0
+    assert base["uavs"][0]["alpha"] == pytest.approx(1 / 3)
+
+
+def test_compare_fleets_are_the_papers_two_runs() -> None:
+    gains = [(f.alpha, f.beta) for f in COMPARE_FLEETS]
+    assert gains == [(3.0, 3.0), (1 / 3, 1 / 3)]
+    assert len({f.offset for f in COMPARE_FLEETS}) == 2
+
+
+def test_an_edited_scenario_no_longer_claims_the_preset() -> None:
+    base = load_preset("paper-social").model_dump(mode="json")
+    edited = provenance.mark_edited(edits.set_uav_field(base, None, "alpha", 2.0))
+    s = validate(edited)
+    assert s.name == "paper-social-edited"
+    assert "1/3" not in (s.description or "") and "paper-social" in (s.description or "")
+    assert provenance.mark_edited(edited) == edited  # idempotent
+
+
+def test_plot_window_holds_the_whole_run() -> None:
+    from formation_playground.app.session import SAMPLE_INTERVAL
+
+    assert window_samples(30.0) * SAMPLE_INTERVAL >= 30.0
+    assert window_samples(1e4) * SAMPLE_INTERVAL <= 125.0
+
+
+def test_the_lesson_has_four_to_six_plain_steps() -> None:
+    assert 4 <= len(lesson.STEPS) <= 6
+    for step in lesson.STEPS:
+        for jargon in ("(fails:", "D_i", "ε_i"):
+            assert jargon not in step.text
+        assert step.show_me.camera in camera.PRESETS
+
+
+def test_every_step_builds_valid_scenarios_that_differ_only_in_gains() -> None:
+    for step in lesson.STEPS:
+        scenarios = step_scenarios(step, 2)
+        assert all(isinstance(s, Scenario) for s in scenarios)
+        a, b = (s.model_dump(mode="json") for s in scenarios)
+        for d in (a, b):
+            for u in d["uavs"]:
+                u.pop("alpha"), u.pop("beta")
+            d.pop("name"), d.pop("description")
+        assert a == b
+
+
+def test_lesson_steps_change_what_they_say() -> None:
+    by_title = {s.title.split(". ", 1)[1]: step_scenarios(s, 2) for s in lesson.STEPS}
+    cut = by_title["What breaks it: a broken graph"][1]
+    assert (1, 2) not in {tuple(e) for e in cut.position_edges}
+    assert not certify(cut).position_graph_connected
+    linear = by_title["What breaks it: an uncapped push"][0]
+    assert linear.controller.sigma.kind == "linear"
+    spread = by_title["News travels along the graph"][1]
+    assert spread.uavs[4].initial is None and spread.uavs[0].initial is not None
