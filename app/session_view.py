@@ -187,14 +187,16 @@ class SessionView:
         self.panel.on_scenario(fleet, scenario, certificate, reset)
         self.tradeoff_worker.request(fleet, scenario)
 
+    # The picture is drawn on the trade-off service's thread, without the render lock: the
+    # sim thread must never wait for matplotlib.
     def _on_curve(self, curve: Any) -> None:
-        with self._render_lock, self._dead_writes_ok():
-            if not self._detached:
+        if not self._detached:
+            with self._dead_writes_ok():
                 self.tradeoff.show_curve(curve)
 
     def _on_dots(self, dots: Any) -> None:
-        with self._render_lock, self._dead_writes_ok():
-            if not self._detached:
+        if not self._detached:
+            with self._dead_writes_ok():
                 self.tradeoff.show_dots(dots)
 
     def _on_lesson(self, step: Step) -> None:

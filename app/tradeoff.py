@@ -18,6 +18,7 @@ from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -96,7 +97,7 @@ class TradeoffService:
         self._point_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
         self._curves: OrderedDict[str, Curve] = OrderedDict()
         self._points: OrderedDict[str, Point] = OrderedDict()
-        self._deliveries: deque[tuple[Callable, object]] = deque()
+        self._deliveries: deque[tuple[object, Callable, object]] = deque()
         self._stop = False
         self.curves_computed = 0
         self._pool = ThreadPoolExecutor(WORKERS, thread_name_prefix=f"{name}-run")
@@ -116,7 +117,7 @@ class TradeoffService:
                 callbacks.append((owner, callback))
                 self._cond.notify()
         if cached is not None:
-            self._deliver(callback, cached)
+            self._deliver(owner, callback, cached)
 
     def request_point(self, scenario: Scenario, owner: object, callback: Callable) -> None:
         """``callback(point)`` with the metrics of ``scenario`` itself."""
@@ -128,19 +129,22 @@ class TradeoffService:
                 callbacks.append((owner, callback))
                 self._cond.notify()
         if cached is not None:
-            self._deliver(callback, cached)
+            self._deliver(owner, callback, cached)
 
-    def _deliver(self, callback: Callable, value: object) -> None:
+    def _deliver(self, owner: object, callback: Callable, value: object) -> None:
         """Report a cached result from the service's thread, never the caller's (a caller may
         hold a lock the callback needs, or be the sim thread, which must not draw)."""
         with self._cond:
-            self._deliveries.append((callback, value))
+            self._deliveries.append((owner, callback, value))
             self._cond.notify()
 
     def cancel(self, owner: object) -> None:
         with self._cond:
             self._drop(self._curve_jobs, owner)
             self._drop(self._point_jobs, owner)
+            kept = [d for d in self._deliveries if d[0] is not owner]
+            self._deliveries.clear()
+            self._deliveries.extend(kept)
 
     def close(self) -> None:
         with self._cond:
@@ -157,7 +161,7 @@ class TradeoffService:
                 del jobs[key]
 
     # ---- the thread ----------------------------------------------------------------------
-    def _next(self) -> tuple[str, str, Scenario] | None:
+    def _next(self) -> tuple[str, str, Any] | None:
         with self._cond:
             while (
                 not self._stop
@@ -169,8 +173,8 @@ class TradeoffService:
             if self._stop:
                 return None
             if self._deliveries:
-                callback, value = self._deliveries.popleft()
-                return "deliver", "", (callback, value)  # type: ignore[return-value]
+                _, callback, value = self._deliveries.popleft()
+                return "deliver", "", (callback, value)
             if self._point_jobs:
                 key = next(iter(self._point_jobs))
                 return "point", key, self._point_jobs[key][0]
@@ -191,21 +195,27 @@ class TradeoffService:
             job = self._next()
             if job is None:
                 return
-            kind, key, scenario = job
-            try:
-                if kind == "deliver":
-                    _report(*scenario)  # type: ignore[misc]
-                elif kind == "point":
-                    self._finish(self._point_jobs, self._points, key, run_point(scenario))
-                else:
-                    curve = self._curve(key, scenario)
-                    if curve is not None:
-                        self.curves_computed += 1
-                        self._finish(self._curve_jobs, self._curves, key, curve)
-            except Exception as exc:  # a failed run is reported, never kills the thread
+            self._do(*job)
+            # Drop the job before waiting for the next one: a finished job's callback must
+            # not keep a closed tab's view (and its Session) alive while the thread waits.
+            del job
+
+    def _do(self, kind: str, key: str, scenario: Any) -> None:
+        try:
+            if kind == "deliver":
+                _report(*scenario)
+            elif kind == "point":
+                self._finish(self._point_jobs, self._points, key, run_point(scenario))
+            else:
+                curve = self._curve(key, scenario)
+                if curve is not None:
+                    self.curves_computed += 1
+                    self._finish(self._curve_jobs, self._curves, key, curve)
+        except Exception as exc:  # a failed run is reported, never kills the thread
+            if not self._stop:
                 print(f"formation-playground: trade-off {kind} failed: {exc!r}")
-                with self._cond:
-                    (self._point_jobs if kind == "point" else self._curve_jobs).pop(key, None)
+            with self._cond:
+                (self._point_jobs if kind == "point" else self._curve_jobs).pop(key, None)
 
     def _curve(self, key: str, base: Scenario) -> Curve | None:
         start = time.perf_counter()

@@ -39,13 +39,9 @@ def wait_for(condition, what: str, timeout: float = 120.0) -> None:
     raise TimeoutError(f"timed out waiting for {what}")
 
 
-def close_toast(page) -> None:
-    try:
-        toast = page.locator(".mantine-Notification-root button")
-        if toast.count():
-            toast.first.click(timeout=3000, no_wait_after=True)
-    except Exception:
-        pass
+def hide_toasts(page) -> None:
+    """The "software WebGL" notification of a GPU-less machine has no place in the docs."""
+    page.add_style_tag(content=".mantine-Notification-root { display: none !important; }")
 
 
 def shoot(out: Path, compare: bool) -> None:
@@ -62,7 +58,7 @@ def shoot(out: Path, compare: bool) -> None:
             page.get_by_role("button", name="Pause").wait_for()
             wait_for(lambda: pg.views, "a session")
             view = next(iter(pg.views.values()))
-            close_toast(page)
+            hide_toasts(page)
             if compare:
                 view.session.reset()  # start the run now that the page is ready
                 wait_for(lambda: view.session.status.t < 1.0, "the restart")

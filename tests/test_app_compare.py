@@ -185,3 +185,11 @@ def test_closing_a_tab_warns_nothing(single: Playground) -> None:
         wait_until(lambda: not single.views, "the session freed")
         wait_until(lambda: not view.session.alive, "its thread stopped")
     assert not [w for w in caught if "closed connection" in str(w.message)]
+
+
+def test_serve_compare_says_it_runs_the_two_fleets() -> None:
+    from test_app_cli import serve
+
+    out = serve("--compare", "--port", "0", until=("compare mode",))
+    assert "serving 'paper-social' at http://127.0.0.1:" in out
+    assert "compare mode: non-social: α = β = 3 vs social: α = β = 1/3" in out

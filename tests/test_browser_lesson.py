@@ -165,9 +165,7 @@ def test_the_lesson_in_a_real_browser() -> None:
             # ---- the trade-off curve and its dot ---------------------------------------
             wait_until(lambda: view.tradeoff_worker.curve is not None, "the trade-off curve")
             curve = view.tradeoff_worker.curve
-            print(
-                f"FIGURE trade-off curve: {len(curve.points)} runs in {curve.seconds:.1f} s"
-            )
+            print(f"FIGURE trade-off curve: {len(curve.points)} runs in {curve.seconds:.1f} s")
             page.get_by_text("computed in", exact=False).first.wait_for()
             wait_until(lambda: all(view.tradeoff_worker.dots), "both dots")
             image = page.locator("img").last

@@ -94,7 +94,8 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
             wait_until(lambda: session.scenario.uavs[0].alpha > 0.4, "alpha to rise")
             assert all(u.alpha > 0.4 for u in session.scenario.uavs)
 
-            # an edge checkbox of graph A.
+            # an edge checkbox of graph A (the Edges folder starts folded).
+            page.get_by_text("Edges", exact=True).first.click()
             page.get_by_role("checkbox", name="A: 2–3").click()
             wait_until(
                 lambda: (1, 2) not in {tuple(e) for e in session.scenario.position_edges},
