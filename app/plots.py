@@ -8,14 +8,15 @@ largest attitude error of each).
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 
 import numpy as np
 import viser
 
 from .fleet import FleetSpec
-from .history import MAX_PER_UAV_SERIES, PlotHistory, per_uav_series
+from .history import PlotHistory, per_uav_series
 from .scene import colors
 
 PLACEHOLDER_T = np.array([0.0, 1e-3])
@@ -74,10 +75,10 @@ def epsilon_floor(epsilon: np.ndarray) -> tuple[float, str]:
 class PlotPanel:
     """Three charts: formation/tracking errors, thrust with the ε floor, attitude error.
 
-    The charts are made once with a fixed number of series (per-UAV slots for up to
-    MAX_PER_UAV_SERIES UAVs); a new UAV count or ε floor only relabels and shows or hides
-    series. Removing and re-adding charts made viser's client log "Tried to update
-    non-existent component": its client applies removals before the updates of a batch.
+    The charts are made once; a new UAV count or ε floor replaces their series and data in
+    one atomic message group (the client merges the updates of one batch). Removing and
+    re-adding charts made viser's client log "Tried to update non-existent component": it
+    applies removals before the updates of a batch.
     """
 
     TITLES = (
@@ -92,8 +93,10 @@ class PlotPanel:
         n: int,
         folder: object | None = None,
         fleets: Sequence[FleetSpec] = (),
+        atomic: Callable[[], AbstractContextManager[None]] | None = None,
     ) -> None:
         self.gui = gui
+        self.atomic = atomic or contextlib.nullcontext
         self.folder = folder
         self.fleets = tuple(fleets) if len(fleets) > 1 else ()
         self.n = n
@@ -141,18 +144,12 @@ class PlotPanel:
                 ang += [{"label": f"{short}: max ∠R̃_i", "stroke": c, "width": 2}]
             return [tuple(err), tuple(thr), tuple(ang)]
         names, _ = per_uav_series(np.zeros((1, self.n)), self.n)
-        slots = MAX_PER_UAV_SERIES
-        palette = colors(slots)
+        palette = colors(len(names))
 
         def per(prefix: str) -> list[dict]:
             return [
-                {
-                    "label": f"{prefix} {names[i]}" if i < len(names) else f"{prefix} –",
-                    "stroke": _hex(palette[i]),
-                    "width": 1.5,
-                    "show": i < len(names),
-                }
-                for i in range(slots)
+                {"label": f"{prefix} {name}", "stroke": _hex(palette[i]), "width": 1.5}
+                for i, name in enumerate(names)
             ]
 
         return [
@@ -167,10 +164,14 @@ class PlotPanel:
         return f"{self.TITLES[index][0]} ({self.units[index]})"
 
     def _relayout(self) -> None:
+        """New series (and matching placeholder data) in one message group, when needed."""
         layout = self._chart_series()
-        if layout != self.layout:
-            self.layout = layout
-            for handle, series in zip(self.handles, layout, strict=True):
+        if layout == self.layout:
+            return
+        self.layout = layout
+        with self.atomic():
+            for i, (handle, series) in enumerate(zip(self.handles, layout, strict=True)):
+                handle.data = self._fill(i, PLACEHOLDER_T, [])
                 handle.series = series
 
     def set_epsilon(self, epsilon: np.ndarray, fleet: int = 0) -> None:
@@ -182,7 +183,7 @@ class PlotPanel:
             self.handles[index].title = self._title(index)
 
     def _fill(self, index: int, t: np.ndarray, columns: list) -> tuple[np.ndarray, ...]:
-        """``columns`` padded with zeros to the chart's series count (hidden slots)."""
+        """``columns`` fitted to the chart's series count (zeros where missing)."""
         count = len(self.layout[index]) - 1
         zeros = np.zeros(len(t))
         cols = [np.asarray(c, dtype=float) for c in columns[:count]]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import threading
+import time
 
 import viser
 
@@ -50,8 +51,19 @@ class Playground:
         self.share_refusal = disable_share_url(self.server)
         self.server.scene.set_up_direction("-z")
         self._lock = threading.Lock()
-        #: One trade-off computation for every tab (they share the scenario).
+        #: One trade-off computation for every tab (they share the scenario). It starts now,
+        #: so the first tab finds the curve of the starting scenario ready (or nearly).
         self.tradeoff = TradeoffService()
+        started = time.monotonic()
+        self.tradeoff.request_curve(
+            scenario,
+            self,
+            lambda curve: print(
+                f"trade-off curve ready ({len(curve.points)} runs, "
+                f"{time.monotonic() - started:.1f} s after start)",
+                flush=True,
+            ),
+        )
         self.views: dict[int, SessionView] = {}
         self.shared_view: SessionView | None = None
         if shared:

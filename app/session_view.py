@@ -106,7 +106,7 @@ class SessionView:
         )  # fmt: skip
         fleets = session.specs if self.compare else ()
         self.plots = PlotPanel(gui, session.scenario.n, folder=self.panel.plots_folder,
-                               fleets=fleets)  # fmt: skip
+                               fleets=fleets, atomic=atomic)  # fmt: skip
         for k in range(session.fleet_count):
             self.plots.set_epsilon(session.fleet_certificate(k).epsilon, k)
         self.tradeoff = TradeoffPanel(gui, session.specs, self.panel.tradeoff_folder)

@@ -87,18 +87,21 @@ def close_webgl_toast(page) -> None:
         print(f"toast not closed: {exc}")
 
 
-def sample(pg: Playground, opened: float, out: list) -> None:
+def sample(pg: Playground, opened: float, out: list, ready: dict) -> None:
     """Append (wall s since opening, on_screen(...)) every 30 ms until the sim reaches 12 s
-    (the social UAV 1 peaks at 8.3 s)."""
+    (the social UAV 1 peaks at 8.3 s); note when the trade-off curve is first there."""
     end = time.monotonic() + TIMEOUT
     while time.monotonic() < end:
         views = list(pg.views.values())
         clients = list(pg.server.get_clients().values())
+        if views and "curve" not in ready and views[0].tradeoff.curve is not None:
+            ready["curve"] = time.monotonic() - opened
         if views and clients and views[0]._last and clients[0].camera._state.image_width:
             view, cam = views[0], clients[0].camera
-            if view._last[0].t >= 12.0:
+            if view._last[0].t >= 12.0 and "curve" in ready:
                 return
-            out.append((time.monotonic() - opened, on_screen(view, cam)))
+            if view._last[0].t < 12.0:
+                out.append((time.monotonic() - opened, on_screen(view, cam)))
         time.sleep(0.03)
 
 
@@ -124,7 +127,10 @@ def test_the_lesson_in_a_real_browser() -> None:
             # The on-screen departures are sampled from the moment the page opens (the run
             # starts with the tab), in a thread, while the panel is checked below.
             samples: list[tuple[float, list[dict[str, float]]]] = []
-            sampler = threading.Thread(target=sample, args=(pg, opened, samples), daemon=True)
+            ready: dict[str, float] = {}
+            sampler = threading.Thread(
+                target=sample, args=(pg, opened, samples, ready), daemon=True
+            )
             sampler.start()
 
             # The playground's own panel at once, the Lesson first, then Run, Gains, Plots.
@@ -165,7 +171,10 @@ def test_the_lesson_in_a_real_browser() -> None:
             # ---- the trade-off curve and its dot ---------------------------------------
             wait_until(lambda: view.tradeoff_worker.curve is not None, "the trade-off curve")
             curve = view.tradeoff_worker.curve
-            print(f"FIGURE trade-off curve: {len(curve.points)} runs in {curve.seconds:.1f} s")
+            print(
+                f"FIGURE trade-off curve: {len(curve.points)} runs in {curve.seconds:.1f} s, "
+                f"drawn in the page {ready.get('curve', float('nan')):.1f} s after opening it"
+            )
             page.get_by_text("computed in", exact=False).first.wait_for()
             wait_until(lambda: all(view.tradeoff_worker.dots), "both dots")
             image = page.locator("img").last
