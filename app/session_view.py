@@ -243,12 +243,11 @@ class SessionView:
         return cameras_math.padded(np.concatenate(pts), 0.5 * size, 0.2 + 0.5 * size)
 
     def _targets(self, client: Any) -> list[viser.CameraHandle]:
-        if client is not None and not self.session_shared():
+        """The clicking tab's camera, or (no client: a lesson step, a new tab) every camera
+        this view drives."""
+        if client is not None:
             return [client.camera]
         return list(self.cameras())
-
-    def session_shared(self) -> bool:
-        return False
 
     def apply_camera(self, preset_name: str, client: Any = None) -> None:
         """Point the cameras (the clicking client's, or all) along a preset, framing the
