@@ -176,15 +176,18 @@ def test_labels_of_a_shrunk_fleet_are_removed(single: Playground) -> None:
 
 
 def test_closing_a_tab_warns_nothing(single: Playground) -> None:
+    """Viser warns once per closed connection that is written to; before the fix about
+    every second tab close did (a frame in flight). Five closes, no warning."""
     import warnings
 
-    client, view = open_tab(single)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        client.close()
-        wait_until(lambda: not single.views, "the session freed")
-        wait_until(lambda: not view.session.alive, "its thread stopped")
-    assert not [w for w in caught if "closed connection" in str(w.message)]
+    for _ in range(5):
+        client, view = open_tab(single)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            client.close()
+            wait_until(lambda: not single.views, "the session freed")
+            wait_until(lambda view=view: not view.session.alive, "its thread stopped")
+        assert not [w for w in caught if "closed connection" in str(w.message)]
 
 
 def test_serve_compare_says_it_runs_the_two_fleets() -> None:
