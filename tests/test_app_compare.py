@@ -196,3 +196,28 @@ def test_serve_compare_says_it_runs_the_two_fleets() -> None:
     out = serve("--compare", "--port", "0", until=("compare mode",))
     assert "serving 'paper-social' at http://127.0.0.1:" in out
     assert "compare mode: non-social: α = β = 3 vs social: α = β = 1/3" in out
+
+
+def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:
+    from formation_playground.app.camera import PRESETS
+
+    client, view = open_tab(compare)
+    cam = next(iter(compare.server.get_clients().values())).camera
+    for name in ("top-down", "broadside", "free"):
+        client.set_value(view.panel.camera_buttons, name)
+
+        def looks_along(name: str = name) -> bool:
+            d = np.asarray(cam._state.look_at) - np.asarray(cam._state.position)
+            want = np.asarray(PRESETS[name].direction) / np.linalg.norm(PRESETS[name].direction)
+            return bool(np.allclose(d / np.linalg.norm(d), want, atol=1e-6))
+
+        wait_until(looks_along, f"the {name} view")
+        assert cam._state.fov == pytest.approx(np.radians(PRESETS[name].fov_deg))
+        assert view.panel.follow.value == PRESETS[name].follow
+    # "free" stops following: the world stays put and "Frame the fleet" re-centres on it.
+    assert not view.root.follow
+    before = np.array(cam._state.look_at)
+    wait_until(lambda: view.session.status.t > 2.0, "the fleet to fly on")
+    client.click(view.panel.frame_button)
+    wait_until(lambda: not np.allclose(cam._state.look_at, before), "the camera re-framed")
+    client.close()
