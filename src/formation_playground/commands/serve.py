@@ -1,4 +1,5 @@
-"""formation-playground serve [--preset NAME | FILE.json] [--host H] [--port P] [--shared]"""
+"""formation-playground serve [--preset NAME | FILE.json] [--host H] [--port P] [--shared]
+[--compare]"""
 
 from __future__ import annotations
 
@@ -31,6 +32,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="with --host other than loopback, do not require the secret token in the URL "
         "(anyone who can reach the address can then drive the playground)",
+    )
+    p.add_argument(
+        "--compare",
+        action="store_true",
+        help="the lesson: non-social (α = β = 3) and social (α = β = 1/3) fleets side by side "
+        "on one clock, with the in-page lesson and the live trade-off curve",
     )
     p.add_argument(
         "--dt",
@@ -82,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         playground = Playground(
             scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt,
-            require_token=False if args.no_token else None,
+            require_token=False if args.no_token else None, compare=args.compare,
         )  # fmt: skip
     except OSError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -1,0 +1,294 @@
+"""The live trade-off curve: social measure against formation and tracking times over
+α = β in [0.1, 10], computed in the background by the study code (no second sweep).
+
+For the current scenario and graph the worker builds the points of a sweep grid
+(``Grid(alpha_beta=...)`` and :func:`study.grid.point_scenario`) and runs each through
+:func:`study.outcome.simulate_row`, exactly as ``formation-playground sweep`` does, one point
+after the other in a daemon thread. A request with the same scenario up to the gains
+is ignored; a newer request abandons the running one between two points. The dots (each
+fleet's current setting) are separate, single runs, so a slider move costs one run (~30 ms).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from collections import OrderedDict, deque
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from formation_playground import Scenario
+from formation_playground.study.grid import Grid, point_scenario
+from formation_playground.study.outcome import simulate_row
+
+#: α = β values of the curve: log-spaced over [0.1, 10].
+GAINS = tuple(float(g) for g in np.geomspace(0.1, 10.0, 30))
+#: Wall-time limit of one run (s): a stalled run becomes a recorded failure.
+RUN_TIMEOUT = 20.0
+#: Curve points computed side by side (the machine this was built for has 2 cores).
+WORKERS = 2
+
+
+@dataclass(frozen=True)
+class Point:
+    alpha: float  # mean α over the UAVs
+    beta: float
+    status: str  # "ok", "diverged" or "timeout"
+    social: float | None  # mean departure from the own reference (m), see metrics.py
+    formation_time: float | None  # s; None: never settles within the run
+    tracking_time: float | None
+
+
+@dataclass(frozen=True)
+class Curve:
+    key: str
+    points: tuple[Point, ...]
+    duration: float  # the run length of every point (s)
+    seconds: float  # wall time the computation took
+
+
+def curve_key(scenario: Scenario) -> str:
+    """What the curve depends on: the scenario without its gains, name and description."""
+    dump = scenario.model_dump(mode="json")
+    for key in ("name", "description"):
+        dump.pop(key, None)
+    for u in dump["uavs"]:
+        u.pop("alpha", None)
+        u.pop("beta", None)
+    return json.dumps(dump, sort_keys=True)
+
+
+def point_of(scenario: Scenario, row: dict) -> Point:
+    alphas = [u.alpha for u in scenario.uavs]
+    betas = [u.beta for u in scenario.uavs]
+    return Point(
+        alpha=float(np.mean(alphas)),
+        beta=float(np.mean(betas)),
+        status=str(row["status"]),
+        social=row.get("social"),
+        formation_time=row.get("formation_time"),
+        tracking_time=row.get("tracking_time"),
+    )
+
+
+def run_point(scenario: Scenario) -> Point:
+    return point_of(scenario, simulate_row(scenario, RUN_TIMEOUT))
+
+
+class TradeoffService:
+    """One background thread per playground that computes curves and points, caching both.
+
+    Every tab of a playground asks for the same curve (the same scenario up to the gains), so
+    it is computed once; a point (a fleet's current setting) is cached by its scenario. Jobs
+    are tagged with an ``owner`` (a tab's view): :meth:`cancel` drops an owner's pending
+    callbacks, and a curve nobody waits for any more is abandoned between two points. Points
+    go before curves: they answer a slider at once.
+    """
+
+    def __init__(self, gains: Sequence[float] = GAINS, name: str = "tradeoff") -> None:
+        self.gains = tuple(gains)
+        self._cond = threading.Condition()
+        self._curve_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
+        self._point_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
+        self._curves: OrderedDict[str, Curve] = OrderedDict()
+        self._points: OrderedDict[str, Point] = OrderedDict()
+        self._deliveries: deque[tuple[object, Callable, object]] = deque()
+        self._stop = False
+        self.curves_computed = 0
+        self._pool = ThreadPoolExecutor(WORKERS, thread_name_prefix=f"{name}-run")
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    # ---- requests (any thread) -----------------------------------------------------------
+    def request_curve(self, scenario: Scenario, owner: object, callback: Callable) -> None:
+        """``callback(curve)`` once the curve of ``scenario`` (gains ignored) is known; this
+        replaces the owner's earlier curve requests."""
+        key = curve_key(scenario)
+        with self._cond:
+            self._drop(self._curve_jobs, owner)
+            cached = self._curves.get(key)
+            if cached is None:
+                _, callbacks = self._curve_jobs.setdefault(key, (scenario, []))
+                callbacks.append((owner, callback))
+                self._cond.notify()
+        if cached is not None:
+            self._deliver(owner, callback, cached)
+
+    def request_point(self, scenario: Scenario, owner: object, callback: Callable) -> None:
+        """``callback(point)`` with the metrics of ``scenario`` itself."""
+        key = scenario.model_dump_json()
+        with self._cond:
+            cached = self._points.get(key)
+            if cached is None:
+                _, callbacks = self._point_jobs.setdefault(key, (scenario, []))
+                callbacks.append((owner, callback))
+                self._cond.notify()
+        if cached is not None:
+            self._deliver(owner, callback, cached)
+
+    def _deliver(self, owner: object, callback: Callable, value: object) -> None:
+        """Report a cached result from the service's thread, never the caller's (a caller may
+        hold a lock the callback needs, or be the sim thread, which must not draw)."""
+        with self._cond:
+            self._deliveries.append((owner, callback, value))
+            self._cond.notify()
+
+    def cancel(self, owner: object) -> None:
+        with self._cond:
+            self._drop(self._curve_jobs, owner)
+            self._drop(self._point_jobs, owner)
+            kept = [d for d in self._deliveries if d[0] is not owner]
+            self._deliveries.clear()
+            self._deliveries.extend(kept)
+
+    def close(self) -> None:
+        with self._cond:
+            self._stop = True
+            self._cond.notify()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+    @staticmethod
+    def _drop(jobs: OrderedDict, owner: object) -> None:
+        for key in list(jobs):
+            _, callbacks = jobs[key]
+            callbacks[:] = [cb for cb in callbacks if cb[0] is not owner]
+            if not callbacks:
+                del jobs[key]
+
+    # ---- the thread ----------------------------------------------------------------------
+    def _next(self) -> tuple[str, str, Any] | None:
+        with self._cond:
+            while (
+                not self._stop
+                and not self._point_jobs
+                and not self._curve_jobs
+                and not self._deliveries
+            ):
+                self._cond.wait()
+            if self._stop:
+                return None
+            if self._deliveries:
+                _, callback, value = self._deliveries.popleft()
+                return "deliver", "", (callback, value)
+            if self._point_jobs:
+                key = next(iter(self._point_jobs))
+                return "point", key, self._point_jobs[key][0]
+            key = next(iter(self._curve_jobs))
+            return "curve", key, self._curve_jobs[key][0]
+
+    def _finish(self, jobs: OrderedDict, cache: OrderedDict, key: str, value: object) -> None:
+        with self._cond:
+            cache[key] = value
+            while len(cache) > CACHE_SIZE:
+                cache.popitem(last=False)
+            _, callbacks = jobs.pop(key, (None, []))
+        for _, callback in callbacks:
+            _report(callback, value)
+
+    def _run(self) -> None:
+        while True:
+            job = self._next()
+            if job is None:
+                return
+            self._do(*job)
+            # Drop the job before waiting for the next one: a finished job's callback must
+            # not keep a closed tab's view (and its Session) alive while the thread waits.
+            del job
+
+    def _do(self, kind: str, key: str, scenario: Any) -> None:
+        try:
+            if kind == "deliver":
+                _report(*scenario)
+            elif kind == "point":
+                self._finish(self._point_jobs, self._points, key, run_point(scenario))
+            else:
+                curve = self._curve(key, scenario)
+                if curve is not None:
+                    self.curves_computed += 1
+                    self._finish(self._curve_jobs, self._curves, key, curve)
+        except Exception as exc:  # a failed run is reported, never kills the thread
+            if not self._stop:
+                print(f"formation-playground: trade-off {kind} failed: {exc!r}")
+            with self._cond:
+                (self._point_jobs if kind == "point" else self._curve_jobs).pop(key, None)
+
+    def _curve(self, key: str, base: Scenario) -> Curve | None:
+        start = time.perf_counter()
+        grid = Grid(alpha_beta=list(self.gains))
+        scenarios = [point_scenario(base, grid, point) for point in grid.points()]
+        points: list[Point] = []
+        for first in range(0, len(scenarios), WORKERS):
+            with self._cond:
+                if self._stop or key not in self._curve_jobs:
+                    return None  # nobody waits for this curve any more
+                waiting = next(iter(self._point_jobs.items()), None)
+            if waiting is not None:  # answer a slider between two curve points
+                point_key, (scenario, _) = waiting
+                self._finish(self._point_jobs, self._points, point_key, run_point(scenario))
+            # The compiled kernel releases the GIL: WORKERS runs go side by side.
+            points += self._pool.map(run_point, scenarios[first : first + WORKERS])
+        return Curve(key, tuple(points), base.duration, time.perf_counter() - start)
+
+
+_Callback = tuple[object, Callable]
+#: Curves and points kept (a curve is ~30 runs: keep the recent scenarios of every tab).
+CACHE_SIZE = 64
+
+
+def _report(callback: Callable, value: object) -> None:
+    try:
+        callback(value)
+    except Exception as exc:
+        print(f"formation-playground: trade-off listener failed: {exc!r}")
+
+
+class FleetTradeoff:
+    """One view's use of the service: the curve of its scenario and one dot per fleet."""
+
+    def __init__(
+        self,
+        service: TradeoffService,
+        fleets: int,
+        on_curve: Callable[[Curve], None],
+        on_dots: Callable[[tuple[Point | None, ...]], None],
+    ) -> None:
+        self.service, self.on_curve, self.on_dots = service, on_curve, on_dots
+        self.dots: list[Point | None] = [None] * fleets
+        self.curve: Curve | None = None
+        self._wanted: list[str | None] = [None] * fleets
+        self._key: str | None = None
+        self._lock = threading.Lock()
+
+    def request(self, fleet: int, scenario: Scenario) -> None:
+        """The fleet's settings changed: its dot, and the curve if the scenario changed
+        beyond the gains (fleet 0's scenario defines the curve)."""
+        wanted = scenario.model_dump_json()
+        with self._lock:
+            self._wanted[fleet] = wanted
+        self.service.request_point(scenario, self, lambda p, k=fleet, w=wanted: self._dot(k, w, p))
+        key = curve_key(scenario)
+        if fleet == 0 and key != self._key:
+            self._key = key
+            self.service.request_curve(scenario, self, lambda c, k=key: self._curve(k, c))
+
+    def _dot(self, fleet: int, wanted: str, point: Point) -> None:
+        with self._lock:
+            if self._wanted[fleet] != wanted:
+                return  # a newer setting is on its way
+            self.dots[fleet] = point
+            dots = tuple(self.dots)
+        self.on_dots(dots)
+
+    def _curve(self, key: str, curve: Curve) -> None:
+        if key != self._key:
+            return
+        self.curve = curve
+        self.on_curve(curve)
+
+    def close(self) -> None:
+        self.service.cancel(self)
