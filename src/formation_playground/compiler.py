@@ -34,6 +34,7 @@ MODULES = (
     "jets",
     "saturation",
     "tilt",
+    "path",
     "formation",
     "reference",
     "controller",

@@ -9,9 +9,12 @@ derivative needs the snap of rho_r = rho_f + R_f s(t) p_r.
   the frame's x axis along the velocity, so omega_f = (0, 0, Omega) != 0.
 - ``loop``:   a vertical loop in the inertial x-z plane, R_f = Ry(theta) pitches with the path, so
   the frame (and the formation in it) is upside down at the top.
+- ``path``:   a route through waypoints, a spline with R_f yawing along it (path.py); its turn
+  rate changes along the route, so omega_f' != 0.
 
 ``Model.motion_params``: line (origin, velocity, 0, 0, 0); circle and loop (center, 0, 0, 0,
-radius, angular velocity, phase). ``Model.scale_params``: breathing (amplitude, period, phase).
+radius, angular velocity, phase); path: the packed spline (path.pack).
+``Model.scale_params``: breathing (amplitude, period, phase).
 """
 
 from __future__ import annotations
@@ -20,10 +23,11 @@ import math
 
 import numpy as np
 
+from . import path
 from .compiler import jit
 from .vec3 import mat_mul, transpose, vee
 
-LINE, CIRCLE, LOOP = 0, 1, 2
+LINE, CIRCLE, LOOP, PATH = 0, 1, 2, 3
 ORDER = 4  # derivatives of rho_f and R_f the references need (snap)
 
 
@@ -37,6 +41,9 @@ def harmonic(theta, rate, k):
 @jit
 def frame_jet(motion: int, params, t: float, position, rotation) -> None:
     """rho_f^(k) into position (5, 3) and R_f^(k) into rotation (5, 3, 3), k = 0..4."""
+    if motion == PATH:  # a route through waypoints (path.py)
+        path.frame_jet(params, t, position, rotation)
+        return
     position[:] = 0.0
     rotation[:] = 0.0
     if motion == LINE:  # rho_f = origin + velocity t, R_f = I

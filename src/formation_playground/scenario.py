@@ -8,6 +8,7 @@ The field names are a public contract (issue 2): ``name``, ``description``, ``gr
 
 from __future__ import annotations
 
+import itertools
 import json
 from pathlib import Path
 from typing import Annotated, Literal
@@ -17,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from . import closed_loop
 from . import formation as fm
+from . import path as fpath
 from .graph import Graph
 from .model import AXIS_X, AXIS_Y, PIN, TILT, Model, Sigma
 from .saturation import coefficient
@@ -219,8 +221,76 @@ class LoopFormation(_Periodic):
     phase: float = Field(0.0, description="rad; 0 starts at the bottom")
 
 
+#: Slowest horizontal speed a route may have anywhere (m/s): R_f yaws with the horizontal
+#: velocity, so the heading is undefined where it vanishes (path.py).
+PATH_MIN_SPEED = 0.05
+
+
+class PathFormation(_Formation):
+    """A route through waypoints: rho_f a C^6 spline, R_f yawing with the velocity (path.py)."""
+
+    kind: Literal["path"] = "path"
+    waypoints: list[Vec3] = Field(
+        ..., min_length=2, max_length=1000, description="m, NED; the frame centre passes each"
+    )
+    times: list[float] | None = Field(
+        None,
+        description="s, increasing from 0: one per waypoint (closed: one more, back at the "
+        "first); or give speed",
+    )
+    speed: float | None = Field(
+        None, gt=0, description="cruise speed, m/s: the times then follow the chord lengths"
+    )
+    closed: bool = Field(
+        False, description="true: the route returns to its first waypoint, and repeats"
+    )
+
+    @model_validator(mode="after")
+    def _check_route(self) -> PathFormation:
+        if (self.times is None) == (self.speed is None):
+            raise ValueError("give either times (one per waypoint) or a cruise speed")
+        points = np.asarray(self.waypoints, dtype=float)
+        if self.closed:
+            if len(points) < 3:
+                raise ValueError("a closed route needs at least 3 waypoints")
+            points = np.vstack([points, points[:1]])
+        for k, chord in enumerate(np.linalg.norm(np.diff(points, axis=0), axis=1)):
+            if chord < 1e-6:
+                j = (k + 1) % len(self.waypoints)
+                raise ValueError(f"waypoints[{k}] and waypoints[{j}] coincide")
+        if self.times is not None:
+            if len(self.times) != len(points):
+                extra = " (closed: one more, back at the first)" if self.closed else ""
+                raise ValueError(f"times: {len(self.times)} given, {len(points)} needed{extra}")
+            if self.times[0] != 0.0:
+                raise ValueError("times: the route starts at t = 0")
+            for k in range(1, len(self.times)):
+                if not self.times[k] > self.times[k - 1]:
+                    raise ValueError(f"times[{k}] = {self.times[k]} s is not after times[{k - 1}]")
+        return self
+
+    def knots(self) -> np.ndarray:
+        """The time at each waypoint (closed: and back at the first), s."""
+        points = np.asarray(self.waypoints, dtype=float)
+        return fpath.knot_times(points, self.times, self.speed, self.closed)
+
+    def motion(self) -> tuple[int, np.ndarray]:
+        """formation.PATH and the packed spline (path.py)."""
+        return fm.PATH, fpath.fit(
+            np.asarray(self.waypoints, dtype=float), self.knots(), self.closed
+        )
+
+    def segment_at(self, t: float) -> str:
+        """Which stretch of the route t falls in, for messages: 'waypoints[2] to waypoints[3]'."""
+        knots = self.knots()
+        if self.closed:
+            t = t % (knots[-1] - knots[0])
+        k = int(np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2))
+        return f"waypoints[{k}] and waypoints[{(k + 1) % len(self.waypoints)}]"
+
+
 FormationSpec = Annotated[
-    LineFormation | CircleFormation | LoopFormation, Field(discriminator="kind")
+    LineFormation | CircleFormation | LoopFormation | PathFormation, Field(discriminator="kind")
 ]
 
 
@@ -300,6 +370,8 @@ class Scenario(_Model):
                     raise ValueError(f"{field}[{idx}] = [{i}, {j}]: self-loop (i == j)")
         if self.output_dt > self.duration:
             raise ValueError(f"output_dt = {self.output_dt} s is longer than duration")
+        if isinstance(self.formation, PathFormation):
+            _check_route(self)
         _check_reference(self)
         return self
 
@@ -406,9 +478,34 @@ def reference_sample_times(scenario: Scenario) -> np.ndarray:
     f = scenario.formation
     if isinstance(f, CircleFormation | LoopFormation):
         times.append(np.linspace(0.0, 2 * np.pi / abs(f.angular_velocity), 241))
+    if isinstance(f, PathFormation):  # 40 samples on every stretch the run flies
+        knots = f.knots()
+        times += [np.linspace(a, b, 41) for a, b in itertools.pairwise(knots)]
     if f.breathing.amplitude > 0:
         times.append(np.linspace(0.0, f.breathing.period, 241))
     return np.unique(np.concatenate(times))
+
+
+def _check_route(s: Scenario) -> None:
+    """An open route must last the run; the heading along any route needs horizontal speed."""
+    f = s.formation
+    assert isinstance(f, PathFormation)
+    end = float(f.knots()[-1])
+    if not f.closed and s.duration > end + 1e-9:
+        raise ValueError(
+            f"formation: the route ends at t = {end:.4g} s, before duration = {s.duration:g} s: "
+            "shorten the run, add waypoints, or close the route (closed: true)"
+        )
+    times = reference_sample_times(s)
+    speed = fpath.horizontal_speed(s.formation.motion()[1], times)
+    slowest = int(np.argmin(speed))
+    if speed[slowest] < PATH_MIN_SPEED:
+        raise ValueError(
+            f"formation: between {f.segment_at(float(times[slowest]))} the route's horizontal "
+            f"speed falls to {speed[slowest]:.3g} m/s (t = {times[slowest]:.3g} s); the "
+            "formation yaws with it, so it must stay above "
+            f"{PATH_MIN_SPEED} m/s: move the waypoints apart horizontally or slow the climb"
+        )
 
 
 def reference_thrust_per_mass(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -424,10 +521,13 @@ def _check_reference(s: Scenario) -> None:
     if len(bad):
         i = int(bad[0])
         thrust = per_mass[i] * s.uavs[i].mass
+        where = ""
+        if isinstance(s.formation, PathFormation):
+            where = f" (between {s.formation.segment_at(float(when[i]))})"
         raise ValueError(
             f"formation: the reference thrust of UAV {i} drops to {thrust:.3g}"
-            f" N at t = {when[i]:.3g} s; Proposition 15 needs f_r,i bounded away from zero "
-            f"(at least {REFERENCE_THRUST_FLOOR:.0%} of m g here)"
+            f" N at t = {when[i]:.3g} s{where}; Proposition 15 needs f_r,i bounded away from "
+            f"zero (at least {REFERENCE_THRUST_FLOOR:.0%} of m g here)"
         )
     bad = np.flatnonzero(clearance < 0.02)
     if len(bad):
