@@ -154,8 +154,11 @@ class Playground:
             session, client.gui, client.scene, cameras=lambda: [client.camera],
             atomic=client.atomic, message_buffer=_buffer(client), tradeoff=self.tradeoff,
         )  # fmt: skip
-        note.remove()
-        label.remove()
+        # Hidden, not removed: viser's client applies a removal before the other updates of the
+        # same batch, so removing the note just after creating it can leave its content update
+        # pointing at a component that no longer exists (a console error).
+        note.visible = False
+        label.visible = False
         view.place_camera(client.camera)
         if view.compare:
             view.watch_first_camera(client)
