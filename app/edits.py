@@ -199,3 +199,33 @@ def resize(draft: Draft, n: int) -> Draft:
             new_edges += [(i - 1, i) for i in range(old, n)]
         out[key] = [list(e) for e in _normalise(new_edges)]
     return out
+
+
+#: The GUI edits up to this many waypoints of a route (formation kind "path").
+MAX_WAYPOINTS = 16
+
+
+def _route(draft: Draft) -> dict[str, Any]:
+    formation = draft.get("formation") or {}
+    if formation.get("kind") != "path":
+        raise ValueError("the formation is not a route (formation kind 'path')")
+    return formation
+
+
+def set_waypoint(draft: Draft, k: int, position: tuple[float, float, float]) -> Draft:
+    """Move waypoint k of the route to ``position`` (m, NED)."""
+    waypoints = _route(draft)["waypoints"]
+    if not 0 <= k < len(waypoints):
+        raise ValueError(f"the route has no waypoint {k} (it has {len(waypoints)})")
+    out = _copy(draft)
+    out["formation"]["waypoints"][k] = [_finite(x, f"waypoints[{k}]") for x in position]
+    return out
+
+
+def set_route_speed(draft: Draft, speed: float) -> Draft:
+    """Fly the route at a cruise ``speed`` (m/s): its times then follow the chord lengths."""
+    _route(draft)
+    out = _copy(draft)
+    out["formation"]["speed"] = _finite(speed, "speed")
+    out["formation"]["times"] = None
+    return out

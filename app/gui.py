@@ -42,6 +42,9 @@ K_RANGE = (0.05, 5.0, 0.05)
 K_OMEGA_RANGE = (0.05, 10.0, 0.05)
 SIGMA_RANGE = (0.05, 10.0, 0.05)
 BODY_SIZE_RANGE = (0.1, 1.5, 0.05)
+#: Waypoint coordinates (m) and cruise speeds (m/s, step) the Route controls offer.
+ROUTE_LIMIT = 1000.0
+ROUTE_SPEED_RANGE = (0.5, 20.0, 0.5)
 KICK_LIMIT = 20.0
 #: Compare mode draws small bodies: a body much wider than the departures it should show
 #: hides them (the paper's social UAV 1 leaves its reference by 0.16 m).
@@ -81,6 +84,7 @@ class ControlPanel:
             self.guarantee_md = gui.add_markdown(self._guarantee_text())
         self._build_graphs()
         self._build_disturb()
+        self._build_route()
         self._build_view()
         self._build_export()
         self.sync_from_draft(session.draft(), structure=True)
@@ -222,6 +226,56 @@ class ControlPanel:
         )
         self.drag.on_update(self._guarded(lambda e: self.on_drag_toggle(e.target.value)))
 
+    def _build_route(self) -> None:
+        """A route's waypoints and cruise speed (formation kind 'path'; hidden otherwise): a
+        fixed pool of controls, shown or hidden, never removed (see _build_edge_pool)."""
+        gui = self.gui
+        self.route_folder = gui.add_folder("Route (waypoints)", expand_by_default=False)
+        with self.route_folder:
+            gui.add_markdown(
+                "The formation frame flies a smooth curve through these points (m, NED: z is "
+                "down). A point that makes the route unflyable is refused with the reason."
+            )
+            self.route_speed = gui.add_slider("Cruise speed (m/s)", *ROUTE_SPEED_RANGE, 4.0)
+            self.waypoints = [
+                gui.add_vector3(
+                    f"Waypoint {k + 1}",
+                    (0.0, 0.0, 0.0),
+                    min=(-ROUTE_LIMIT,) * 3,
+                    max=(ROUTE_LIMIT,) * 3,
+                    step=0.5,
+                    visible=False,
+                )
+                for k in range(edits.MAX_WAYPOINTS)
+            ]
+        self.route_folder.visible = False
+        self.route_speed.on_update(
+            self._guarded(lambda e: self._edit(lambda d: edits.set_route_speed(d, e.target.value)))
+        )
+        for k, box in enumerate(self.waypoints):
+            box.on_update(
+                self._guarded(
+                    lambda e, k=k: self._edit(
+                        lambda d: edits.set_waypoint(d, k, tuple(e.target.value))
+                    )
+                )
+            )
+
+    def _sync_route(self, draft: Draft) -> None:
+        formation = draft.get("formation") or {}
+        route = formation.get("kind") == "path"
+        self._set(self.route_folder, route, "visible")
+        if not route:
+            return
+        points = formation["waypoints"]
+        for k, box in enumerate(self.waypoints):
+            shown = k < len(points)
+            self._set(box, shown, "visible")
+            if shown:
+                self._set(box, tuple(_clip(x, (-ROUTE_LIMIT, ROUTE_LIMIT, 0)) for x in points[k]))
+        if formation.get("speed") is not None:
+            self._set(self.route_speed, _clip(formation["speed"], ROUTE_SPEED_RANGE))
+
     def _build_view(self) -> None:
         gui = self.gui
         compare = self.session.compare
@@ -253,9 +307,12 @@ class ControlPanel:
         gui = self.gui
         with gui.add_folder("Export", expand_by_default=False):
             gui.add_markdown(
-                "The JSON runs headless: `formation-playground run FILE.json`. The npz holds "
-                "the samples since the last change or reset."
+                "The JSON runs headless: `formation-playground run FILE.json`. With measured "
+                "values it also carries an `expect` section (what a headless run of it gives, "
+                "with a margin): `formation-playground check FILE.json` then guards the setting. "
+                "The npz holds the samples since the last change or reset."
             )
+            self.export_expect = gui.add_checkbox("…with measured values as 'expect'", False)
             self.download_json = gui.add_button("Download scenario (JSON)")
             self.download_npz = gui.add_button("Download recent run (npz)")
         self.download_json.on_click(self._guarded(self._send_json))
@@ -349,7 +406,7 @@ class ControlPanel:
             self.session.load(load_preset(name))
 
     def _send_json(self, event: Any) -> None:
-        text = self.session.export_json(self.fleet)
+        text = self.session.export_json(self.fleet, with_expect=self.export_expect.value)
         name = f"{self.session.fleet_scenario(self.fleet).name}.json"
         self._download(event, name, text.encode())
 
@@ -442,6 +499,7 @@ class ControlPanel:
             self.sigma_kinf.disabled = sigma["kind"] == "linear"
             self._sync_selected(draft)
             self._sync_edges(draft)
+            self._sync_route(draft)
         finally:
             self._local.syncing = False
 

@@ -21,7 +21,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from formation_playground import Certificate, DivergenceError, Scenario, Simulation
+from formation_playground import Certificate, DivergenceError, Scenario, Simulation, simulate
+from formation_playground.expect import Expectations, from_metrics
 
 from . import snapshot as snapshots
 from .edits import Draft
@@ -312,8 +313,13 @@ class Session:
         """Run ``function(sim)`` on the sim thread (tests, exports that need the live state)."""
         self._commands.put(("call", function, fleet))
 
-    def export_json(self, fleet: int = 0) -> str:
-        return self.fleet_scenario(fleet).to_json()
+    def export_json(self, fleet: int = 0, with_expect: bool = False) -> str:
+        """The fleet's scenario as JSON; ``with_expect``: with a starting ``expect`` section
+        measured on a headless run of it, so that a setting found live becomes a check."""
+        scenario = self.fleet_scenario(fleet)
+        if with_expect:
+            scenario = with_measured_expect(scenario)
+        return scenario.to_json()
 
     def export_npz(self, fleet: int = 0) -> bytes:
         done: queue.Queue = queue.Queue()
@@ -586,6 +592,16 @@ class Session:
             hook(*args)
         except Exception as exc:  # rendering problems must not stop the simulation
             self._error = f"display: {type(exc).__name__}: {exc}"
+
+
+def with_measured_expect(scenario: Scenario) -> Scenario:
+    """``scenario`` with the expectations its own headless run meets (expect.from_metrics), or
+    ``diverges: true`` when that run diverges."""
+    try:
+        expect = from_metrics(simulate(scenario).metrics)
+    except DivergenceError:
+        expect = Expectations(diverges=True)
+    return scenario.model_copy(update={"expect": expect})
 
 
 def _who(uav: int) -> str:

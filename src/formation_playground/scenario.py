@@ -681,6 +681,11 @@ def _check_reference(s: Scenario) -> None:
             if h.kind == "tilt"
             else "the pinned direction becomes parallel to the thrust"
         )
+        if isinstance(s.formation, PathFormation):
+            hint += (
+                "; on a route this means the reference turns upside down somewhere: a dive or "
+                "a turn that needs more than gravity (slow the route down)"
+            )
         raise ValueError(
             f"formation.heading: the reference attitude of UAV {i + 1} is singular: {hint}"
         )
