@@ -25,7 +25,8 @@ def wait_until(condition: Callable[[], object], what: str, timeout: float = TIME
 
 @pytest.fixture
 def route_playground() -> Iterator[Playground]:
-    pg = Playground(load_preset("figure-eight"), port=0)
+    # 10 s of the route: the playground's background trade-off curve (30 runs) stays cheap
+    pg = Playground(load_preset("figure-eight").model_copy(update={"duration": 10.0}), port=0)
     yield pg
     pg.close()
 
