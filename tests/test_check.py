@@ -224,6 +224,22 @@ def test_check_in_local_processes_gives_the_same_reports(tmp_path, capsys):
     assert reports[0] == reports[1]
 
 
+def test_check_on_a_dask_cluster_gives_the_same_reports(capsys):
+    import distributed
+
+    files = [str(EXAMPLES / "paper-nonsocial.json"), str(EXAMPLES / "far-start-linear.json")]
+    assert main(["check", *files, "--workers", "1", "--json", "-", "--quiet"]) == 0
+    local = json.loads(capsys.readouterr().out)["files"]
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        code = main(["check", *files, "--scheduler", cluster.scheduler_address, "--json", "-"])
+    assert code == 0
+    on_dask = json.loads(capsys.readouterr().out)["files"]
+    strip = [(f["file"], f["outcome"], f["checks"], f["metrics"]) for f in local]
+    assert strip == [(f["file"], f["outcome"], f["checks"], f["metrics"]) for f in on_dask]
+
+
 def test_check_refuses_a_bad_report_target_before_running(tmp_path, capsys):
     code = main(["check", str(EXAMPLES / "paper-social.json"), "--json", str(tmp_path)])
     assert code == 2
