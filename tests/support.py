@@ -94,3 +94,25 @@ def wait_until(
             return value
         time.sleep(poll)
     raise AssertionError(f"timed out waiting for: {what}")
+
+
+# ---- the playground in tests -------------------------------------------------------------------
+#: Debian's chromium and the flags that work on these machines (never a downloaded browser).
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
+
+
+def open_tab(pg: object, timeout: float = 150.0) -> tuple[object, object]:
+    """A protocol tab on Playground ``pg`` and its SessionView, once its simulation runs (the
+    first step may compile the core: the deadline is generous)."""
+    from formation_playground.app.protocol_client import ProtocolClient
+
+    before = set(pg.views)  # type: ignore[attr-defined]
+    client = ProtocolClient(pg.url)  # type: ignore[attr-defined]
+    ids = wait_until(lambda: set(pg.views) - before, "a session for the new tab", timeout)  # type: ignore[attr-defined]
+    view = pg.views[next(iter(ids))]  # type: ignore[attr-defined, arg-type]
+    wait_until(lambda: view.session.status.t > 0.1, "the simulation to run", timeout)
+    return client, view

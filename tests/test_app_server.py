@@ -32,12 +32,7 @@ def playground() -> Iterator[Playground]:
 
 
 def open_tab(pg: Playground) -> tuple[ProtocolClient, SessionView]:
-    before = set(pg.views)
-    client = ProtocolClient(pg.url)
-    ids = wait_until(lambda: set(pg.views) - before, "a session for the new tab")
-    view = pg.views[next(iter(ids))]  # type: ignore[arg-type]
-    wait_until(lambda: view.session.status.t > 0.1, "the simulation to run")
-    return client, view
+    return support.open_tab(pg, TIMEOUT)  # type: ignore[return-value]
 
 
 def settled(view: SessionView) -> None:

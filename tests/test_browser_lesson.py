@@ -28,11 +28,7 @@ from formation_playground.app.session_view import SessionView
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]  # fmt: skip
+CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
 SHOTS = Path(__file__).resolve().parents[1] / "artifacts" / "browser-lesson"
 TIMEOUT = 120.0
 

@@ -8,13 +8,10 @@ from pathlib import Path
 
 import pytest
 
+import support
 from formation_playground import load_preset, simulate
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]  # fmt: skip
+CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
 
 
 def test_the_inline_replay_draws_the_scene_and_its_time_slider(tmp_path: Path) -> None:

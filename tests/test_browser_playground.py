@@ -21,11 +21,7 @@ from formation_playground.app.server import Playground
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]  # fmt: skip
+CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
 TIMEOUT = 90.0
 
 

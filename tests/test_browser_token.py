@@ -14,11 +14,7 @@ import support
 from formation_playground import load_preset
 from formation_playground.app.server import Playground
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]  # fmt: skip
+CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
 TIMEOUT = 90.0
 
 
