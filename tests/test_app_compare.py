@@ -193,6 +193,15 @@ def test_serve_compare_says_it_runs_the_two_fleets() -> None:
     assert "compare mode: non-social: α = β = 3 vs social: α = β = 1/3" in out
 
 
+def test_plain_serve_opens_the_lesson_and_single_or_a_preset_does_not() -> None:
+    from test_app_cli import serve
+
+    assert "compare mode: non-social" in serve("--port", "0", until=("compare mode",))
+    for args in (("--single",), ("--preset", "paper-social")):
+        out = serve(*args, "--port", "0", until=("sessions:",))
+        assert "sessions: one simulation per tab" in out and "compare mode" not in out
+
+
 def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:
     from formation_playground.app.camera import PRESETS
 

@@ -37,7 +37,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--compare",
         action="store_true",
         help="the lesson: non-social (α = β = 3) and social (α = β = 1/3) fleets side by side "
-        "on one clock, with the in-page lesson and the live trade-off curve",
+        "on one clock, with the in-page lesson and the live trade-off curve (the default when "
+        "no scenario is given)",
+    )
+    p.add_argument(
+        "--single",
+        action="store_true",
+        help="without a scenario: one fleet of paper-social instead of the lesson",
     )
     p.add_argument(
         "--dt",
@@ -85,11 +91,13 @@ def run(args: argparse.Namespace) -> int:
 
     from ..app.server import Playground
 
+    # The front door is the lesson: with no scenario given, both paper fleets side by side.
+    compare = args.compare or not (args.file or args.preset or args.single)
     _plain_python_until_compiled()
     try:
         playground = Playground(
             scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt,
-            require_token=False if args.no_token else None, compare=args.compare,
+            require_token=False if args.no_token else None, compare=compare,
         )  # fmt: skip
     except OSError as exc:
         print(f"error: {exc}", file=sys.stderr)
