@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from formation_playground import Scenario
+from formation_playground import Scenario, closed_loop
 from formation_playground.study.grid import Grid, point_scenario
 from formation_playground.study.outcome import simulate_row
 
@@ -218,6 +218,12 @@ class TradeoffService:
                 (self._point_jobs if kind == "point" else self._curve_jobs).pop(key, None)
 
     def _curve(self, key: str, base: Scenario) -> Curve | None:
+        # As plain Python (a first start, while numba compiles) the 30 runs would take minutes
+        # and starve the live simulations: wait for the compiled maths (about a minute, once).
+        while not closed_loop.wait_until_compiled(timeout=0.5):
+            with self._cond:
+                if self._stop or key not in self._curve_jobs:
+                    return None
         start = time.perf_counter()
         grid = Grid(alpha_beta=list(self.gains))
         scenarios = [point_scenario(base, grid, point) for point in grid.points()]

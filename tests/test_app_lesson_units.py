@@ -3,9 +3,12 @@ maths, fleets' gains, edited names and the lesson's scenarios."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
+import support
 from formation_playground import Scenario, certify, load_preset
 from formation_playground.app import camera, edits, lesson, plots, provenance, scene
 from formation_playground.app.fleet import COMPARE_FLEETS, uniform_gain, with_gains
@@ -240,3 +243,32 @@ def test_lesson_steps_change_what_they_say() -> None:
     assert linear.controller.sigma.kind == "linear"
     spread = by_title["News travels along the graph"][1]
     assert spread.uavs[4].initial is None and spread.uavs[0].initial is not None
+
+
+def test_the_tradeoff_curve_waits_for_the_compiled_maths_on_a_first_start(monkeypatch):
+    import threading
+
+    from formation_playground import closed_loop
+    from formation_playground.app import tradeoff
+
+    runs_on: list[bool] = []  # for each curve run: was the compiled maths in use?
+
+    def run_point(scenario: Scenario) -> tradeoff.Point:
+        runs_on.append(closed_loop.kernels() is closed_loop.COMPILED)
+        return tradeoff.Point(1.0, 1.0, "ok", 0.1, 1.0, 2.0)
+
+    monkeypatch.setattr(tradeoff, "run_point", run_point)
+    compiled = threading.Event()
+    closed_loop.plain_until(compiled)  # as serve does while numba compiles in a child process
+    service = tradeoff.TradeoffService(gains=(0.5, 2.0), name="test-tradeoff")
+    curves: list[tradeoff.Curve] = []
+    try:
+        service.request_curve(load_preset("paper-social"), object(), curves.append)
+        time.sleep(1.0)
+        assert runs_on == [] and curves == []  # nothing run as plain Python meanwhile
+        compiled.set()
+        support.wait_until(lambda: curves, "the curve once the compiled maths is in use", 60)
+        assert runs_on == [True, True] and len(curves[0].points) == 2
+    finally:
+        closed_loop.plain_until(None)
+        service.close()

@@ -112,6 +112,16 @@ def plain_until(done: threading.Event | None) -> None:
     _compiling = done
 
 
+def wait_until_compiled(timeout: float | None = None) -> bool:
+    """Wait (at most ``timeout`` s) until the compiled maths is in use; True once it is.
+
+    For background work that would be a hundred times slower as plain Python and would only
+    take the CPU from the live simulation during a first start (the playground's trade-off
+    curve)."""
+    waiting = _compiling
+    return True if waiting is None else waiting.wait(timeout)
+
+
 # ---- calls --------------------------------------------------------------------------------------
 def _arrays(s: State) -> tuple[Array, Array, Array, Array]:
     """Fresh contiguous copies of the state arrays (the compiled code works in place)."""
