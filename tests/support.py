@@ -116,3 +116,26 @@ def open_tab(pg: object, timeout: float = 150.0) -> tuple[object, object]:
     view = pg.views[next(iter(ids))]  # type: ignore[attr-defined, arg-type]
     wait_until(lambda: view.session.status.t > 0.1, "the simulation to run", timeout)
     return client, view
+
+
+def require_chromium() -> None:
+    """Skip a browser test where Debian's chromium is missing, with the reason; under CI
+    (``CI`` set, as ``.ci/run`` runs) fail instead: there a missing browser is a broken set-up,
+    and a skipped browser test would pass a playground nobody drove."""
+    import os
+    from pathlib import Path
+
+    import pytest
+
+    if Path(CHROMIUM).exists():
+        return
+    reason = f"{CHROMIUM} not found; install Debian's chromium (apt-get install chromium)"
+    if os.environ.get("CI"):
+        pytest.fail(f"{reason}: .ci/run installs it, so this CI set-up is broken")
+    pytest.skip(reason)
+
+
+def slider(page: object, label: str) -> object:
+    """Viser sliders have no accessible name: label -> its `for` container -> role=slider."""
+    container = page.locator("label", has_text=label).first.get_attribute("for")  # type: ignore[attr-defined]
+    return page.locator(f'[id="{container}"] [role="slider"]').first  # type: ignore[attr-defined]

@@ -37,12 +37,6 @@ def wait_until(condition: Callable[[], object], what: str, timeout: float = TIME
     return support.wait_until(condition, what, timeout)
 
 
-def slider(page, label: str):
-    """Viser sliders have no accessible name: label -> its `for` container -> role=slider."""
-    container = page.locator("label", has_text=label).first.get_attribute("for")
-    return page.locator(f'[id="{container}"] [role="slider"]').first
-
-
 def on_screen(view: SessionView, cam) -> list[dict[str, float]]:
     """Per fleet: UAV 1's distance to its ghost (px) and the smallest gap between two UAV
     bodies of the fleet (px, centre distance minus the drawn body width), projected with the
@@ -102,8 +96,7 @@ def sample(pg: Playground, opened: float, out: list, ready: dict) -> None:
 
 
 def test_the_lesson_in_a_real_browser() -> None:
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"{CHROMIUM} not found; install Debian's chromium to run this test")
+    support.require_chromium()
     from playwright.sync_api import sync_playwright
 
     SHOTS.mkdir(parents=True, exist_ok=True)
@@ -179,7 +172,7 @@ def test_the_lesson_in_a_real_browser() -> None:
             page.get_by_role("combobox", name="Fleet").click()
             page.get_by_role("option", name=view.session.specs[1].title).click()
             wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen in Gains")
-            handle = slider(page, "α (all UAVs)")
+            handle = support.slider(page, "α (all UAVs)")
             handle.focus()
             wxyz = np.array(cam._state.wxyz)
             for _ in range(30):
@@ -195,7 +188,7 @@ def test_the_lesson_in_a_real_browser() -> None:
             page.screenshot(path=str(SHOTS / "2-tradeoff-dot-moved.png"))
 
             # ---- a UAV-count change rebuilds the edge checkboxes and charts (no errors) -----
-            count = slider(page, "UAV count")
+            count = support.slider(page, "UAV count")
             count.focus()
             count.press("ArrowLeft")
             count.press("ArrowLeft")

@@ -6,8 +6,6 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-import pytest
-
 import support
 from formation_playground import load_preset, simulate
 
@@ -15,8 +13,7 @@ CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
 
 
 def test_the_inline_replay_draws_the_scene_and_its_time_slider(tmp_path: Path) -> None:
-    if not Path(CHROMIUM).exists():
-        pytest.skip(f"{CHROMIUM} not found; install Debian's chromium to run this test")
+    support.require_chromium()
     from playwright.sync_api import sync_playwright
 
     result = simulate(load_preset("paper-social").model_copy(update={"duration": 3.0}))

@@ -29,12 +29,6 @@ def wait_until(condition: Callable[[], object], what: str, timeout: float = TIME
     return support.wait_until(condition, what, timeout)
 
 
-def slider(page, label: str):
-    """Viser sliders have no accessible name: label -> its `for` container -> role=slider."""
-    container = page.locator("label", has_text=label).first.get_attribute("for")
-    return page.locator(f'[id="{container}"] [role="slider"]').first
-
-
 def new_view(pg: Playground, before: set[int]):
     ids = wait_until(lambda: set(pg.views) - before, "a session for the new tab")
     return pg.views[next(iter(ids))]  # type: ignore[arg-type]
@@ -61,9 +55,7 @@ def artifact_dir(tmp_path: Path) -> Path:
 
 
 def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> None:
-    if not Path(CHROMIUM).exists():
-        print(f"SKIP REASON: {CHROMIUM} not found (CI installs it with apt in .ci/run)")
-        pytest.skip(f"{CHROMIUM} not found; install Debian's chromium to run this test")
+    support.require_chromium()
     from playwright.sync_api import sync_playwright
 
     pg = Playground(load_preset("paper-social"), port=0)
@@ -83,7 +75,7 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
             wait_until(lambda: session.status.t > 0.2, "the simulation to run")
 
             # alpha slider: arrow keys move it one step (0.01) from 1/3.
-            handle = slider(page, "α (all UAVs)")
+            handle = support.slider(page, "α (all UAVs)")
             handle.focus()
             for _ in range(20):
                 handle.press("ArrowRight")
@@ -135,9 +127,7 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
 
 
 def test_replay_html_opens_from_file(tmp_path: Path, artifact_dir: Path) -> None:
-    if not Path(CHROMIUM).exists():
-        print(f"SKIP REASON: {CHROMIUM} not found (CI installs it with apt in .ci/run)")
-        pytest.skip(f"{CHROMIUM} not found; install Debian's chromium to run this test")
+    support.require_chromium()
     from playwright.sync_api import sync_playwright
 
     from formation_playground import simulate

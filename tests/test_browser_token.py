@@ -20,9 +20,7 @@ TIMEOUT = 90.0
 
 @pytest.mark.browser
 def test_the_token_url_works_in_a_real_browser_and_the_bare_url_does_not(tmp_path: Path) -> None:
-    if not Path(CHROMIUM).exists():
-        print(f"SKIP REASON: {CHROMIUM} not found (CI installs it with apt in .ci/run)")
-        pytest.skip(f"{CHROMIUM} not found; install Debian's chromium to run this test")
+    support.require_chromium()
     from playwright.sync_api import sync_playwright
 
     pg = Playground(load_preset("paper-social"), host="0.0.0.0", port=0)
