@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from . import dop853, dop853_tableau, loop, reference, rkmk4
+from . import dop853, dop853_tableau, hybrid, links, loop, reference, rkmk4
 from .compiler import MODULES, plain_python
 from .errors import StepLimitError
 from .jets import Array
@@ -54,6 +54,9 @@ class Kernels(NamedTuple):
     rkmk4_advance: Callable[..., Any]
     rkmk4_run: Callable[..., Any]
     dop853_run: Callable[..., Any]
+    hybrid_run: Callable[..., Any]
+    hybrid_start_observer: Callable[..., Any]
+    hybrid_evaluate: Callable[..., Any]
 
 
 COMPILED = Kernels(
@@ -64,6 +67,9 @@ COMPILED = Kernels(
     rkmk4.advance,
     rkmk4.run,
     dop853.run,
+    hybrid.run,
+    hybrid.start_observer,
+    hybrid.evaluate_now,
 )
 
 
@@ -80,6 +86,9 @@ def plain() -> Kernels:
         f["rkmk4.advance"],
         f["rkmk4.run"],
         f["dop853.run"],
+        f["hybrid.run"],
+        f["hybrid.start_observer"],
+        f["hybrid.evaluate_now"],
     )
 
 
@@ -291,3 +300,97 @@ def run_fixed(
         if progress is not None:
             progress(t)
     return rec
+
+
+# ---- messages over links (links.py, hybrid.py) -----------------------------------------------
+class Breakpoints(NamedTuple):
+    """The times where the hybrid run stops: events and output samples, merged."""
+
+    times: Array  # (B,) s, increasing
+    kinds: Array  # (B,) bits hybrid.BROADCAST | ARRIVAL | OUTPUT
+    index: Array  # (B, 3): broadcast k, arrival k, output sample (-1 where not that kind)
+
+
+def breakpoints(net: links.Network, sample_times: Array) -> Breakpoints:
+    """Broadcasts k / rate, arrivals k / rate + delay and the sample times up to the last sample,
+    merged where they coincide (to 1e-9 s relative)."""
+    end = float(sample_times[-1])
+    parts = [(np.asarray(sample_times, dtype=float), hybrid.OUTPUT)]
+    if not net.continuous:
+        k = np.arange(int(np.floor(end / net.period + 1e-9)) + 1)
+        parts.append((k * net.period, hybrid.BROADCAST))
+        arrivals = k * net.period + net.delay
+        parts.append((arrivals[arrivals <= end * (1 + 1e-12) + 1e-12], hybrid.ARRIVAL))
+    times = np.concatenate([t for t, _ in parts])
+    kinds = np.concatenate([np.full(len(t), kind) for t, kind in parts])
+    numbers = np.concatenate([np.arange(len(t)) for t, _ in parts])
+    order = np.lexsort((kinds, times))
+    times, kinds, numbers = times[order], kinds[order], numbers[order]
+    new = np.ones(len(times), dtype=bool)
+    new[1:] = np.diff(times) > 1e-9 * np.maximum(1.0, np.abs(times[1:]))
+    group = np.cumsum(new) - 1
+    out_t = times[new].copy()
+    out_kind = np.zeros(len(out_t), dtype=np.int64)
+    index = np.full((len(out_t), 3), -1, dtype=np.int64)
+    column = {hybrid.BROADCAST: 0, hybrid.ARRIVAL: 1, hybrid.OUTPUT: 2}
+    for kind, col in column.items():
+        mask = kinds == kind
+        out_kind[group[mask]] |= kind
+        index[group[mask], col] = numbers[mask]
+    # a sample time is kept exactly (the recording's t), an event merged into it moves onto it
+    sample = index[:, 2] >= 0
+    out_t[sample] = np.asarray(sample_times, dtype=float)[index[sample, 2]]
+    return Breakpoints(out_t, out_kind, index)
+
+
+def run_hybrid(
+    model: Model,
+    net: links.Network,
+    state: State,
+    sample_times: Array,
+    dt: float,
+    progress: Callable[[float], None] | None = None,
+) -> tuple[Recording, dict[str, float], links.Inbox]:
+    """The closed loop with messages (hybrid.run) over ``sample_times`` (the first is state.t),
+    RKMK4 steps of at most ``dt`` aligned with every event: the recorded samples, the stats
+    (steps, messages sent / delivered / lost / out of range) and the final inbox (its ``log``
+    holds the range switches). Raises DivergenceError."""
+    pos, vel, att, omg = _arrays(state)
+    times = np.ascontiguousarray(sample_times, dtype=float)
+    bp = breakpoints(net, times)
+    ev, rec = evaluation(model.n), recording(len(times), model.n)
+    box = links.inbox(net, model.n)
+    k = kernels()
+    with np.errstate(all="ignore"):
+        k.hybrid_start_observer(net, box, evaluate(model, state).control.p_e)
+    per_break = max(1.0, float(np.ceil(np.max(np.diff(bp.times), initial=0.0) / dt)))
+    chunk = max(1, int(steps_per_call(model.n, cost=2) / per_break))
+    steps = 0
+    for b0 in range(0, len(bp.times), chunk):
+        b1 = min(b0 + chunk, len(bp.times))
+        with np.errstate(all="ignore"):
+            code, t, uav, value = k.hybrid_run(
+                model, net, box, bp.times, bp.kinds, bp.index, b0, b1, float(dt),
+                pos, vel, att, omg, ev, rec,
+            )  # fmt: skip
+        if code:
+            raise_divergence(code, t, uav, value)
+        if progress is not None:
+            progress(t)
+    spans = np.diff(bp.times)
+    steps = int(np.maximum(1, np.ceil(spans / dt - 1e-9)).sum())
+    c = box.counters
+    stats = {
+        "steps": steps,
+        # per step 3 stages and its start (at a breakpoint: the one after its events), plus one
+        # per broadcast (before its arrivals) and the last breakpoint's
+        "evaluations": 4 * steps + int(((bp.kinds & hybrid.BROADCAST) > 0).sum()) + 1,
+        "dt": float(dt),
+        "breakpoints": len(bp.times),
+        "messages_sent": int(c[links.SENT]),
+        "messages_delivered": int(c[links.DELIVERED]),
+        "messages_lost": int(c[links.LOST]),
+        "messages_out_of_range": int(c[links.OUT_OF_RANGE]),
+        "range_switches": int(box.log_count[0]),
+    }
+    return rec, stats, box

@@ -33,6 +33,7 @@ MODULES = (
     "model",
     "jets",
     "saturation",
+    "links",
     "tilt",
     "path",
     "formation",
@@ -41,6 +42,7 @@ MODULES = (
     "dynamics",
     "loop",
     "rkmk4",
+    "hybrid",
     "dop853",
 )
 

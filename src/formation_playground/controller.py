@@ -19,6 +19,7 @@ import math
 
 from . import tilt
 from .compiler import inline, jit
+from .links import add_link_sums
 from .model import Control, Model, Reference, Sigma
 from .saturation import sigma, sigma_acceleration, sigma_rate
 from .vec3 import (
@@ -71,6 +72,18 @@ def add_edge_sums(order: int, x0, x1, x2, edges, s: Sigma, out) -> None:
 
 
 @jit
+def own_terms(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
+    """out_i <- -(out_i + alpha_i s_pi(p_e,i) + beta_i s_vi(v_e,i)), derivative ``order``: (14)
+    from its neighbour sums."""
+    sp, sv = model.sigma_p, model.sigma_v
+    for i in range(len(out)):
+        own_p = sigma_jet(order, p0, p1, p2, i, -1, sp.k0[i], sp.c[i])
+        own_v = sigma_jet(order, v0, v1, v2, i, -1, sv.k0[i], sv.c[i])
+        for a in range(3):
+            out[i, a] = -(out[i, a] + model.alpha[i] * own_p[a] + model.beta[i] * own_v[a])
+
+
+@jit
 def virtual_input(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
     """Derivative ``order`` of u_e (14) into out (n, 3), from the jets of p_e and v_e:
     u_e,i = -sum_j [a_ij s_pij(p_e,i - p_e,j) + b_ij s_vij(v_e,i - v_e,j)]
@@ -78,12 +91,19 @@ def virtual_input(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None
     out[:] = 0.0
     add_edge_sums(order, p0, p1, p2, model.position_edges, model.sigma_pe, out)
     add_edge_sums(order, v0, v1, v2, model.velocity_edges, model.sigma_ve, out)
-    sp, sv = model.sigma_p, model.sigma_v
-    for i in range(len(out)):
-        own_p = sigma_jet(order, p0, p1, p2, i, -1, sp.k0[i], sp.c[i])
-        own_v = sigma_jet(order, v0, v1, v2, i, -1, sv.k0[i], sv.c[i])
-        for a in range(3):
-            out[i, a] = -(out[i, a] + model.alpha[i] * own_p[a] + model.beta[i] * own_v[a])
+    own_terms(model, order, p0, p1, p2, v0, v1, v2, out)
+
+
+@inline
+def neighbour_input(model: Model, rx, order: int, w_f, dw_f, p0, p1, p2, v0, v1, v2, out) -> None:
+    """Derivative ``order`` of u_e (14): from the neighbours' exact values (rx None: the exact
+    controller), or from the messages each UAV has received (links.py)."""
+    if rx is None:
+        virtual_input(model, order, p0, p1, p2, v0, v1, v2, out)
+    else:
+        out[:] = 0.0
+        add_link_sums(model, rx, order, w_f, dw_f, p0, p1, p2, v0, v1, v2, out)
+        own_terms(model, order, p0, p1, p2, v0, v1, v2, out)
 
 
 # ---- the per-UAV steps --------------------------------------------------------------------------
@@ -193,8 +213,12 @@ def torque(j, k_omega, k, r, omega, r_r, w_r, dw_r, r_d, omega_d, domega_d):
 
 # ---- the 13 steps for every UAV -----------------------------------------------------------------
 @inline
-def control(model: Model, r_f, w_f, dw_f, ref: Reference, pos, vel, att, omg, c: Control) -> None:
-    """The controller at the state (rho, rho', R, omega) = (pos, vel, att, omg), into c."""
+def control(
+    model: Model, r_f, w_f, dw_f, ref: Reference, pos, vel, att, omg, c: Control, rx=None
+) -> None:
+    """The controller at the state (rho, rho', R, omega) = (pos, vel, att, omg), into c; each
+    UAV reads its neighbours' exact values (rx None) or its received messages (links.Received).
+    """
     n = len(model.mass)
     for i in range(n):  # 1.
         p_e, v_e = tracking_errors(
@@ -202,7 +226,7 @@ def control(model: Model, r_f, w_f, dw_f, ref: Reference, pos, vel, att, omg, c:
         )
         store_vector(c.p_e, i, p_e)
         store_vector(c.v_e, i, v_e)
-    virtual_input(model, 0, c.p_e, c.p_e, c.p_e, c.v_e, c.v_e, c.v_e, c.u_e)  # 2.
+    neighbour_input(model, rx, 0, w_f, dw_f, c.p_e, c.p_e, c.p_e, c.v_e, c.v_e, c.v_e, c.u_e)  # 2.
     for i in range(n):
         m, f_r, r_r = model.mass[i], ref.thrust[i], matrix(ref.attitude, i)
         m_rf = mat_mul(transpose(r_r), r_f)
@@ -216,7 +240,9 @@ def control(model: Model, r_f, w_f, dw_f, ref: Reference, pos, vel, att, omg, c:
         store_vector(c.u_bar, i, u_bar)
         store_vector(c.p_e_rate, i, dp_e)
         store_vector(c.v_e_rate, i, dv_e)
-    virtual_input(model, 1, c.p_e, c.p_e_rate, c.p_e, c.v_e, c.v_e_rate, c.v_e, c.u_e_rate)  # 6.
+    neighbour_input(  # 6.
+        model, rx, 1, w_f, dw_f, c.p_e, c.p_e_rate, c.p_e, c.v_e, c.v_e_rate, c.v_e, c.u_e_rate
+    )
     for i in range(n):
         m, f, f_d = model.mass[i], c.thrust[i], vector(c.thrust_direction, i)
         f_r, df_r = ref.thrust[i], ref.thrust_rate[i]
@@ -240,9 +266,9 @@ def control(model: Model, r_f, w_f, dw_f, ref: Reference, pos, vel, att, omg, c:
         store_vector(c.u_bar_rate, i, du_bar)
         store_vector(c.p_e_acceleration, i, ddp_e)
         store_vector(c.v_e_acceleration, i, ddv_e)
-    virtual_input(  # 10. (information from two hops away)
-        model, 2, c.p_e, c.p_e_rate, c.p_e_acceleration, c.v_e, c.v_e_rate, c.v_e_acceleration,
-        c.u_e_acceleration,
+    neighbour_input(  # 10. (information from two hops away, or relayed in messages)
+        model, rx, 2, w_f, dw_f, c.p_e, c.p_e_rate, c.p_e_acceleration, c.v_e, c.v_e_rate,
+        c.v_e_acceleration, c.u_e_acceleration,
     )  # fmt: skip
     for i in range(n):
         f_d, df_d = vector(c.thrust_direction, i), vector(c.thrust_direction_rate, i)

@@ -12,6 +12,7 @@ from .compiler import inline, jit
 from .controller import control
 from .dynamics import acceleration, angular_acceleration
 from .formation import frame_rates
+from .links import STATE, Received, hold
 from .model import Evaluation, Model
 from .reference import references
 from .vec3 import matrix, store_vector, vector
@@ -23,12 +24,27 @@ BUDGET = 5  # dop853.run took its step budget for this call: call again (not an 
 
 @jit
 def evaluate_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation) -> None:
-    """One closed-loop evaluation at (t, rho, rho', R, omega)."""
+    """One closed-loop evaluation at (t, rho, rho', R, omega), the exact controller."""
+    closed_loop_into(model, t, pos, vel, att, omg, out, None)
+
+
+@jit
+def evaluate_received(model: Model, rx: Received, t: float, pos, vel, att, omg, out) -> None:
+    """One closed-loop evaluation where each UAV computes from its received messages
+    (links.py): the held messages at t first, then the same closed loop."""
+    net = rx.net
+    if net.mode == STATE and net.continuous == 0:
+        hold(net, rx.inbox, t)
+    closed_loop_into(model, t, pos, vel, att, omg, out, rx)
+
+
+@inline
+def closed_loop_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation, rx) -> None:
     frame, ref, c, rate = out.frame, out.reference, out.control, out.rate
     references(model, t, frame, ref)
     r_f = matrix(frame.rotation, 0)
     w_f, dw_f = frame_rates(r_f, matrix(frame.rotation, 1), matrix(frame.rotation, 2))
-    control(model, r_f, w_f, dw_f, ref, pos, vel, att, omg, c)
+    control(model, r_f, w_f, dw_f, ref, pos, vel, att, omg, c, rx)
     rate.velocity[:] = vel
     rate.body_rate[:] = omg
     for i in range(len(model.mass)):

@@ -16,7 +16,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from . import closed_loop, files
+from . import closed_loop, files, links
 from . import formation as fm
 from . import path as fpath
 from .expect import Expectations
@@ -429,6 +429,103 @@ class MetricsSpec(_Model):
     )
 
 
+class BernoulliLoss(_Model):
+    """Each packet on each link is lost independently with probability p."""
+
+    kind: Literal["bernoulli"] = "bernoulli"
+    p: float = Field(..., ge=0, le=1, description="loss probability per packet, in [0, 1]")
+
+
+class GilbertElliottLoss(_Model):
+    """Bursty loss: each link is a two-state Markov channel that moves at every packet
+    (good -> bad with p_good_to_bad, bad -> good with p_bad_to_good) and loses the packet with
+    its state's probability. Mean burst of the bad state: 1 / p_bad_to_good packets."""
+
+    kind: Literal["gilbert_elliott"] = "gilbert_elliott"
+    p_good_to_bad: float = Field(..., ge=0, le=1, description="per packet, in [0, 1]")
+    p_bad_to_good: float = Field(..., gt=0, le=1, description="per packet, in (0, 1]")
+    loss_good: float = Field(0.0, ge=0, le=1, description="loss probability when good")
+    loss_bad: float = Field(1.0, ge=0, le=1, description="loss probability when bad")
+
+    def mean_loss(self) -> float:
+        """The stationary loss probability."""
+        bad = self.p_good_to_bad / (self.p_good_to_bad + self.p_bad_to_good)
+        return (1 - bad) * self.loss_good + bad * self.loss_bad
+
+
+LossSpec = Annotated[BernoulliLoss | GilbertElliottLoss, Field(discriminator="kind")]
+
+
+class RangeSpec(_Model):
+    """A link exists only while |rho_i - rho_j| < radius; once down it comes back when the
+    distance falls below radius - hysteresis (checked at each broadcast)."""
+
+    radius: float = Field(..., gt=0, le=MAX_DISTANCE, description="r, m")
+    hysteresis: float = Field(0.0, ge=0, le=MAX_DISTANCE, description="m, below radius")
+
+    @model_validator(mode="after")
+    def _below(self) -> RangeSpec:
+        if self.hysteresis >= self.radius:
+            raise ValueError(
+                f"hysteresis = {self.hysteresis} m must be below radius = {self.radius} m"
+            )
+        return self
+
+
+class ObserverSpec(_Model):
+    """Remark 16's observer of a neighbour's v_e,j from its positions (links.py): both error
+    poles at -bandwidth (l1 = 2 bandwidth, l2 = bandwidth^2)."""
+
+    bandwidth: float = Field(4.0, gt=0, le=1e3, description="lambda, rad/s, in (0, 1e3]")
+
+
+class CommunicationSpec(_Model):
+    """What each UAV receives from its neighbours (links.py). No section, or the defaults:
+    ideal links, the exact controller."""
+
+    messages: Literal["state", "position"] = Field(
+        "state",
+        description="state: p_e, v_e and their first two derivatives; position: p_e only, "
+        "velocities from an observer (Remark 16, needs B = A)",
+    )
+    rate: float | None = Field(
+        None, gt=0, le=1e4, description="broadcast rate, Hz, in (0, 1e4]; null: continuous"
+    )
+    hold: Literal["zero_order", "taylor"] = Field(
+        "zero_order",
+        description="between messages: hold each value, or extrapolate it (Taylor, order 2)",
+    )
+    delay: float = Field(0.0, ge=0, le=10, description="s, in [0, 10]; needs a rate")
+    loss: LossSpec | None = Field(None, description="packet loss; null: none (needs a rate)")
+    range: RangeSpec | None = Field(None, description="range-limited links (needs a rate)")
+    observer: ObserverSpec = Field(ObserverSpec(), description="with messages 'position'")
+    seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of the packet losses")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> CommunicationSpec:
+        if self.rate is None:
+            for name, value in (("delay", self.delay), ("loss", self.loss), ("range", self.range)):
+                if value:
+                    raise ValueError(
+                        f"{name} needs a broadcast rate (rate: null means continuous links)"
+                    )
+        if self.messages == "position" and self.hold == "taylor":
+            raise ValueError(
+                "hold 'taylor' extrapolates with the communicated derivatives; position "
+                "messages carry none (use zero_order)"
+            )
+        return self
+
+    @property
+    def ideal(self) -> bool:
+        """Continuous, complete state messages: the exact controller."""
+        return self.messages == "state" and self.rate is None
+
+    @property
+    def sampled(self) -> bool:
+        return self.rate is not None
+
+
 Edge = tuple[int, int]
 
 
@@ -454,6 +551,9 @@ class Scenario(_Model):
         0.01, ge=1e-6, le=1e5, description="sampling interval of the results, s (>= 1e-6)"
     )
     integrator: IntegratorSpec = IntegratorSpec()
+    communication: CommunicationSpec | None = Field(
+        None, description="links between the UAVs (links.py); null: ideal, the exact controller"
+    )
     metrics: MetricsSpec = MetricsSpec()
     expect: Expectations | None = Field(
         None, description="what the run must satisfy (the check command); null: nothing"
@@ -476,6 +576,7 @@ class Scenario(_Model):
                     raise ValueError(f"{field}[{idx}] = [{i}, {j}]: self-loop (i == j)")
         if self.output_dt > self.duration:
             raise ValueError(f"output_dt = {self.output_dt} s is longer than duration")
+        _check_communication(self)
         if isinstance(self.formation, PathFormation):
             _check_route(self)
         _check_reference(self)
@@ -524,6 +625,17 @@ class Scenario(_Model):
             K_omega=np.array([_k_omega_matrix(o.K_omega or c.K_omega) for o in per]),
             k=np.array([o.k or c.k for o in per], dtype=float).reshape(-1, 3),
         )
+
+    @property
+    def messages_needed(self) -> bool:
+        """Whether the run needs the message layer (a communication section that is not the
+        ideal one); otherwise it runs the exact controller, as without the section."""
+        return self.communication is not None and not self.communication.ideal
+
+    def network(self, model: Model | None = None) -> links.Network:
+        """The communication settings as the compiled maths reads them (ideal by default)."""
+        model = self.model() if model is None else model
+        return network(self.communication or CommunicationSpec(), model)
 
     def initial_state(self, model: Model | None = None) -> State:
         """The state at t = 0; missing initial entries are taken from the reference."""
@@ -613,6 +725,63 @@ def format_errors(exc: ValidationError, source: str = "scenario", what: str = "s
             seen.add(line)
             lines.append(line)
     return "\n".join(lines)
+
+
+def network(spec: CommunicationSpec, model: Model) -> links.Network:
+    """links.Network from a communication section and the model's edge lists."""
+    a = [tuple(e) for e in model.position_edges.tolist()]
+    b = [tuple(e) for e in model.velocity_edges.tolist()]
+    pairs = sorted(set(a) | set(b))
+    where_a = {e: k for k, e in enumerate(a)}
+    where_b = {e: k for k, e in enumerate(b)}
+    loss, params = links.NO_LOSS, [0.0, 0.0, 1.0, 0.0, 1.0]
+    if isinstance(spec.loss, BernoulliLoss):
+        loss, params[0] = links.BERNOULLI, spec.loss.p
+    elif isinstance(spec.loss, GilbertElliottLoss):
+        g = spec.loss
+        loss, params = links.GILBERT_ELLIOTT, [0.0, g.p_good_to_bad, g.p_bad_to_good,
+                                                g.loss_good, g.loss_bad]  # fmt: skip
+    period = 1.0 / spec.rate if spec.rate else np.inf
+    lam = spec.observer.bandwidth
+    return links.Network(
+        mode=links.POSITION if spec.messages == "position" else links.STATE,
+        continuous=int(spec.rate is None),
+        period=float(period),
+        hold=links.TAYLOR if spec.hold == "taylor" else links.ZERO_ORDER,
+        delay=float(spec.delay),
+        loss=loss,
+        loss_params=np.array(params, dtype=float),
+        radius=float(spec.range.radius) if spec.range else np.inf,
+        hysteresis=float(spec.range.hysteresis) if spec.range else 0.0,
+        seed=int(spec.seed),
+        gain_p=2.0 * lam,
+        gain_v=lam * lam,
+        pairs=np.array(pairs, dtype=np.int64).reshape(-1, 2),
+        pair_position_edge=np.array([where_a.get(p, -1) for p in pairs], dtype=np.int64),
+        pair_velocity_edge=np.array([where_b.get(p, -1) for p in pairs], dtype=np.int64),
+        in_flight=int(np.ceil(spec.delay / period)) + 2 if spec.rate else 2,
+    )
+
+
+def _check_communication(s: Scenario) -> None:
+    c = s.communication
+    if c is None:
+        return
+    if c.messages == "position":
+        a = {tuple(sorted(e)) for e in s.position_edges}
+        b = {tuple(sorted(e)) for e in s.effective_velocity_edges}
+        if not b <= a:
+            raise ValueError(
+                "communication.messages: position-only messages estimate v_e,j from the "
+                "positions received over A, so every velocity edge must be a position edge "
+                "(Remark 16: B = A); set velocity_edges to null"
+            )
+    if not c.ideal and s.integrator.method != "rk4":
+        raise ValueError(
+            "integrator.method: links other than ideal are integrated with fixed steps "
+            "aligned with the message times (the closed loop is hybrid; the observer's state "
+            "is integrated with it): use method 'rk4' (dt is the largest step)"
+        )
 
 
 def reference_sample_times(scenario: Scenario) -> np.ndarray:

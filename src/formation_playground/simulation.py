@@ -290,7 +290,11 @@ def simulate(
         times = np.append(times, t_end)
     spec = scenario.integrator
     report = None if progress is None else (lambda t: progress(t, t_end))
-    if spec.method == "dop853":
+    if scenario.messages_needed:
+        rec, stats, _ = closed_loop.run_hybrid(
+            model, scenario.network(model), state, times, spec.dt, report
+        )
+    elif spec.method == "dop853":
         rec, stats, error = closed_loop.run_adaptive(
             model, state, times, spec.rtol, spec.atol, report, steps_limit
         )
