@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from scipy.linalg import expm
@@ -12,6 +13,11 @@ from formation_playground import Scenario
 from formation_playground.closed_loop import evaluate
 from formation_playground.model import Model
 from formation_playground.state import State
+
+REPO = Path(__file__).resolve().parent.parent
+DATA = REPO / "tests" / "data"  # scenario files the tests read
+EXAMPLES = REPO / "examples"
+ARTIFACTS = REPO / "artifacts"  # git-ignored: screenshots a person may look at
 
 
 def scenario(**overrides: object) -> Scenario:

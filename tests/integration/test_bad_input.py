@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+import support
 from formation_playground import Scenario, ScenarioError, presets
 from formation_playground.cli import main
 
@@ -209,7 +210,7 @@ def test_flags_refuse_non_finite_numbers(capsys) -> None:
 def test_presets_and_data_files_still_validate() -> None:
     for name in presets.names():
         presets.load_preset(name)
-    for f in (Path(__file__).parent / "data").glob("*.json"):
+    for f in support.DATA.glob("*.json"):
         Scenario.from_file(f)
     with pytest.raises(ScenarioError):
         presets.load_preset("no-such-preset")

@@ -4,14 +4,14 @@ Jupyter kernel (nbclient) with no server of ours running."""
 from __future__ import annotations
 
 import html
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+import support
 from formation_playground import load_preset, simulate
 
-LESSON = Path(__file__).parent.parent / "examples" / "lesson.ipynb"
+LESSON = support.EXAMPLES / "lesson.ipynb"
 
 
 @pytest.fixture(scope="module")

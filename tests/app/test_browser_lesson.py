@@ -14,7 +14,6 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,7 +28,7 @@ from formation_playground.app.session_view import SessionView
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 
 CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
-SHOTS = Path(__file__).resolve().parents[1] / "artifacts" / "browser-lesson"
+SHOTS = support.ARTIFACTS / "browser-lesson"
 TIMEOUT = 120.0
 
 

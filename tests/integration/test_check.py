@@ -9,13 +9,14 @@ from pathlib import Path
 
 import pytest
 
+import support
 from formation_playground import Scenario, ScenarioError, load_preset, simulate
 from formation_playground.cli import main
 from formation_playground.expect import Expectations, evaluate, from_metrics
 from formation_playground.metrics import Metrics
 from formation_playground.testing import assert_meets, failures
 
-EXAMPLES = Path(__file__).parent.parent / "examples"
+EXAMPLES = support.EXAMPLES
 
 
 def metrics(**changes: object) -> Metrics:

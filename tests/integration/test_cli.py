@@ -3,15 +3,15 @@
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+import support
 from formation_playground import load_preset
 from formation_playground.simulation import ARRAYS
 
-DATA = Path(__file__).parent / "data"
+DATA = support.DATA
 
 
 def cli(*args, cwd=None):

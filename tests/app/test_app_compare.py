@@ -166,7 +166,9 @@ def test_labels_of_a_shrunk_fleet_are_removed(single: Playground) -> None:
     wait_until(lambda: view.scene.n == 8, "eight UAVs drawn")
     client.set_value(view.panel.count, 3)
     wait_until(lambda: view.scene.n == 3, "three UAVs drawn")
-    assert [lb.text for lb in view.scene.labels] == ["UAV 1", "UAV 2", "UAV 3"]
+    # The scene sets n before it rebuilds the labels (another thread): wait for both.
+    three = ["UAV 1", "UAV 2", "UAV 3"]
+    wait_until(lambda: [lb.text for lb in view.scene.labels] == three, "three labels")
     client.close()
 
 
