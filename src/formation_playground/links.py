@@ -47,7 +47,11 @@ stable with respect to u_bar_j; l1 = 2 lambda, l2 = lambda^2 puts both poles at 
 error tends to 0 as the formation converges (u_bar_j -> 0, Proposition 15). The receiver uses
 
     p_e,j <- y,  p_e,j' <- -S(omega_f) y + v^,  v_e,j <- v^,  v_e,j' <- -S(omega_f) v^
-    (and their derivatives with u_bar_j = 0) in (14) and its derivatives.
+    (and their derivatives, with u_bar_j = 0) in (14) and its derivatives. (Using the observer's
+    own rate instead, innovation included, puts l1 l2 times the estimation error into u_e''
+    and omega_d': measured on the paper runs, that diverges for every bandwidth tried.)
+    The estimate must be fast against the formation: on the social paper run the formation
+    converges with bandwidth 30 rad/s and keeps oscillating at 1-10 rad/s (README).
 """
 
 from __future__ import annotations
@@ -281,17 +285,19 @@ def observe(net: Network, rx: Received, w_f, dw_f, p_e) -> None:
             known = np.isfinite(inbox.stamp[link])
         p_hat = (rx.observer[link, 0], rx.observer[link, 1], rx.observer[link, 2])
         v_hat = (rx.observer[link, 3], rx.observer[link, 4], rx.observer[link, 5])
+        # the jet the receiver uses: (12) with the estimate v^ and the unknown input u_bar_j
+        # taken as 0 (not the observer's own rate, whose innovation term would put l1 l2 times
+        # the estimation error into u_e'' and omega_d')
         p1 = add(neg(cross(w_f, y)), v_hat)
         v1 = neg(cross(w_f, v_hat))
         v2 = neg(add(cross(dw_f, v_hat), cross(w_f, v1)))
         p2 = add(neg(add(cross(dw_f, y), cross(w_f, p1))), v1)
-        for a in range(3):
-            now[link, P0, a], now[link, P1, a], now[link, P2, a] = y[a], p1[a], p2[a]
-            now[link, V0, a], now[link, V1, a], now[link, V2, a] = v_hat[a], v1[a], v2[a]
         innovation = sub(y, p_hat) if known else (0.0, 0.0, 0.0)
         dp = add(add(neg(cross(w_f, p_hat)), v_hat), scale(net.gain_p, innovation))
         dv = add(neg(cross(w_f, v_hat)), scale(net.gain_v, innovation))
         for a in range(3):
+            now[link, P0, a], now[link, P1, a], now[link, P2, a] = y[a], p1[a], p2[a]
+            now[link, V0, a], now[link, V1, a], now[link, V2, a] = v_hat[a], v1[a], v2[a]
             rx.observer_rate[link, a] = dp[a]
             rx.observer_rate[link, 3 + a] = dv[a]
 

@@ -476,7 +476,7 @@ class ObserverSpec(_Model):
     """Remark 16's observer of a neighbour's v_e,j from its positions (links.py): both error
     poles at -bandwidth (l1 = 2 bandwidth, l2 = bandwidth^2)."""
 
-    bandwidth: float = Field(4.0, gt=0, le=1e3, description="lambda, rad/s, in (0, 1e3]")
+    bandwidth: float = Field(30.0, gt=0, le=1e3, description="lambda, rad/s, in (0, 1e3]")
 
 
 class CommunicationSpec(_Model):

@@ -1,0 +1,226 @@
+"""Runs with messages over links (issue 11), each against an independent computation: the exact
+controller, limits in the rate and the step, an observer integrated by scipy, and switching
+times predicted from the distances."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.interpolate import CubicSpline
+
+from formation_playground import closed_loop, load_preset, preset_names
+from formation_playground.scenario import Scenario
+from formation_playground.simulation import simulate
+
+
+def _data(name: str, duration: float, dt: float, communication: dict | None) -> dict:
+    data = {**load_preset(name).model_dump(), "duration": duration}
+    data["integrator"] = {"method": "rk4", "dt": dt}
+    data["communication"] = communication
+    return data
+
+
+def _run(name: str, duration: float, dt: float, communication: dict | None, **extra: object):
+    return simulate(Scenario.model_validate({**_data(name, duration, dt, communication), **extra}))
+
+
+@pytest.mark.parametrize("name", preset_names())
+def test_ideal_links_through_the_messages_equal_the_exact_controller(name):
+    """Continuous state messages, run through the message layer (directed links, the inbox,
+    the hybrid integrator), against the existing path (edge sums with Lemma 3's antisymmetry,
+    rkmk4.run) at the same step: the same closed loop, so equal to rounding."""
+    base = load_preset(name)
+    s = Scenario.model_validate(
+        {**_data(name, min(base.duration, 12.0), 0.01, None), "communication": None}
+    )
+    model = s.model()
+    exact = simulate(s)
+    net = Scenario.model_validate({**s.model_dump(), "communication": {}}).network(model)
+    rec, stats, _ = closed_loop.run_hybrid(model, net, s.initial_state(model), exact.t, 0.01)
+    assert stats["steps"] == len(exact.t) - 1
+    assert np.abs(rec.position - exact.position).max() <= 1e-9
+    assert np.abs(rec.attitude - exact.attitude).max() <= 1e-9
+    assert np.abs(rec.thrust - exact.thrust).max() <= 1e-9
+
+
+def test_zero_order_and_taylor_holds_converge_to_ideal_at_order_one():
+    """Error against ideal links as the rate doubles: both holds converge at order 1 (measured
+    about 0.99 and 1.01). Taylor extrapolates values and first derivatives, but the second
+    derivative (hence u_e'', omega_d') is held, and the relayed two-hop information is one
+    message old, so the order stays 1; its constant is about 3 times smaller."""
+    ideal = _run("paper-social", 10.0, 0.001, None)
+    rates = (40, 80, 160, 320)
+    errors = {}
+    for hold in ("zero_order", "taylor"):
+        errors[hold] = np.array([
+            np.abs(_run("paper-social", 10.0, 0.001, {"rate": r, "hold": hold}).position
+                   - ideal.position).max()
+            for r in rates
+        ])  # fmt: skip
+        order = np.log2(errors[hold][:-1] / errors[hold][1:])
+        assert np.all((order > 0.85) & (order < 1.15)), (hold, order)
+    assert np.all(errors["taylor"] < 0.5 * errors["zero_order"])
+
+
+def test_hybrid_integrator_has_order_four_in_the_step_with_delay():
+    """Messages at 20 Hz arriving 12.5 ms late, output every 0.1 s: the steps are cut at every
+    broadcast and every arrival (pieces of 12.5 and 37.5 ms), so RKMK4 keeps its order 4 on
+    the hybrid closed loop."""
+    comm = {"rate": 20, "delay": 0.0125, "hold": "taylor"}
+    ref = _run("paper-social", 10.0, 0.0125 / 32, comm, output_dt=0.1)
+    errors = np.array([
+        np.abs(_run("paper-social", 10.0, dt, comm, output_dt=0.1).position
+               - ref.position).max()
+        for dt in (0.0125, 0.0125 / 2, 0.0125 / 4)
+    ])  # fmt: skip
+    order = np.log2(errors[:-1] / errors[1:])
+    assert np.all(order > 3.5), (errors, order)
+
+
+def test_constant_delay_is_monotone_on_the_paper_run():
+    """Delays 0 ... 0.4 s at 50 Hz: the departure from the ideal run grows with the delay, and
+    the social measure shrinks (the UAVs react later and less to UAV 5)."""
+    ideal = _run("paper-social", 15.0, 0.002, None)
+    runs = [_run("paper-social", 15.0, 0.002, {"rate": 50, "delay": d})
+            for d in (0.0, 0.02, 0.05, 0.1, 0.2, 0.4)]  # fmt: skip
+    deviation = [np.abs(r.position - ideal.position).max() for r in runs]
+    social = [r.metrics.social for r in runs]
+    assert np.all(np.diff(deviation) > 0), deviation
+    assert np.all(np.diff(social) < 0), social
+
+
+def _observer_oracle(result, model, sender: int, lam: float) -> np.ndarray:
+    """The observer's ODE (links.py's doc) integrated by scipy from the recorded p_e of the
+    sender, omega_f from the frame's jet: (p^, v^) at the end."""
+    y = CubicSpline(result.t, result.p_e[:, sender])
+
+    def omega_f(t):
+        frame, _ = closed_loop.reference_at(model, t)
+        w = frame.rotation[0].T @ frame.rotation[1]
+        return np.array([w[2, 1], w[0, 2], w[1, 0]])
+
+    def rhs(t, x):
+        p, v = x[:3], x[3:]
+        w = omega_f(t)
+        innovation = y(t) - p
+        return np.r_[-np.cross(w, p) + v + 2 * lam * innovation,
+                     -np.cross(w, v) + lam**2 * innovation]  # fmt: skip
+
+    x0 = np.r_[result.p_e[0, sender], 0.0, 0.0, 0.0]
+    sol = solve_ivp(rhs, (result.t[0], result.t[-1]), x0, method="DOP853", rtol=1e-11,
+                    atol=1e-12)  # fmt: skip
+    return sol.y[:, -1]
+
+
+@pytest.mark.parametrize("name", ["paper-social", "circle"])
+def test_observer_error_tends_to_zero_with_ideal_links_and_matches_scipy(name):
+    """Position-only messages (Remark 16) over continuous links: the estimate of each
+    neighbour's v_e,j converges to it as the formation converges, and it is the solution of the
+    observer's ODE (scipy, from the recorded positions)."""
+    lam = 30.0
+    comm = {"messages": "position", "observer": {"bandwidth": lam}}
+    errors = []
+    for duration in (3.0, 10.0, 20.0, 40.0):
+        s = Scenario.model_validate(_data(name, duration, 0.002, comm))
+        model = s.model()
+        r = simulate(s)
+        rec, _, box = closed_loop.run_hybrid(model, s.network(model), s.initial_state(model),
+                                             r.t, 0.002)  # fmt: skip
+        assert np.array_equal(rec.position, r.position)
+        links = np.arange(len(box.observer))
+        senders = s.network(model).pairs[links // 2, 1 - links % 2]
+        errors.append(np.abs(box.observer[:, 3:] - rec.v_e[-1, senders]).max())
+        if duration == 10.0:
+            for link in (0, 3):
+                want = _observer_oracle(r, model, int(senders[link]), lam)
+                assert np.allclose(box.observer[link], want, atol=1e-6)
+    assert max(errors) > 1e-2  # the estimate does err while the UAVs manoeuvre
+    assert np.all(np.diff(errors[1:]) < 0), errors
+    assert errors[-1] < 0.15 * max(errors), errors
+
+
+def test_position_only_formation_still_converges_and_reports_the_degradation():
+    ideal = _run("paper-social", 30.0, 0.002, None)
+    observed = _run("paper-social", 30.0, 0.002, {"messages": "position"})
+    assert observed.metrics.formation_time is not None
+    assert np.isfinite(observed.position).all()
+    # it flies differently from the exact controller, by a measurable amount
+    assert np.abs(observed.position - ideal.position).max() > 1e-3
+
+
+def test_same_seed_same_run_two_seeds_differ():
+    comm = {"rate": 20, "loss": {"kind": "bernoulli", "p": 0.3}}
+    a = _run("paper-social", 8.0, 0.005, {**comm, "seed": 1})
+    b = _run("paper-social", 8.0, 0.005, {**comm, "seed": 1})
+    c = _run("paper-social", 8.0, 0.005, {**comm, "seed": 2})
+    for name in ("position", "attitude", "thrust"):
+        assert np.array_equal(getattr(a, name), getattr(b, name))
+    assert np.abs(a.position - c.position).max() > 1e-6
+    assert a.stats["messages_lost"] == b.stats["messages_lost"] != c.stats["messages_lost"]
+    # about 30 % of the packets are lost
+    lost = a.stats["messages_lost"] / a.stats["messages_sent"]
+    assert abs(lost - 0.3) < 5 * np.sqrt(0.3 * 0.7 / a.stats["messages_sent"])
+
+
+def _predicted_switches(t, distance, radius, hysteresis):
+    """An independent hysteresis over distances at the broadcast times."""
+    up, out = True, []
+    for time, d in zip(t, distance, strict=True):
+        if up and d >= radius:
+            up = False
+            out.append((time, 0))
+        elif not up and d < radius - hysteresis:
+            up = True
+            out.append((time, 1))
+    return out
+
+
+def test_range_preset_switches_the_edge_at_the_times_predicted_from_the_breathing_reference():
+    """The range-wander preset with every UAV on its reference: p_e stays 0, so the UAVs fly
+    their references, |rho_4 - rho_5| = (1 + a sin(2 pi t / T)) |p_r,4 - p_r,5| exactly, and
+    the link must go down at the first broadcast (20 Hz) where that reaches 5 m, and come back at
+    the first where it is below 4.5 m."""
+    data = load_preset("range-wander").model_dump()
+    data["uavs"][4]["initial"] = None
+    s = Scenario.model_validate(data)
+    model = s.model()
+    net = s.network(model)
+    times = np.linspace(0.0, s.duration, round(s.duration / s.output_dt) + 1)
+    rec, stats, box = closed_loop.run_hybrid(model, net, s.initial_state(model), times, 0.01)
+    assert np.abs(rec.p_e).max() < 1e-6  # on the reference throughout, as assumed
+    got = [(round(t, 9), int(p), int(up)) for t, p, up in box.log[: box.log_count[0]]]
+    broadcasts = np.arange(round(s.duration * 20) + 1) / 20.0
+    b = s.formation.breathing
+    base = np.linalg.norm(np.subtract(s.uavs[3].shape, s.uavs[4].shape))
+    distance = (1 + b.amplitude * np.sin(2 * np.pi * broadcasts / b.period + b.phase)) * base
+    r = s.communication.range
+    assert np.min(np.abs(distance - r.radius)) > 1e-6  # no broadcast sits on a threshold
+    assert np.min(np.abs(distance - (r.radius - r.hysteresis))) > 1e-6
+    want = [(round(t, 9), 3, up) for t, up in
+            _predicted_switches(broadcasts, distance, r.radius, r.hysteresis)]  # fmt: skip
+    assert len(want) == 4  # out and back, twice
+    assert got == want  # pair 3 is (3, 4): UAV 4 - UAV 5
+    assert net.pairs[3].tolist() == [3, 4]
+    # the other links never switch: their distances stay below 2.2 m
+    assert stats["range_switches"] == 4
+
+
+def test_range_preset_as_shipped_switches_where_its_own_distances_say():
+    """The shipped preset (UAV 5 off its reference): the switches the kernel logs are those an
+    independent hysteresis finds on the recorded distances at the broadcast times."""
+    s = load_preset("range-wander")
+    model = s.model()
+    times = np.linspace(0.0, s.duration, round(s.duration / s.output_dt) + 1)
+    rec, _, box = closed_loop.run_hybrid(model, s.network(model), s.initial_state(model),
+                                         times, s.integrator.dt)  # fmt: skip
+    at = np.abs(np.round(rec.t * 20) - rec.t * 20) < 1e-9  # the samples that are broadcasts
+    assert at.sum() == round(s.duration * 20) + 1
+    d = np.linalg.norm(rec.position[at, 3] - rec.position[at, 4], axis=1)
+    r = s.communication.range
+    want = _predicted_switches(rec.t[at], d, r.radius, r.hysteresis)
+    got = [(t, int(up)) for t, p, up in box.log[: box.log_count[0]]]
+    assert len(want) >= 2
+    assert np.allclose([w[0] for w in want], [g[0] for g in got], atol=1e-9)
+    assert [w[1] for w in want] == [g[1] for g in got]
+    assert {int(p) for p in box.log[: box.log_count[0], 1]} == {3}
