@@ -42,6 +42,8 @@ def verdict(cert: Certificate) -> str:
     sat = cert.saturation_ok
     if not sat.all():
         reasons.append(f"saturation bound fails for UAV {_bad(sat)}")
+    if cert.communication:
+        reasons.append("the links are not ideal")
     return "**Not certified** (" + "; ".join(reasons) + "). Not certified ≠ unstable."
 
 
@@ -75,5 +77,25 @@ def markdown(cert: Certificate, max_rows: int = 12) -> str:
         )
     if n > max_rows:
         lines.append(f"| … {n - max_rows} more | | | | |")
+    lines += communication_lines(cert)
     lines += ["", REMARK_16]
     return "\n".join(lines)
+
+
+def communication_lines(cert: Certificate, disconnected: bool | None = None) -> list[str]:
+    """The hypotheses the links break (none for ideal links) and, with range-limited links,
+    whether the live graph is connected now (``disconnected``: None when not known)."""
+    if not cert.communication:
+        return ["", f"- {_mark(True)} ideal links: each UAV reads its neighbours' exact values"]
+    lines = ["", "**Links** (not the paper's ideal exchange):"]
+    lines += [f"- {_mark(False)} {reason}" for reason in cert.communication]
+    if disconnected is not None:
+        lines.append(
+            f"- {_mark(not disconnected)} live graph "
+            + ("**disconnected now**" if disconnected else "connected now")
+        )
+    lines.append(
+        "- still guaranteed: f_i ≥ ε_i where the saturation check passes (|u_e,i| ≤ D_i "
+        "whatever the messages say); convergence is not"
+    )
+    return lines

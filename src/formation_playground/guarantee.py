@@ -12,6 +12,13 @@ Proposition 15 gives uniform almost-global asymptotic stability and f_i >= eps_i
 
 A failed sufficient check means "not certified", not "unstable": the paper's own non-social run
 (D_i = 10 > 9.81 for the middle UAVs) flies fine.
+
+Proposition 15 also assumes what the paper's controller reads: every neighbour's exact
+p_e,j, v_e,j (and, through u_e'', two hops away) at every instant, over fixed graphs. A
+``communication`` section other than ideal breaks some of that (:func:`communication_hypotheses`)
+and the run is then never "certified". One thing survives every setting: the bound
+|u_e,i| <= D_i holds whatever values the sigmas are fed, so f_i >= eps_i still holds where the
+saturation check passes (16); convergence (9), (11) is what is no longer covered.
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ class Certificate:
     demand: Array  # D_i, bound on |u_e,i|, m/s^2 (inf if some sigma is linear)
     capacity: Array  # f_r,i^min / m_i, m/s^2
     epsilon: Array  # eps_i = f_r,i^min - m_i D_i, N (the guaranteed thrust floor when > 0)
+    communication: tuple[str, ...] = ()  # the hypotheses the communication setting breaks
 
     @property
     def saturation_ok(self) -> Array:
@@ -69,6 +77,7 @@ class Certificate:
                     f"UAV {i + 1}: saturation bound {self.demand[i]:.3g} >= f_r,min/m = "
                     f"{self.capacity[i]:.3g} m/s^2"
                 )
+        out.extend(self.communication)
         return out
 
     def summary(self) -> str:
@@ -112,9 +121,72 @@ def certify(scenario: Scenario, capacity: Array | None = None) -> Certificate:
         demand=demand,
         capacity=capacity,
         epsilon=mass * (capacity - demand),
+        communication=tuple(communication_hypotheses(scenario)),
     )
 
 
-def warnings_for(scenario: Scenario) -> list[str]:
-    """Conditions that void the guarantee without being errors (issue 2, scenario files)."""
-    return certify(scenario).reasons()
+def communication_hypotheses(scenario: Scenario) -> list[str]:
+    """Which hypotheses of Proposition 15 the scenario's communication setting breaks, in plain
+    words (empty for ideal links, with or without the section)."""
+    c = scenario.communication
+    if c is None or c.ideal:
+        return []
+    out = []
+    if c.messages == "position":
+        out.append(
+            "position-only messages: (14) uses observer estimates v^_e,j instead of v_e,j "
+            "(Remark 16), so the closed loop is not (21); no convergence proof covers it"
+        )
+    if c.rate is not None:
+        hold = "a Taylor extrapolation" if c.hold == "taylor" else "a zero-order hold"
+        out.append(
+            f"sampled links ({c.rate:g} Hz, {hold}): each UAV applies (14) to held neighbour "
+            "values, and omega_d, omega_d' come from the held messages, so R_d jumps at every "
+            "message and (21) does not hold"
+        )
+    if c.delay > 0:
+        out.append(f"delay {c.delay:g} s: the neighbour values are old (a delayed system)")
+    if c.loss is not None:
+        out.append(
+            f"packet loss ({c.loss.kind.replace('_', '-')}): what UAV i holds of UAV j and what "
+            "j holds of i differ, so sigma_ij(p_e,i - p_e,j) = -sigma_ji(p_e,j - p_e,i) fails "
+            "(Lemma 3) and with it the Lyapunov function (15)"
+        )
+    if c.range is not None:
+        out.append(
+            f"range-limited links ({c.range.radius:g} m): the graphs switch with the state; "
+            "Assumption 8 (fixed, connected A and B) can fail during the run"
+        )
+    return out
+
+
+def live_connectivity(scenario: Scenario, up: Array) -> tuple[bool, bool]:
+    """Whether the live graphs A and B are connected, with ``up`` (one flag per pair of
+    ``scenario.network().pairs``) saying which links are in range now."""
+    net = scenario.network()
+    live = np.asarray(up, dtype=bool)
+    a = net.pairs[live & (net.pair_position_edge >= 0)]
+    b = net.pairs[live & (net.pair_velocity_edge >= 0)]
+    return Graph(scenario.n, a).is_connected(), Graph(scenario.n, b).is_connected()
+
+
+def disconnections(scenario: Scenario, log: Array, t_end: float) -> list[tuple[float, float]]:
+    """The intervals [t0, t1) over which the live graph A or B was disconnected, from a run's
+    range log (rows t, pair, up: links.Inbox.log), up to t_end."""
+    net = scenario.network()
+    up = np.ones(len(net.pairs), dtype=bool)
+    rows = np.asarray(log, dtype=float).reshape(-1, 3)
+    out: list[tuple[float, float]] = []
+    start = None if all(live_connectivity(scenario, up)) else 0.0
+    for t in np.unique(rows[:, 0]):
+        for _, pair, now_up in rows[rows[:, 0] == t]:  # every switch of that broadcast at once
+            up[int(pair)] = now_up > 0
+        connected = all(live_connectivity(scenario, up))
+        if not connected and start is None:
+            start = float(t)
+        elif connected and start is not None:
+            out.append((start, float(t)))
+            start = None
+    if start is not None:
+        out.append((start, float(t_end)))
+    return out

@@ -15,7 +15,7 @@ import numpy as np
 from . import closed_loop, metrics
 from .closed_loop import DivergenceError, evaluate
 from .errors import OutputTooLargeError, StepLimitError, UsageError
-from .guarantee import certify
+from .guarantee import certify, disconnections
 from .jets import Array
 from .model import Evaluation, Model
 from .scenario import Scenario
@@ -291,9 +291,12 @@ def simulate(
     spec = scenario.integrator
     report = None if progress is None else (lambda t: progress(t, t_end))
     if scenario.messages_needed:
-        rec, stats, _ = closed_loop.run_hybrid(
+        rec, stats, box = closed_loop.run_hybrid(
             model, scenario.network(model), state, times, spec.dt, report
         )
+        gaps = disconnections(scenario, box.log[: min(box.log_count[0], len(box.log))], t_end)
+        stats["disconnections"] = len(gaps)
+        stats["disconnected_time"] = float(sum(t1 - t0 for t0, t1 in gaps))
     elif spec.method == "dop853":
         rec, stats, error = closed_loop.run_adaptive(
             model, state, times, spec.rtol, spec.atol, report, steps_limit
