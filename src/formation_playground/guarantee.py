@@ -190,3 +190,8 @@ def disconnections(scenario: Scenario, log: Array, t_end: float) -> list[tuple[f
     if start is not None:
         out.append((start, float(t_end)))
     return out
+
+
+def warnings_for(scenario: Scenario) -> list[str]:
+    """Conditions that void the guarantee without being errors (issue 2, scenario files)."""
+    return certify(scenario).reasons()
