@@ -9,7 +9,10 @@ from .. import arguments
 from ..study import options
 
 NAME = "sweep"
-HELP = "run a scenario over a grid of α, β, topologies and σ bounds; table and trade-off figures"
+HELP = (
+    "run a scenario over a grid of α, β, topologies, σ bounds and links (rate, delay, loss, "
+    "range); table and trade-off figures"
+)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -24,6 +27,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--beta", metavar="LIST", help="set every β_i (separately from α)")
     g.add_argument("--topology", metavar="LIST", help="chain, ring, star, complete, none")
     g.add_argument("--sigma-bound", metavar="LIST", help="bound of every σ, m/s², or 'linear'")
+    g.add_argument("--messages", metavar="LIST", help="links: state or position (observer)")
+    g.add_argument("--rate", metavar="LIST", help="links: broadcast rate, Hz")
+    g.add_argument("--delay", metavar="LIST", help="links: delay, s (needs --rate)")
+    g.add_argument("--loss", metavar="LIST", help="links: Bernoulli loss probability")
+    g.add_argument("--range", metavar="LIST", help="links: radio range, m (needs --rate)")
+    g.add_argument("--hold", choices=("zero_order", "taylor"), help="links: the hold")
+    g.add_argument("--seed", type=int, metavar="N", help="links: the packet-loss seed")
     g.add_argument(
         "--duration", type=arguments.positive, metavar="T", help="override the duration, s"
     )
@@ -36,7 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     options.add_timeout(p)
 
 
-AXES = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound")
+AXES = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound", "messages", "rate",
+        "delay", "loss", "range")  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -47,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
 
     given = {a: options.split_list(getattr(args, a)) for a in AXES}
     given = {a: v for a, v in given.items() if v is not None}
-    for name in ("duration", "output_dt"):
+    for name in ("duration", "output_dt", "hold", "seed"):
         if getattr(args, name) is not None:
             given[name] = getattr(args, name)
     try:

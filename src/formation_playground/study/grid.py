@@ -6,7 +6,11 @@ A grid has up to three axes, combined as a Cartesian product in this order:
    or ``alpha`` and/or ``beta`` (set separately; both given: their product);
 2. ``topology``: graphs for both A and B (chain, ring, star, complete, none);
 3. ``sigma_bound``: every σ bounded by the value (m/s^2), or ``"linear"`` for the unsaturated
-   baseline.
+   baseline;
+4. the links (issue 11, links.py): ``messages`` ("state" or "position"), ``rate`` (Hz),
+   ``delay`` (s), ``loss`` (Bernoulli p per packet), ``range`` (m); a point with any of them
+   runs with messages and the fixed-step hybrid integrator (method rk4, the scenario's dt);
+   ``hold`` and ``seed`` apply to every point.
 
 It also may override ``duration`` and ``output_dt`` of the scenario. Example (JSON)::
 
@@ -36,6 +40,11 @@ Scale = Annotated[float, Field(gt=0, le=1e3)]
 SigmaBound = Literal["linear"] | Annotated[float, Field(gt=0, le=1e3)]
 
 
+#: The axes, in product order; COMMUNICATION_AXES set the communication section.
+COMMUNICATION_AXES = ("messages", "rate", "delay", "loss", "range")
+AXES = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound", *COMMUNICATION_AXES)
+
+
 class GridError(ValueError):
     """A grid that cannot be swept; the message names each bad field."""
 
@@ -53,12 +62,31 @@ class Grid(BaseModel):
     sigma_bound: list[SigmaBound] | None = Field(
         None, min_length=1, description="every σ bounded by value (m/s^2), or 'linear'"
     )
+    messages: list[Literal["state", "position"]] | None = Field(
+        None, min_length=1, description="what the UAVs broadcast"
+    )
+    rate: list[Annotated[float, Field(gt=0, le=1e4)]] | None = Field(
+        None, min_length=1, description="broadcast rate, Hz"
+    )
+    delay: list[Annotated[float, Field(ge=0, le=10)]] | None = Field(
+        None, min_length=1, description="link delay, s (needs a rate)"
+    )
+    loss: list[Annotated[float, Field(ge=0, le=1)]] | None = Field(
+        None, min_length=1, description="Bernoulli loss probability per packet (needs a rate)"
+    )
+    range: list[Annotated[float, Field(gt=0, le=1e5)]] | None = Field(
+        None, min_length=1, description="radio range, m (needs a rate)"
+    )
+    hold: Literal["zero_order", "taylor"] | None = Field(
+        None, description="the hold of every point with a rate"
+    )
+    seed: int | None = Field(None, ge=0, description="the packet-loss seed of every point")
     duration: float | None = Field(None, gt=0, le=1e5, description="override, s")
     output_dt: float | None = Field(None, ge=1e-6, le=1e5, description="override, s")
 
     @model_validator(mode="after")
     def _check(self) -> Grid:
-        for name in ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound"):
+        for name in AXES:
             values = getattr(self, name)
             if values is not None and len(set(values)) != len(values):
                 raise ValueError(f"{name}: repeated values {values}")
@@ -77,18 +105,14 @@ class Grid(BaseModel):
                 f"(got {', '.join(gain_modes)})"
             )
         if not self.axes():
-            raise ValueError(
-                "the grid is empty: give at least one of scale, alpha_beta, alpha, beta, "
-                "topology, sigma_bound"
-            )
+            raise ValueError("the grid is empty: give at least one of " + ", ".join(AXES))
         if self.size > MAX_POINTS:
             raise ValueError(f"the grid has {self.size} points, more than {MAX_POINTS}")
         return self
 
     def axes(self) -> dict[str, list[Any]]:
         """The non-empty axes, in product order."""
-        names = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound")
-        return {n: list(getattr(self, n)) for n in names if getattr(self, n) is not None}
+        return {n: list(getattr(self, n)) for n in AXES if getattr(self, n) is not None}
 
     @property
     def size(self) -> int:
@@ -148,6 +172,9 @@ def point_scenario(base: Scenario, grid: Grid, point: dict[str, Any]) -> Scenari
         edits.append(variants.set_topology(point["topology"]))
     if "sigma_bound" in point:
         edits.append(variants.set_sigma(point["sigma_bound"]))
+    links = {k: point[k] for k in COMMUNICATION_AXES if k in point}
+    if links:
+        edits.append(variants.set_communication(hold=grid.hold, seed=grid.seed, **links))
     label = ", ".join(f"{k}={v}" for k, v in point.items())
     try:
         return variants.derive(base, *edits, name=f"{base.name} [{label}]")

@@ -21,7 +21,7 @@ import numpy as np
 from ..scenario import Scenario
 from .batch import BatchReport, Task, run_batch
 from .executors import Executor
-from .grid import Grid, point_scenario
+from .grid import COMMUNICATION_AXES, Grid, point_scenario
 from .outcome import COLUMNS, DEFAULT_TIMEOUT, simulate_row
 from .store import ResultStore, Row, csv_text, task_key, write_atomic
 
@@ -31,6 +31,13 @@ TABLE_FILE = "sweep.csv"
 #: over UAVs when they differ), whichever way the grid set them.
 POINT_COLUMNS = ("index", "key", "scale", "topology", "sigma_bound", "alpha", "beta")
 TABLE_COLUMNS = POINT_COLUMNS + COLUMNS
+
+
+def table_columns(grid: Grid) -> tuple[str, ...]:
+    """The table's columns: the communication axes only when the grid has them (so a sweep
+    without them writes the table it always did)."""
+    links = tuple(a for a in COMMUNICATION_AXES if a in grid.axes())
+    return POINT_COLUMNS + links + COLUMNS
 
 
 def sweep_point(arg: tuple[str, float | None]) -> Row:
@@ -65,6 +72,7 @@ def plan(
                 "sigma_bound": point.get("sigma_bound"),
                 "alpha": _mean([u.alpha for u in scenario.uavs]),
                 "beta": _mean([u.beta for u in scenario.uavs]),
+                **{a: point[a] for a in COMMUNICATION_AXES if a in point},
             }
         )
         tasks.append(Task(key, (scenario.model_dump_json(), timeout)))
@@ -103,7 +111,7 @@ def run_sweep(
         timeout=timeout,
     )
     rows = [{**head, **report.rows[head["key"]]} for head in heads]
-    table = write_atomic(out / TABLE_FILE, csv_text(rows, TABLE_COLUMNS))
+    table = write_atomic(out / TABLE_FILE, csv_text(rows, table_columns(grid)))
     return Sweep(rows=rows, report=report, table=table)
 
 
@@ -146,4 +154,8 @@ def _label(row: dict[str, Any]) -> str:
         parts.append(str(row["topology"]))
     if row.get("sigma_bound") is not None:
         parts.append(f"σ {row['sigma_bound']}")
+    units = {"rate": " Hz", "delay": " s", "loss": "", "range": " m", "messages": ""}
+    for axis in COMMUNICATION_AXES:
+        if row.get(axis) is not None:
+            parts.append(f"{axis} {row[axis]}{units[axis]}")
     return ", ".join(parts)

@@ -88,6 +88,30 @@ def set_sigma(bound: Bound) -> Edit:
     return edit
 
 
+def set_communication(**settings: Any) -> Edit:
+    """Set entries of the communication section (links.py): ``messages``, ``rate`` (Hz),
+    ``delay`` (s), ``loss`` (a Bernoulli p, or a loss section), ``range`` (radius, m, or a range
+    section), ``hold``, ``seed``; None leaves an entry as it is. Links other than ideal need the
+    fixed-step integrator aligned with the messages, so the method becomes rk4 (its dt kept)."""
+
+    def edit(data: Data) -> None:
+        c = dict(data.get("communication") or {})
+        for key, value in settings.items():
+            if value is None:
+                continue
+            if key == "loss" and isinstance(value, int | float):
+                value = {"kind": "bernoulli", "p": value}
+            if key == "range" and isinstance(value, int | float):
+                value = {"radius": value, "hysteresis": 0.0}
+            c[key] = value
+        data["communication"] = c
+        ideal = c.get("messages", "state") == "state" and c.get("rate") is None
+        if not ideal:
+            data["integrator"] = {**data["integrator"], "method": "rk4"}
+
+    return edit
+
+
 def set_run(duration: float | None = None, output_dt: float | None = None) -> Edit:
     """Override the run length and the sampling interval (None keeps the scenario's)."""
 
