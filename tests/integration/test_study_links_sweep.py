@@ -64,3 +64,17 @@ def test_sweep_rows_are_the_runs_and_dask_gives_the_same_table(tmp_path):
     assert (tmp_path / "dask" / TABLE_FILE).read_text() == (
         tmp_path / "local" / TABLE_FILE
     ).read_text()
+
+
+def test_links_figure_draws_both_axes(tmp_path):
+    from formation_playground.study import figures
+
+    base = load_preset("paper-social")
+    rows = []
+    for axis in ("loss", "delay"):
+        grid = Grid.parse({"alpha_beta": [3, 1 / 3], "rate": [20], axis: [0, 0.5],
+                           "duration": 2, "output_dt": 0.1})  # fmt: skip
+        rows += run_sweep(base, grid, tmp_path / axis, InProcess(), progress=False).rows
+    path = figures.links(rows, tmp_path / "links.png")
+    assert path.stat().st_size > 20_000
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -424,3 +424,42 @@ def baseline(traces: Sequence[Any], title: str, path: str | Path) -> Path:
         ax.grid(alpha=0.3)
     fig.suptitle(title)
     return _save(fig, path)
+
+
+# ---- the links (issue 11) ---------------------------------------------------------------------
+def links(rows: Sequence[Row], path: str | Path) -> Path:
+    """Formation time, social measure and min thrust against the packet loss (top) and the
+    delay (bottom), one curve per gain setting (α = β). Rows are sweep rows with a ``loss``
+    or a ``delay`` column; a run that never formed or diverged is an x on the axis."""
+    fig = Figure(figsize=(13, 7), layout="constrained")
+    axes = fig.subplots(2, 3)
+    quantities = (
+        ("formation_time", "formation time, s (x at 0: never formed)"),
+        ("social", "social measure, m"),
+        ("min_thrust", "min thrust min_i,t f_i, N (x at 0: diverged)"),
+    )
+    for row_axes, axis, unit in zip(axes, ("loss", "delay"), ("packet loss p", "delay, s"),
+                                    strict=True):  # fmt: skip
+        chosen = [r for r in rows if r.get(axis) is not None]
+        gains = sorted({r["alpha"] for r in chosen}, reverse=True)
+        for ax, (key, label) in zip(row_axes, quantities, strict=True):
+            for gain, color in zip(gains, _colors(len(gains)), strict=True):
+                rs = sorted((r for r in chosen if r["alpha"] == gain), key=lambda r: r[axis])
+                ok = [r for r in rs if r["status"] == "ok" and r[key] is not None]
+                name = f"α = β = {gain:.3g}" + (" (non-social)" if gain > 1 else " (social)")
+                ax.plot([r[axis] for r in ok], [r[key] for r in ok], "o-", color=color,
+                        label=name, ms=4)  # fmt: skip
+                bad = [r for r in rs if r not in ok]
+                if bad:
+                    ax.plot([r[axis] for r in bad], [0] * len(bad), "x", color=color, ms=9)
+            ax.set_xlabel(unit)
+            ax.set_ylabel(label, fontsize=9)
+            ax.grid(alpha=0.3)
+        row_axes[0].legend(fontsize=8)
+    rate = {r.get("rate") for r in rows} - {None}
+    fig.suptitle(
+        "The paper's run over sampled links"
+        + (f" ({', '.join(f'{x:g}' for x in sorted(rate))} Hz)" if rate else "")
+        + ": Bernoulli loss (top), constant delay (bottom)"
+    )
+    return _save(fig, path)
