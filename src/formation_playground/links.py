@@ -164,22 +164,22 @@ def uniform(seed: int, link: int, k: int, stream: int) -> float:
 
 
 @jit
-def lost(net: Network, inbox: Inbox, link: int, k: int) -> bool:
-    """Whether broadcast k is lost on ``link``. Gilbert-Elliott: the channel first moves
-    (good -> bad with p_good_to_bad, bad -> good with p_bad_to_good), then loses the packet with
-    its state's loss probability."""
-    q = net.loss_params
-    if net.loss == BERNOULLI:
-        return uniform(net.seed, link, k, 0) < q[0]
-    if net.loss == GILBERT_ELLIOTT:
-        u = uniform(net.seed, link, k, 1)
-        if inbox.channel[link] == 0:
+def lost(kind: int, q, seed: int, channel, link: int, k: int) -> bool:
+    """Whether broadcast k is lost on ``link`` (loss ``kind``, parameters ``q`` as in
+    Network.loss_params). Gilbert-Elliott: the channel (``channel[link]``) first moves (good ->
+    bad with p_good_to_bad, bad -> good with p_bad_to_good), then loses the packet with its
+    state's loss probability."""
+    if kind == BERNOULLI:
+        return uniform(seed, link, k, 0) < q[0]
+    if kind == GILBERT_ELLIOTT:
+        u = uniform(seed, link, k, 1)
+        if channel[link] == 0:
             if u < q[1]:
-                inbox.channel[link] = 1
+                channel[link] = 1
         elif u < q[2]:
-            inbox.channel[link] = 0
-        loss = q[3] if inbox.channel[link] == 0 else q[4]
-        return uniform(net.seed, link, k, 2) < loss
+            channel[link] = 0
+        loss = q[3] if channel[link] == 0 else q[4]
+        return uniform(seed, link, k, 2) < loss
     return False
 
 
@@ -217,7 +217,8 @@ def broadcast(net: Network, inbox: Inbox, k: int, t: float, pos, c) -> None:
             inbox.log_count[0] = count + 1
         for link in (2 * p, 2 * p + 1):
             inbox.counters[SENT] += 1
-            gone = lost(net, inbox, link, k)  # the channel moves whether or not in range
+            # the channel moves whether or not in range
+            gone = lost(net.loss, net.loss_params, net.seed, inbox.channel, link, k)
             if inbox.up[p] == 0:
                 inbox.counters[OUT_OF_RANGE] += 1
                 inbox.accepted[slot, link] = 0
@@ -244,13 +245,14 @@ def deliver(net: Network, inbox: Inbox, k: int) -> None:
 
 # ---- what the receiver sees at time t ---------------------------------------------------------
 @inline
-def sender_of(net: Network, link: int) -> int:
-    return net.pairs[link // 2, 1 - link % 2]
+def sender_of(pairs, link: int) -> int:
+    """Link 2p is pairs[p, 0] <- pairs[p, 1], link 2p + 1 the other way."""
+    return pairs[link // 2, 1 - link % 2]
 
 
 @inline
-def receiver_of(net: Network, link: int) -> int:
-    return net.pairs[link // 2, link % 2]
+def receiver_of(pairs, link: int) -> int:
+    return pairs[link // 2, link % 2]
 
 
 @jit
@@ -259,7 +261,7 @@ def hold(net: Network, inbox: Inbox, t: float) -> None:
     now, held = inbox.now, inbox.held
     for link in range(len(held)):
         tau = t - inbox.stamp[link]
-        if net.hold == TAYLOR and np.isfinite(tau):
+        if net.hold == TAYLOR and math.isfinite(tau):
             for base in (P0, V0):
                 for a in range(3):
                     x0, x1 = held[link, base, a], held[link, base + 1, a]
@@ -278,11 +280,11 @@ def observe(net: Network, rx: Received, w_f, dw_f, p_e) -> None:
     inbox, now = rx.inbox, rx.inbox.now
     for link in range(len(now)):
         if net.continuous == 1:
-            y = vector(p_e, sender_of(net, link))
+            y = vector(p_e, sender_of(net.pairs, link))
             known = True
         else:
             y = (inbox.held[link, P0, 0], inbox.held[link, P0, 1], inbox.held[link, P0, 2])
-            known = np.isfinite(inbox.stamp[link])
+            known = math.isfinite(inbox.stamp[link])
         p_hat = (rx.observer[link, 0], rx.observer[link, 1], rx.observer[link, 2])
         v_hat = (rx.observer[link, 3], rx.observer[link, 4], rx.observer[link, 5])
         # the jet the receiver uses: (12) with the estimate v^ and the unknown input u_bar_j
@@ -303,9 +305,11 @@ def observe(net: Network, rx: Received, w_f, dw_f, p_e) -> None:
 
 
 @inline
-def active(net: Network, inbox: Inbox, link: int) -> bool:
-    """Whether the receiver has something from the sender: always with continuous links."""
-    return net.continuous == 1 or np.isfinite(inbox.stamp[link])
+def active(continuous: int, stamp, link: int) -> bool:
+    """Whether the receiver has something from the sender: always with continuous links.
+    (Arrays, not the Inbox: an inlined call with a tuple of arrays costs a reference count
+    update per array, which in this loop was 80 % of the evaluation.)"""
+    return continuous == 1 or math.isfinite(stamp[link])
 
 
 @inline
@@ -342,21 +346,23 @@ def add_link_sums(
     elif net.continuous == 1:
         x, v = (p0, v0) if order == 0 else (p1, v1) if order == 1 else (p2, v2)
         for link in range(len(now)):
-            j = sender_of(net, link)
+            j = sender_of(net.pairs, link)
             for a in range(3):
                 now[link, P0 + order, a] = x[j, a]
                 now[link, V0 + order, a] = v[j, a]
     sp, sv = model.sigma_pe, model.sigma_ve
+    continuous, stamp, pairs = net.continuous, inbox.stamp, net.pairs
+    pair_a, pair_b = net.pair_position_edge, net.pair_velocity_edge
     for link in range(len(now)):
-        if not active(net, inbox, link):
+        if not active(continuous, stamp, link):
             continue
-        i, p = receiver_of(net, link), link // 2
-        e = net.pair_position_edge[p]
+        i, p = receiver_of(pairs, link), link // 2
+        e = pair_a[p]
         if e >= 0:
             term = link_sigma_jet(order, p0, p1, p2, i, now, link, P0, sp.k0[e], sp.c[e])
             for a in range(3):
                 out[i, a] += term[a]
-        e = net.pair_velocity_edge[p]
+        e = pair_b[p]
         if e >= 0:
             term = link_sigma_jet(order, v0, v1, v2, i, now, link, V0, sv.k0[e], sv.c[e])
             for a in range(3):

@@ -70,7 +70,7 @@ def test_bernoulli_loss_rate_is_p():
     net = _network({"rate": 10, "loss": {"kind": "bernoulli", "p": 0.3}, "seed": 11})
     box = links.inbox(net, 5)
     k = 20000
-    lost = sum(links.lost(net, box, 1, i) for i in range(k))
+    lost = sum(links.lost(net.loss, net.loss_params, net.seed, box.channel, 1, i) for i in range(k))
     assert abs(lost / k - 0.3) < 5 * np.sqrt(0.3 * 0.7 / k)
 
 
@@ -80,7 +80,9 @@ def test_gilbert_elliott_channel_has_the_stationary_loss_and_burst_length_of_its
     net = _network({"rate": 10, "loss": spec, "seed": 2})
     box = links.inbox(net, 5)
     k = 60000
-    lost = np.array([links.lost(net, box, 0, i) for i in range(k)])
+    lost = np.array(
+        [links.lost(net.loss, net.loss_params, net.seed, box.channel, 0, i) for i in range(k)]
+    )
     # the chain: stationary P(bad) = p_gb / (p_gb + p_bg) = 1/6; with loss 0 / 1 the losses are
     # the bad states, whose runs are geometric with mean 1 / p_bg = 4 packets
     assert abs(lost.mean() - 1 / 6) < 0.02
