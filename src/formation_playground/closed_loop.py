@@ -359,10 +359,8 @@ def run_hybrid(
     times = np.ascontiguousarray(sample_times, dtype=float)
     bp = breakpoints(net, times)
     ev, rec = evaluation(model.n), recording(len(times), model.n)
-    box = links.inbox(net, model.n)
+    box = start_inbox(model, net, state)
     k = kernels()
-    with np.errstate(all="ignore"):
-        k.hybrid_start_observer(net, box, evaluate(model, state).control.p_e)
     per_break = max(1.0, float(np.ceil(np.max(np.diff(bp.times), initial=0.0) / dt)))
     chunk = max(1, int(steps_per_call(model.n, cost=2) / per_break))
     steps = 0
@@ -394,3 +392,95 @@ def run_hybrid(
         "range_switches": int(box.log_count[0]),
     }
     return rec, stats, box
+
+
+def window_breakpoints(net: links.Network, t0: float, t1: float) -> Breakpoints:
+    """The events in [t0, t1) and t1 itself (no output): one call of ``advance_hybrid``. An
+    event within 1e-9 s below a bound counts as at it, so consecutive windows share none."""
+    times, kinds, index = [np.array([t0, t1])], [np.zeros(2, dtype=np.int64)], []
+    index.append(np.full((2, 3), -1, dtype=np.int64))
+    if not net.continuous:
+        eps = 1e-9
+        for kind, col, offset in ((hybrid.BROADCAST, 0, 0.0), (hybrid.ARRIVAL, 1, net.delay)):
+            first = int(np.ceil((t0 - offset - eps) / net.period))
+            k = np.arange(max(first, 0), int(np.ceil((t1 - offset - eps) / net.period)))
+            at = k * net.period + offset
+            k, at = k[at >= t0 - eps], at[at >= t0 - eps]
+            times.append(np.maximum(at, t0))
+            kinds.append(np.full(len(k), kind, dtype=np.int64))
+            rows = np.full((len(k), 3), -1, dtype=np.int64)
+            rows[:, col] = k
+            index.append(rows)
+    t, kind, idx = np.concatenate(times), np.concatenate(kinds), np.concatenate(index)
+    order = np.lexsort((kind, t))
+    t, kind, idx = t[order], kind[order], idx[order]
+    # merge equal times: one breakpoint with the union of the kinds
+    keep = np.r_[True, np.diff(t) > 1e-12]
+    group = np.cumsum(keep) - 1
+    out_kind = np.zeros(keep.sum(), dtype=np.int64)
+    out_idx = np.full((keep.sum(), 3), -1, dtype=np.int64)
+    np.bitwise_or.at(out_kind, group, kind)
+    for col in range(3):
+        has = idx[:, col] >= 0
+        out_idx[group[has], col] = idx[has, col]
+    return Breakpoints(t[keep].copy(), out_kind, out_idx)
+
+
+def advance_hybrid(
+    model: Model, net: links.Network, box: links.Inbox, state: State, dt: float, steps: int
+) -> State:
+    """``steps`` steps of ``dt`` of the closed loop with messages, from ``state`` with the inbox
+    ``box`` (changed in place), events in between handled as hybrid.run does; the stepping
+    API's counterpart of rkmk4.advance. Raises DivergenceError with the state at the start of
+    the call attached as ``exc.state``."""
+    pos, vel, att, omg = _arrays(state)
+    t0 = float(state.t)
+    t1 = t0 + steps * dt
+    bp = window_breakpoints(net, t0, t1)
+    with np.errstate(all="ignore"):
+        code, t, uav, value = kernels().hybrid_run(
+            model, net, box, bp.times, bp.kinds, bp.index, 0, len(bp.times) - 1, float(dt),
+            pos, vel, att, omg, evaluation(model.n), recording(1, model.n),
+        )  # fmt: skip
+    if code:
+        try:
+            raise_divergence(code, t, uav, value)
+        except DivergenceError as exc:
+            exc.state = state  # type: ignore[attr-defined]
+            raise
+    return State(t1, pos, vel, att, omg)
+
+
+def start_inbox(model: Model, net: links.Network, state: State) -> links.Inbox:
+    """An empty inbox for a run from ``state`` (observers at the neighbours' p_e,j)."""
+    box = links.inbox(net, model.n)
+    with np.errstate(all="ignore"):
+        kernels().hybrid_start_observer(net, box, evaluate(model, state).control.p_e)
+    return box
+
+
+def evaluate_received(model: Model, net: links.Network, box: links.Inbox, state: State):
+    """Every signal of the closed loop at ``state`` where each UAV computes from ``box``."""
+    out = evaluation(model.n)
+    with np.errstate(all="ignore"):
+        kernels().hybrid_evaluate(model, net, box, float(state.t), *_arrays(state), out)
+    return out
+
+
+#: Link states for drawing (per pair): messages fresh, messages older than 2 / rate (or none
+#: yet), out of range.
+LIVE, STALE, DROPPED = 0, 1, 2
+
+
+def link_states(net: links.Network, box: links.Inbox, t: float) -> Array:
+    """Per pair of net.pairs: LIVE, STALE (the older of its two messages is above 2 / rate,
+    or one end holds nothing) or DROPPED (out of range). Continuous links are always live."""
+    states = np.full(len(net.pairs), LIVE, dtype=np.int64)
+    if net.continuous:
+        return states
+    age = t - box.stamp.reshape(-1, 2)  # nan where nothing is held
+    with np.errstate(invalid="ignore"):
+        stale = ~(np.nan_to_num(age, nan=np.inf) <= 2.0 * net.period).all(axis=1)
+    states[stale] = STALE
+    states[box.up == 0] = DROPPED
+    return states

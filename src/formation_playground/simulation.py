@@ -17,6 +17,7 @@ from .closed_loop import DivergenceError, evaluate
 from .errors import OutputTooLargeError, StepLimitError, UsageError
 from .guarantee import certify, disconnections
 from .jets import Array
+from .links import Inbox, Network
 from .model import Evaluation, Model
 from .scenario import Scenario
 from .state import State
@@ -333,6 +334,15 @@ class Simulation:
         self._model = scenario.model()
         self._state = scenario.initial_state(self._model)
         self._evaluation: Evaluation | None = None
+        self._links: tuple[Network, Inbox] | None = None
+        self._start_links()
+
+    def _start_links(self) -> None:
+        """The message layer when the scenario's links are not ideal (links.py), else None."""
+        self._links = None
+        if self._scenario.messages_needed:
+            net = self._scenario.network(self._model)
+            self._links = net, closed_loop.start_inbox(self._model, net, self._state)
 
     # ---- reading ---------------------------------------------------------------------------
     @property
@@ -355,15 +365,46 @@ class Simulation:
     def evaluation(self) -> Evaluation:
         """Reference, controller signals and rates at the current state."""
         if self._evaluation is None:
-            self._evaluation = evaluate(self._model, self._state)
+            if self._links is None:
+                self._evaluation = evaluate(self._model, self._state)
+            else:
+                net, box = self._links
+                self._evaluation = closed_loop.evaluate_received(self._model, net, box, self._state)
         return self._evaluation
+
+    @property
+    def network(self) -> Network | None:
+        """The communication settings when the links are not ideal (None: ideal)."""
+        return None if self._links is None else self._links[0]
+
+    def link_states(self) -> tuple[Array, Array]:
+        """(pairs (P, 2) of UAV indices, state per pair: closed_loop.LIVE, STALE or DROPPED)
+        now; for ideal links the scenario's edges, all live."""
+        if self._links is None:
+            net = self._scenario.network(self._model)
+            return net.pairs, np.zeros(len(net.pairs), dtype=np.int64)
+        net, box = self._links
+        return net.pairs, closed_loop.link_states(net, box, self.t)
+
+    def live_graph_connected(self) -> bool:
+        """Whether the live graphs A and B are both connected now (range-limited links)."""
+        from .guarantee import live_connectivity
+
+        states = self.link_states()[1]
+        return all(live_connectivity(self._scenario, states != closed_loop.DROPPED))
 
     # ---- stepping --------------------------------------------------------------------------
     def step(self, steps: int = 1) -> State:
         """Advance ``steps`` RKMK4 steps of ``dt``. Raises DivergenceError and keeps the last
         good state if the run leaves the controller's domain."""
         try:
-            self._state = closed_loop.step(self._model, self._state, self.dt, steps)
+            if self._links is None:
+                self._state = closed_loop.step(self._model, self._state, self.dt, steps)
+            else:
+                net, box = self._links
+                self._state = closed_loop.advance_hybrid(
+                    self._model, net, box, self._state, self.dt, steps
+                )
         except DivergenceError as exc:
             self._state = exc.state  # type: ignore[attr-defined]
             raise
@@ -377,7 +418,12 @@ class Simulation:
         model = scenario.model()
         if scenario.n != self._scenario.n:
             self._state = scenario.initial_state(model)
+        links_changed = (scenario.communication, scenario.position_edges,
+                         scenario.velocity_edges) != (self._scenario.communication,
+                         self._scenario.position_edges, self._scenario.velocity_edges)  # fmt: skip
         self._scenario, self._model, self._evaluation = scenario, model, None
+        if links_changed or scenario.n != len(self._state.position) or self._links is None:
+            self._start_links()  # what the UAVs knew is kept only while the links stay
 
     def reset(self, scenario: Scenario | None = None) -> None:
         """Back to t = 0 and the scenario's initial state (optionally a new scenario)."""
@@ -386,6 +432,7 @@ class Simulation:
             self._model = scenario.model()
         self._state = self._scenario.initial_state(self._model)
         self._evaluation = None
+        self._start_links()
 
     def set_state(self, state: State) -> None:
         if state.n != self._model.n:

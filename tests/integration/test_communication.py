@@ -224,3 +224,51 @@ def test_range_preset_as_shipped_switches_where_its_own_distances_say():
     assert np.allclose([w[0] for w in want], [g[0] for g in got], atol=1e-9)
     assert [w[1] for w in want] == [g[1] for g in got]
     assert {int(p) for p in box.log[: box.log_count[0], 1]} == {3}
+
+
+@pytest.mark.parametrize(
+    "communication",
+    [
+        {"rate": 20, "delay": 0.03, "loss": {"kind": "bernoulli", "p": 0.2}, "seed": 3},
+        {"messages": "position", "rate": 25},
+        {},
+    ],
+)
+def test_stepping_api_in_chunks_flies_the_run_of_simulate(communication):
+    """Simulation.step(7) again and again (windows that end between events) gives the run
+    simulate() integrates in one go, and its link states are those of the run."""
+    from formation_playground import Simulation
+
+    s = Scenario.model_validate(
+        {**_data("paper-social", 2.1, 0.01, communication), "output_dt": 0.07}
+    )
+    sim = Simulation(s, dt=0.01)
+    result = simulate(s)
+    for k in range(1, len(result.t)):
+        sim.step(7)
+        assert abs(sim.t - result.t[k]) < 1e-9
+        assert np.abs(sim.state.position - result.position[k]).max() < 1e-9
+    assert np.abs(sim.evaluation.control.thrust - result.thrust[-1]).max() < 1e-9
+    pairs, states = sim.link_states()
+    assert pairs.tolist() == [[0, 1], [1, 2], [2, 3], [3, 4]]
+    assert sim.live_graph_connected()
+    if communication.get("rate"):
+        # with 20 % loss some pair is stale now and then; at least the codes are the three
+        assert set(states.tolist()) <= {closed_loop.LIVE, closed_loop.STALE}
+
+
+def test_link_states_show_the_wandering_uav_dropped_then_live():
+    from formation_playground import Simulation
+
+    s = load_preset("range-wander")
+    sim = Simulation(s, dt=0.01)
+    seen = []
+    for _ in range(int(12 / 0.5)):
+        sim.step(50)
+        states = sim.link_states()[1]
+        seen.append((round(sim.t, 2), int(states[3]), sim.live_graph_connected()))
+        assert (states[:3] == closed_loop.LIVE).all()
+    # the preset's switches: down at 1.85 s, back at 9.6 s (test above)
+    assert all(state == closed_loop.DROPPED and not connected
+               for t, state, connected in seen if 2.0 <= t <= 9.5)  # fmt: skip
+    assert all(state == closed_loop.LIVE and connected for t, state, connected in seen if t >= 10)
