@@ -140,13 +140,15 @@ def test_observer_error_tends_to_zero_with_ideal_links_and_matches_scipy(name):
     assert errors[-1] < 0.15 * max(errors), errors
 
 
-def test_position_only_formation_still_converges_and_reports_the_degradation():
-    ideal = _run("paper-social", 30.0, 0.002, None)
-    observed = _run("paper-social", 30.0, 0.002, {"messages": "position"})
+def test_position_only_formation_still_converges_and_is_slower():
+    """Remark 16 with the default observer (30 rad/s) on the social paper run: the formation
+    still forms and tracks, later than with the exact controller (README: 10.8 s -> 38 s)."""
+    ideal = _run("paper-social", 60.0, 0.002, None)
+    observed = _run("paper-social", 60.0, 0.002, {"messages": "position"})
     assert observed.metrics.formation_time is not None
-    assert np.isfinite(observed.position).all()
-    # it flies differently from the exact controller, by a measurable amount
-    assert np.abs(observed.position - ideal.position).max() > 1e-3
+    assert observed.metrics.tracking_time is not None
+    assert observed.metrics.formation_time > ideal.metrics.formation_time + 5.0
+    assert max(observed.metrics.final_error) < 0.05
 
 
 def test_same_seed_same_run_two_seeds_differ():
