@@ -11,7 +11,11 @@ import copy
 import math
 from typing import Any
 
+from pydantic import ValidationError
+
+from formation_playground import GainChange
 from formation_playground.graph import TOPOLOGIES, topology
+from formation_playground.scenario import format_errors
 
 Draft = dict[str, Any]
 Edge = tuple[int, int]
@@ -105,62 +109,66 @@ def detect_topology(edges: list[Edge], n: int) -> str | None:
 
 def set_uav_field(draft: Draft, uav: int | None, field: str, value: float) -> Draft:
     """Set ``alpha``, ``beta`` or ``mass`` of one UAV (``uav=None``: of every UAV)."""
-    if field not in ("alpha", "beta", "mass"):
+    if field in ("alpha", "beta"):
+        return change_gains(draft, gain_change(uav=uav, **{field: value}))
+    if field != "mass":
         raise ValueError(f"not a per-UAV field: {field!r}")
     x = _finite(value, field)
     out = _copy(draft)
     if uav is not None and not 0 <= uav < n_uavs(out):
         raise ValueError(f"no UAV {uav + 1} (there are {n_uavs(out)})")
-    targets = range(n_uavs(out)) if uav is None else [uav]
-    for i in targets:
-        out["uavs"][i][field] = x
+    for i in range(n_uavs(out)) if uav is None else [uav]:
+        out["uavs"][i]["mass"] = x
     return out
+
+
+def change_gains(draft: Draft, change: GainChange) -> Draft:
+    """The draft with a gain change (the core's ``GainChange``, which says what it sets)."""
+    return change.apply_to_data(draft)
+
+
+def gain_change(**fields: Any) -> GainChange:
+    """A GainChange from GUI values; a bad value is a ValueError naming the field."""
+    for name, value in fields.items():
+        if name != "uav" and value is not None:
+            if isinstance(value, tuple):
+                for j, x in enumerate(value):
+                    _finite(x, f"{name}{j + 1}")
+            elif not isinstance(value, dict):
+                _finite(value, name)
+    try:
+        return GainChange.model_validate(fields)
+    except ValidationError as exc:
+        raise ValueError(format_errors(exc, "settings", what="gain")) from exc
 
 
 def set_k(draft: Draft, k: tuple[float, float, float]) -> Draft:
     """The attitude gains (k1, k2, k3) of (20) for every UAV (per-UAV overrides are cleared)."""
-    values = [_finite(x, f"k{j + 1}") for j, x in enumerate(k)]
-    out = _copy(draft)
-    out["controller"]["k"] = values
-    for u in out["uavs"]:
-        if u.get("controller"):
-            u["controller"]["k"] = None
-    return out
+    return change_gains(draft, gain_change(k=tuple(k)))
 
 
 def set_k_omega(draft: Draft, value: float) -> Draft:
     """K_omega = value * I for every UAV (per-UAV overrides are cleared)."""
     x = _finite(value, "K_omega")
-    out = _copy(draft)
-    out["controller"]["K_omega"] = [x] * 3
-    for u in out["uavs"]:
-        if u.get("controller"):
-            u["controller"]["K_omega"] = None
-    return out
+    return change_gains(draft, gain_change(K_omega=(x, x, x)))
 
 
-def set_sigma(draft: Draft, kind: str, k0: float, kinf: float) -> Draft:
+def sigma_change(kind: str, k0: float, kinf: float) -> GainChange:
     """One sigma for every term of (14): bounded (k0, kinf) or linear (k0)."""
     if kind == "bounded":
         sigma: dict[str, Any] = {
-            "kind": "bounded",
-            "k0": _finite(k0, "sigma k0"),
-            "kinf": _finite(kinf, "sigma kinf"),
-        }
+            "kind": "bounded", "k0": _finite(k0, "sigma k0"), "kinf": _finite(kinf, "sigma kinf")
+        }  # fmt: skip
     elif kind == "linear":
         sigma = {"kind": "linear", "k0": _finite(k0, "sigma k0")}
     else:
         raise ValueError(f"sigma kind must be 'bounded' or 'linear', not {kind!r}")
-    out = _copy(draft)
-    c = out["controller"]
-    c["sigma"] = sigma
-    for key in ("sigma_position", "sigma_velocity", "sigma_position_edge", "sigma_velocity_edge"):
-        c[key] = None
-    for u in out["uavs"]:
-        if u.get("controller"):
-            u["controller"]["sigma_position"] = None
-            u["controller"]["sigma_velocity"] = None
-    return out
+    return gain_change(sigma=sigma)
+
+
+def set_sigma(draft: Draft, kind: str, k0: float, kinf: float) -> Draft:
+    """One sigma for every term of (14) (per-term and per-UAV overrides are cleared)."""
+    return change_gains(draft, sigma_change(kind, k0, kinf))
 
 
 def resize(draft: Draft, n: int) -> Draft:

@@ -7,12 +7,11 @@ same scenario (the same initial state, graph and reference) and differs only in 
 
 from __future__ import annotations
 
-import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from formation_playground import Certificate, Scenario, Simulation
+from formation_playground import Certificate, GainChange, Scenario, Simulation
 
 from .edits import Draft
 from .history import PlotHistory
@@ -47,13 +46,7 @@ SINGLE_FLEET = FleetSpec("")
 
 def with_gains(draft: Draft, alpha: float | None, beta: float | None) -> Draft:
     """The draft with α_i = alpha and β_i = beta on every UAV (None leaves a gain alone)."""
-    out = copy.deepcopy(draft)
-    for u in out["uavs"]:
-        if alpha is not None:
-            u["alpha"] = float(alpha)
-        if beta is not None:
-            u["beta"] = float(beta)
-    return out
+    return GainChange(alpha=alpha, beta=beta).apply_to_data(draft)
 
 
 def uniform_gain(draft: Draft, name: str) -> float:
@@ -75,6 +68,13 @@ class Fleet:
     recent: RecentRun
     diverged: str | None = None
     held: tuple[int, np.ndarray] | None = None
+    # Draft versions: every edit numbers the draft; the worker validates drafts up to
+    # ``submitted``; ``applied`` is the last one the sim took. Gain changes go to the sim
+    # directly, so those newer than an accepted draft are applied again on top of it.
+    version: int = 0
+    submitted: int = 0
+    applied: int = 0
+    gain_log: list[tuple[int, GainChange]] = field(default_factory=list)
 
     @classmethod
     def start(cls, spec: FleetSpec, scenario: Scenario, dt: float, window: int) -> Fleet:

@@ -175,11 +175,9 @@ class ControlPanel:
             g(lambda e: self._edit(lambda d: edits.resize(d, int(e.target.value))))
         )
         self.selected.on_update(g(lambda e: self._sync_selected(self.session.draft(self.fleet))))
-        self.K_omega.on_update(
-            g(lambda e: self._edit(lambda d: edits.set_k_omega(d, e.target.value)))
-        )
+        self.K_omega.on_update(g(lambda e: self._change_gains(K_omega=(e.target.value,) * 3)))
         for box in self.k:
-            box.on_update(g(lambda e: self._edit(lambda d: edits.set_k(d, self._k_values()))))
+            box.on_update(g(lambda e: self._change_gains(k=self._k_values())))
         for w in (self.sigma_kind, self.sigma_k0, self.sigma_kinf):
             w.on_update(g(lambda e: self._edit_sigma()))
 
@@ -366,14 +364,29 @@ class ControlPanel:
         if edges:
             self._sync_edges(self.session.draft(self.fleet))
 
+    def _change_gains(self, fleet: int | None = None, **values: Any) -> None:
+        """Gains take the short path: straight into the running simulation (no validation of
+        the whole scenario, no new reference); K_omega, k and sigma go to every fleet."""
+        try:
+            change = edits.gain_change(**values)
+        except ValueError as exc:
+            self.on_rejected(str(exc))
+            return
+        self.show_message("")
+        self.session.change_gains(change, fleet=fleet)
+
     def _edit_all(self, field: str, value: float) -> None:
-        self._edit(lambda d: edits.set_uav_field(d, None, field, value), fleet=self.fleet)
-        self._sync_selected(self.session.draft(self.fleet))
+        self._change_gains(fleet=self.fleet, **{field: value})
+        self._set_guarded(self.alpha_one if field == "alpha" else self.beta_one,
+                          _clip(value, GAIN_RANGE))  # fmt: skip
 
     def _edit_one(self, field: str, value: float, every: bool = False) -> None:
         i = self.selected_uav()
-        fleet = None if every else self.fleet
-        self._edit(lambda d: edits.set_uav_field(d, i, field, value), fleet=fleet)
+        if field == "mass":
+            fleet = None if every else self.fleet
+            self._edit(lambda d: edits.set_uav_field(d, i, field, value), fleet=fleet)
+        else:
+            self._change_gains(fleet=self.fleet, uav=i, **{field: value})
 
     def _choose_fleet(self, title: str) -> None:
         titles = [spec.title for spec in self.session.specs]
@@ -397,7 +410,13 @@ class ControlPanel:
         kind = self.sigma_kind.value
         self.sigma_kinf.disabled = kind == "linear"
         k0, kinf = self.sigma_k0.value, self.sigma_kinf.value
-        self._edit(lambda d: edits.set_sigma(d, kind, k0, kinf))
+        try:
+            change = edits.sigma_change(kind, k0, kinf)
+        except ValueError as exc:
+            self.on_rejected(str(exc))
+            return
+        self.show_message("")
+        self.session.change_gains(change)
 
     def _on_preset(self, event: Any) -> None:
         name = event.target.value

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import copy
 
+from formation_playground import Scenario
+
 from .edits import Draft
 
 SUFFIX = "-edited"
@@ -23,11 +25,22 @@ def mark_edited(draft: Draft) -> Draft:
     name = str(draft.get("name") or "scenario")
     if name.endswith(SUFFIX):
         return draft
-    out = copy.deepcopy(draft)
-    out["name"] = edited_name(name)
-    out["description"] = (
-        f"Edited in the playground, starting from {name!r}. The fields of this file (uavs, "
-        "graphs, controller) are the settings in use; the original description no longer "
-        "applies."
-    )
-    return out
+    return {**copy.deepcopy(draft), **edited_fields(name)}
+
+
+def mark_scenario_edited(scenario: Scenario) -> Scenario:
+    """The same for a Scenario (a gain change made straight on the running one)."""
+    if scenario.name.endswith(SUFFIX):
+        return scenario
+    return scenario.model_copy(update=edited_fields(scenario.name))
+
+
+def edited_fields(name: str) -> dict[str, str]:
+    return {
+        "name": edited_name(name),
+        "description": (
+            f"Edited in the playground, starting from {name!r}. The fields of this file (uavs, "
+            "graphs, controller) are the settings in use; the original description no longer "
+            "applies."
+        ),
+    }

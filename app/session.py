@@ -21,14 +21,21 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from formation_playground import Certificate, DivergenceError, Scenario, Simulation, simulate
+from formation_playground import (
+    Certificate,
+    DivergenceError,
+    GainChange,
+    Scenario,
+    Simulation,
+    simulate,
+)
 from formation_playground.expect import Expectations, from_metrics
 
 from . import snapshot as snapshots
 from .edits import Draft
 from .fleet import SINGLE_FLEET, Fleet, FleetSpec, uniform_gain, with_gains
 from .history import PlotHistory
-from .provenance import mark_edited
+from .provenance import mark_edited, mark_scenario_edited
 from .recent_run import RecentRun
 from .validation import Accepted, ScenarioWorker, validate
 
@@ -143,8 +150,11 @@ class Session:
         self._workers = [
             ScenarioWorker(
                 lambda accepted, k=k: self._accepted(k, accepted),
-                self._rejected,
+                lambda message, version, k=k: self._rejected(k, message, version),
                 name=f"{name}-worker{k}",
+                on_certified=lambda scenario, cert, k=k: self._commands.put(
+                    ("certified", k, scenario, cert)
+                ),
             )
             for k in range(len(self._fleets))
         ]
@@ -230,12 +240,36 @@ class Session:
                 except (ValueError, KeyError, IndexError, TypeError) as exc:
                     self._report_rejected(str(exc))
                     return
-                draft = copy.deepcopy(f.draft)
-            self._workers[k].submit(draft)
+                draft, version = copy.deepcopy(f.draft), self._next_version(f)
+            self._workers[k].submit(draft, version=version)
+
+    def change_gains(self, change: GainChange, fleet: int | None = None) -> None:
+        """Gains (α_i, β_i, K_ω, k, σ) straight into the running simulation of ``fleet``
+        (None: every fleet). They play no part in the reference, so the sim thread applies
+        them at once, without validating the scenario or re-sampling its reference; the
+        guarantee is certified again in the background (issue 10, item 3)."""
+        for k in self._targets(fleet):
+            with self._lock:
+                f = self._fleets[k]
+                try:
+                    f.draft = mark_edited(change.apply_to_data(f.draft))
+                except ValueError as exc:
+                    self._report_rejected(str(exc))
+                    return
+                f.version += 1
+                version = f.version
+            self._commands.put(("gains", k, change, version))
+
+    @staticmethod
+    def _next_version(f: Fleet) -> int:
+        """Number a draft that goes to the worker (call under the lock)."""
+        f.version += 1
+        f.submitted = f.version
+        return f.version
 
     def set_gains(self, fleet: int, alpha: float, beta: float) -> None:
         """α_i = alpha and β_i = beta on every UAV of one fleet."""
-        self.edit(lambda d: with_gains(d, alpha, beta), fleet=fleet)
+        self.change_gains(GainChange(alpha=alpha, beta=beta), fleet=fleet)
 
     def gains(self, fleet: int) -> tuple[float, float]:
         """The fleet's (α, β) as drafted: the common values, or the means."""
@@ -258,8 +292,8 @@ class Session:
                     draft = mark_edited(draft)
             with self._lock:
                 self._fleets[k].draft = draft
-                draft = copy.deepcopy(draft)
-            self._workers[k].submit(draft, reset=True)
+                draft, version = copy.deepcopy(draft), self._next_version(self._fleets[k])
+            self._workers[k].submit(draft, reset=True, version=version)
 
     def load_fleets(self, scenarios: Sequence[Scenario]) -> None:
         """Give each fleet its own scenario (a lesson step), reset, and run."""
@@ -269,7 +303,8 @@ class Session:
             draft = scenario.model_dump(mode="json")
             with self._lock:
                 self._fleets[k].draft = copy.deepcopy(draft)
-            self._workers[k].submit(draft, reset=True)
+                version = self._next_version(self._fleets[k])
+            self._workers[k].submit(draft, reset=True, version=version)
         self._commands.put(("running", True))
 
     def pause(self) -> None:
@@ -332,7 +367,8 @@ class Session:
     def _accepted(self, fleet: int, accepted: Accepted) -> None:
         self._commands.put(("apply", accepted, fleet))
 
-    def _rejected(self, message: str) -> None:
+    def _rejected(self, fleet: int, message: str, version: int) -> None:
+        self._commands.put(("rejected", fleet, version))
         self._report_rejected(message)
 
     def _report_rejected(self, message: str) -> None:
@@ -446,6 +482,14 @@ class Session:
                 f.held = None
         elif kind == "apply":
             self._apply_scenario(item[2], item[1])
+        elif kind == "gains":
+            self._apply_gains(*item[1:])
+        elif kind == "certified":
+            self._certified(*item[1:])
+        elif kind == "rejected":  # the sim keeps its settings; that draft is done with
+            f = self._fleets[item[1]]
+            f.applied = max(f.applied, item[2])
+            f.gain_log = [(v, c) for v, c in f.gain_log if v > f.applied]
         elif kind == "call":
             item[1](self._fleets[item[2]].sim)
         self._publish_status()
@@ -455,6 +499,28 @@ class Session:
             f.sim.reset()
         self._after_reset()
 
+    def _apply_gains(self, k: int, change: GainChange, version: int) -> None:
+        f = self._fleets[k]
+        with self._lock:
+            drafts_pending = f.submitted > f.applied
+        if not drafts_pending:  # no draft in the worker that they would have to go on top of
+            f.gain_log.clear()
+        f.gain_log.append((version, change))
+        if change.uav is None or change.uav < f.sim.model.n:  # else a resize is on its way
+            f.sim.set_gains(change)
+        with self._lock:
+            f.scenario = mark_scenario_edited(f.sim.scenario)
+        f.recent.clear()  # a Result pairs its arrays with one scenario
+        self._workers[k].certify(f.scenario)  # the panel follows when it is certified
+
+    def _certified(self, k: int, scenario: Scenario, certificate: Certificate) -> None:
+        f = self._fleets[k]
+        if scenario is not f.scenario:
+            return  # a later change is being certified
+        with self._lock:
+            f.certificate = certificate
+        self._call(self.hooks.on_scenario, k, scenario, certificate, False)
+
     def _apply_scenario(self, k: int, accepted: Accepted) -> None:
         f = self._fleets[k]
         old_n = f.sim.model.n
@@ -462,8 +528,18 @@ class Session:
             f.sim.reset(accepted.scenario)
         else:
             f.sim.update(accepted.scenario)
+        # Gain changes made after that draft went to the worker go on top of it again.
+        f.applied = accepted.version
+        f.gain_log = [(v, c) for v, c in f.gain_log if v > accepted.version]
+        for _, change in f.gain_log:
+            if change.uav is None or change.uav < f.sim.model.n:
+                f.sim.set_gains(change)
+        scenario, certificate = accepted.scenario, accepted.certificate
+        if f.gain_log:
+            scenario = mark_scenario_edited(f.sim.scenario)
+            self._workers[k].certify(scenario)
         with self._lock:
-            f.scenario, f.certificate = accepted.scenario, accepted.certificate
+            f.scenario, f.certificate = scenario, certificate
         if accepted.reset or accepted.scenario.n != old_n:
             f.held = None
             # One clock: a fleet that restarts restarts them all, so they stay comparable.

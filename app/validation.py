@@ -53,25 +53,32 @@ class Accepted:
     scenario: Scenario
     certificate: Certificate
     reset: bool
+    version: int = 0  # the draft's number (Fleet.version) when it was submitted
 
 
 class ScenarioWorker:
-    """Validates the latest draft in a thread; reports Accepted or a rejection message.
+    """Validates the latest draft in a thread; reports Accepted or a rejection message (with
+    the draft's version).
 
     ``submit`` only stores the draft and wakes the thread: it is safe to call from any GUI
     callback. Drafts submitted while one is being validated are coalesced (latest wins; a
-    pending reset request is kept).
+    pending reset request is kept). ``certify`` asks for the certificate of a scenario that is
+    already valid (after a gain change), reported to ``on_certified``; drafts go first.
     """
 
     def __init__(
         self,
         on_accepted: Callable[[Accepted], None],
-        on_rejected: Callable[[str], None],
+        on_rejected: Callable[[str, int], None],
         name: str = "scenario-worker",
+        on_certified: Callable[[Scenario, Certificate], None] | None = None,
     ) -> None:
         self._on_accepted, self._on_rejected = on_accepted, on_rejected
+        self._on_certified = on_certified
         self._cond = threading.Condition()
         self._draft: Draft | None = None
+        self._version = 0
+        self._to_certify: Scenario | None = None
         self._reset = False
         self._busy = False
         self._stop = False
@@ -79,15 +86,20 @@ class ScenarioWorker:
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
-    def submit(self, draft: Draft, reset: bool = False) -> None:
+    def submit(self, draft: Draft, reset: bool = False, version: int = 0) -> None:
         with self._cond:
-            self._draft = draft
+            self._draft, self._version = draft, version
             self._reset = self._reset or reset
+            self._cond.notify()
+
+    def certify(self, scenario: Scenario) -> None:
+        with self._cond:
+            self._to_certify = scenario
             self._cond.notify()
 
     def idle(self) -> bool:
         with self._cond:
-            return self._draft is None and not self._busy
+            return self._draft is None and self._to_certify is None and not self._busy
 
     def close(self) -> None:
         with self._cond:
@@ -98,26 +110,34 @@ class ScenarioWorker:
     def _run(self) -> None:
         while True:
             with self._cond:
-                while self._draft is None and not self._stop:
+                while self._draft is None and self._to_certify is None and not self._stop:
                     self._cond.wait()
                 if self._stop:
                     return
-                draft, reset = self._draft, self._reset
+                draft, reset, version = self._draft, self._reset, self._version
+                to_certify = self._to_certify if draft is None else None
+                if draft is None:
+                    self._to_certify = None
                 self._draft, self._reset, self._busy = None, False, True
             try:
+                if to_certify is not None:
+                    cert = self._cache.certify(to_certify)
+                    if self._on_certified is not None:
+                        self._report(self._on_certified, to_certify, cert)
+                    continue
                 scenario = validate(draft)  # type: ignore[arg-type]
                 cert = self._cache.certify(scenario)
             except (ScenarioError, ValueError, TypeError, KeyError, IndexError) as exc:
-                self._report(self._on_rejected, str(exc))
+                self._report(self._on_rejected, str(exc), version)
             else:
-                self._report(self._on_accepted, Accepted(scenario, cert, reset))
+                self._report(self._on_accepted, Accepted(scenario, cert, reset, version))
             finally:
                 with self._cond:
                     self._busy = False
 
     @staticmethod
-    def _report(callback: Callable, value: object) -> None:
+    def _report(callback: Callable, *values: object) -> None:
         try:
-            callback(value)
+            callback(*values)
         except Exception as exc:  # a broken listener must not kill the worker
             print(f"formation-playground: listener failed: {exc!r}")

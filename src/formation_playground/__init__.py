@@ -8,6 +8,7 @@ Headless API::
 """
 
 from .closed_loop import DivergenceError
+from .gains import GainChange
 from .guarantee import Certificate, certify
 from .metrics import Metrics
 from .presets import load_preset
@@ -19,6 +20,7 @@ from .state import State
 __all__ = [
     "Certificate",
     "DivergenceError",
+    "GainChange",
     "Metrics",
     "Result",
     "Scenario",

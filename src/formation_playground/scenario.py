@@ -9,7 +9,9 @@ the CLI and JSON files.
 
 from __future__ import annotations
 
+import functools
 import itertools
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -50,6 +52,8 @@ _Rate = Annotated[float, Field(ge=-MAX_RATE, le=MAX_RATE)]
 _Unit = Annotated[float, Field(ge=-10.0, le=10.0)]  # then the rotation check says more
 _Gain = Annotated[float, Field(ge=-MAX_GAIN, le=MAX_GAIN)]
 _Entry = Annotated[float, Field(ge=-MAX_INERTIA, le=MAX_INERTIA)]
+#: alpha_i, beta_i of (14): a non-negative weight on a UAV's own reference.
+Weight = Annotated[float, Field(ge=0, le=1e3)]
 
 Position3 = tuple[_Distance, _Distance, _Distance]
 Shape3 = tuple[_Shape, _Shape, _Shape]
@@ -190,8 +194,8 @@ class Uav(_Model):
         description="J_i, kg m^2: a 3x3 SPD matrix, or a 3-vector diagonal; eigenvalues in "
         "[1e-7, 1e4]",
     )
-    alpha: float = Field(1.0, ge=0, le=1e3, description="alpha_i >= 0: weight on own position")
-    beta: float = Field(1.0, ge=0, le=1e3, description="beta_i >= 0: weight on own velocity")
+    alpha: Weight = Field(1.0, description="alpha_i in [0, 1e3]: weight on own position")
+    beta: Weight = Field(1.0, description="beta_i in [0, 1e3]: weight on own velocity")
     shape: Shape3 = Field(
         (0.0, 0.0, 0.0), description="p_r,i, m, in the formation frame, |x| <= 1e4"
     )
@@ -492,13 +496,10 @@ class Scenario(_Model):
 
     def model(self) -> Model:
         """The parameters of the closed loop, as the compiled maths reads them."""
-        f, c = self.formation, self.controller
+        f = self.formation
         h = f.heading
-        per = [u.controller or UavController() for u in self.uavs]
         gp = Graph.from_edges(self.n, self.position_edges)
         gv = Graph.from_edges(self.n, self.effective_velocity_edges)
-        pe = c.sigma_position_edge or c.sigma
-        ve = c.sigma_velocity_edge or c.sigma
         inertia = np.array([_inertia_matrix(u.inertia) for u in self.uavs])
         motion, params = f.motion()
         return Model(
@@ -513,17 +514,37 @@ class Scenario(_Model):
             inertia=inertia,
             inertia_inv=np.ascontiguousarray(np.linalg.inv(inertia)),
             gravity=float(self.gravity),
-            alpha=np.array([u.alpha for u in self.uavs], dtype=float),
-            beta=np.array([u.beta for u in self.uavs], dtype=float),
-            sigma_p=_sigma_arrays([o.sigma_position or c.sigma_position or c.sigma for o in per]),
-            sigma_v=_sigma_arrays([o.sigma_velocity or c.sigma_velocity or c.sigma for o in per]),
             position_edges=np.ascontiguousarray(gp.edges.reshape(-1, 2), dtype=np.int64),
-            sigma_pe=_sigma_arrays([pe] * len(gp.edges)),
             velocity_edges=np.ascontiguousarray(gv.edges.reshape(-1, 2), dtype=np.int64),
-            sigma_ve=_sigma_arrays([ve] * len(gv.edges)),
-            K_omega=np.array([_k_omega_matrix(o.K_omega or c.K_omega) for o in per]),
-            k=np.array([o.k or c.k for o in per], dtype=float).reshape(-1, 3),
+            **self.gain_arrays(len(gp.edges), len(gv.edges)),
         )
+
+    def gain_arrays(
+        self, position_edges: int, velocity_edges: int, fields: Iterable[str] | None = None
+    ) -> dict[str, object]:
+        """The Model's gain fields (alpha, beta, the sigmas, K_omega, k; ``fields``: only
+        those) for graphs of that many edges: what a gain change replaces (``gains.py``)."""
+        c = self.controller
+        per = [u.controller or UavController() for u in self.uavs]
+        pe = c.sigma_position_edge or c.sigma
+        ve = c.sigma_velocity_edge or c.sigma
+        matrix = functools.cache(_k_omega_matrix)  # most UAVs share one K_omega: check it once
+        makers = {
+            "alpha": lambda: np.array([u.alpha for u in self.uavs], dtype=float),
+            "beta": lambda: np.array([u.beta for u in self.uavs], dtype=float),
+            "sigma_p": lambda: _sigma_arrays(
+                [o.sigma_position or c.sigma_position or c.sigma for o in per]
+            ),
+            "sigma_v": lambda: _sigma_arrays(
+                [o.sigma_velocity or c.sigma_velocity or c.sigma for o in per]
+            ),
+            "sigma_pe": lambda: _sigma_arrays([pe] * position_edges),
+            "sigma_ve": lambda: _sigma_arrays([ve] * velocity_edges),
+            "K_omega": lambda: np.array([matrix(o.K_omega or c.K_omega) for o in per]),
+            "k": lambda: np.array([o.k or c.k for o in per], dtype=float).reshape(-1, 3),
+        }
+        wanted = makers.keys() if fields is None else set(fields)
+        return {name: make() for name, make in makers.items() if name in wanted}
 
     def initial_state(self, model: Model | None = None) -> State:
         """The state at t = 0; missing initial entries are taken from the reference."""

@@ -15,6 +15,7 @@ import numpy as np
 from . import closed_loop, metrics
 from .closed_loop import DivergenceError, evaluate
 from .errors import OutputTooLargeError, StepLimitError, UsageError
+from .gains import GainChange
 from .guarantee import certify
 from .jets import Array
 from .model import Evaluation, Model
@@ -371,6 +372,17 @@ class Simulation:
         if scenario.n != self._scenario.n:
             self._state = scenario.initial_state(model)
         self._scenario, self._model, self._evaluation = scenario, model, None
+
+    def set_gains(self, change: GainChange) -> None:
+        """Change gains mid-run, as a slider does: the state, the reference and every other
+        Model array are kept; only the arrays of the changed gains are rebuilt."""
+        scenario = change.apply(self._scenario)
+        m = self._model
+        arrays = scenario.gain_arrays(
+            len(m.position_edges), len(m.velocity_edges), change.model_fields_changed()
+        )
+        self._scenario, self._model = scenario, m._replace(**arrays)
+        self._evaluation = None
 
     def reset(self, scenario: Scenario | None = None) -> None:
         """Back to t = 0 and the scenario's initial state (optionally a new scenario)."""

@@ -57,10 +57,9 @@ def test_per_uav_and_global_gains(social: dict) -> None:
 
 
 def test_equal_k_is_rejected_with_the_field_name(social: dict) -> None:
-    from formation_playground import ScenarioError
-
-    with pytest.raises(ScenarioError, match=r"controller\.k.*distinct"):
-        validate(edits.set_k(social, (1.0, 1.0, 2.0)))
+    # A gain is checked when it is set (the short path validates only what changed).
+    with pytest.raises(ValueError, match=r"invalid gain\n  k: .*distinct"):
+        edits.set_k(social, (1.0, 1.0, 2.0))
 
 
 def test_guarantee_panel_matches_the_paper() -> None:
