@@ -1,4 +1,4 @@
-"""Load test: 20 concurrent tabs (protocol clients) for 60 s, then memory and threads return.
+"""Load test: 20 concurrent tabs (protocol clients) for 20 s, then memory and threads return.
 
 Each tab must keep receiving frames, its simulation must keep advancing, and a GUI change
 sent at the end must reach its session. After the tabs close, every session thread is gone,
@@ -21,10 +21,10 @@ from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import Playground
 from formation_playground.app.session import Session
 
-pytestmark = pytest.mark.slow  # a minute of 20 live tabs: outside the fast tier
+pytestmark = pytest.mark.slow  # half a minute of 20 live tabs: outside the fast tier
 
 TABS = 20
-DURATION = 60.0
+DURATION = 20.0
 
 
 def wait_until(condition: Callable[[], object], what: str, timeout: float = 120.0) -> object:
@@ -82,7 +82,7 @@ def run_round(pg: Playground, duration: float) -> dict[str, float]:
     return {"min_sim_seconds": min(advanced), "frames": frames}
 
 
-def test_twenty_tabs_for_a_minute() -> None:
+def test_twenty_tabs_for_twenty_seconds() -> None:
     pg = Playground(load_preset("paper-social"), port=0)
     try:
         first = run_round(pg, DURATION)

@@ -9,8 +9,6 @@ from formation_playground.so3 import random_rotations
 from support import rotation as exp
 from support import scenario
 
-pytestmark = pytest.mark.slow  # long flights from random attitudes
-
 N = 8
 
 
