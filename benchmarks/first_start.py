@@ -1,6 +1,6 @@
 """The first start after a fresh install, from an empty numba cache (issue 10, item 2).
 
-    .venv/bin/python benchmarks/first_start.py
+    .venv/bin/python benchmarks/first_start.py [--page]
 
 Points NUMBA_CACHE_DIR at a new temporary folder and does what `formation-playground serve` does:
 ``warm_up.compile_in_background`` (a child process compiles every entry point of the maths
@@ -9,6 +9,11 @@ compiled code). Meanwhile it steps paper-social at dt = 0.02 s as fast as it can
 real-time factor it reaches in each wall-clock second (what the playground can run: it needs
 1.0), the time until the compiled maths is in use, and the factor after. Last, the compile alone
 in one process (no plain execution beside it), for comparison.
+
+``--page`` measures what a new user gets instead: the default ``serve`` (compare mode, two fleets
+of paper-social, scene and plots at their rates) from an empty cache, one headless tab open
+(viser's WebSocket protocol), and the simulation's real-time factor in each wall-clock second
+from the moment the URL exists until the compiled maths is in use and 5 s after.
 """
 
 from __future__ import annotations
@@ -21,6 +26,48 @@ import tempfile
 import time
 
 CHILD = "child"
+PAGE = "page"
+
+
+def page(cache: str) -> None:
+    os.environ["NUMBA_CACHE_DIR"] = cache
+    t0 = time.perf_counter()
+    from formation_playground import closed_loop, load_preset
+    from formation_playground.app.protocol_client import ProtocolClient
+    from formation_playground.app.server import Playground
+    from formation_playground.warm_up import compile_in_background
+
+    ready: list[float] = []  # the stepping path, then everything
+    compile_in_background(lambda message: ready.append(time.perf_counter()))
+    pg = Playground(load_preset("paper-social"), port=0, compare=True)
+    url_at = time.perf_counter()
+    print(f"URL after {url_at - t0:.1f} s (imports, plain-Python set-up, server)")
+    client = ProtocolClient(pg.url)
+    while not pg.views:
+        time.sleep(0.01)
+    session = next(iter(pg.views.values())).session
+    session.set_stop_at_end(False)  # keep flying past the preset's 30 s
+    plain, compiled = [], []
+    t_prev, w_prev = session.status.t, time.perf_counter()
+    while len(compiled) < 5 and time.perf_counter() - url_at < 600:
+        time.sleep(1.0)
+        t_now, w_now = session.status.t, time.perf_counter()
+        factor = (t_now - t_prev) / (w_now - w_prev)
+        t_prev, w_prev = t_now, w_now
+        k = closed_loop.kernels()
+        on = "plain" if k is closed_loop.plain() else "compiled"  # the stepping path at least
+        (compiled if on == "compiled" else plain).append(factor)
+        print(f"t = {w_now - url_at:6.1f} s after the URL  {on:8s} real-time factor {factor:5.2f}")
+    slow = sum(f < 0.95 for f in plain)
+    stages = " and ".join(f"{r - url_at:.1f} s" for r in ready)
+    print(
+        f"compiled stepping path in use, then everything: {stages} after the URL; plain "
+        f"Python meanwhile: median {statistics.median(plain):.2f}x real time (min "
+        f"{min(plain):.2f}x, {slow} of {len(plain)} one-second windows below 0.95x); "
+        f"compiled: median {statistics.median(compiled):.2f}x"
+    )
+    client.close()
+    pg.close()
 
 
 def stepping(cache: str) -> None:
@@ -53,11 +100,15 @@ def stepping(cache: str) -> None:
 
 
 def main() -> None:
-    if len(sys.argv) > 1 and sys.argv[1] == CHILD:
-        stepping(sys.argv[2])
+    if len(sys.argv) > 2 and sys.argv[1] in (CHILD, PAGE):
+        (stepping if sys.argv[1] == CHILD else page)(sys.argv[2])
         return
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
     print(f"# first start from an empty numba cache ({os.cpu_count()} cores, load {load})")
+    if sys.argv[1:] == ["--page"]:
+        with tempfile.TemporaryDirectory() as cache:
+            subprocess.run([sys.executable, __file__, PAGE, cache], check=True)
+        return
     with tempfile.TemporaryDirectory() as cache:
         subprocess.run([sys.executable, __file__, CHILD, cache], check=True)
     with tempfile.TemporaryDirectory() as cache:

@@ -88,12 +88,27 @@ _this_thread = threading.local()  # .kernels: an execution forced for one thread
 
 
 def kernels() -> Kernels:
-    """The compiled entry points, or the plain ones until ``plain_until``'s event is set."""
+    """The compiled entry points, or the plain ones until ``plain_until``'s event is set
+    (with the stepping path compiled from ``compiled_for_stepping`` on)."""
     forced = getattr(_this_thread, "kernels", None)
     if forced is not None:
         return forced
     waiting = _compiling
-    return plain() if waiting is not None and not waiting.is_set() else COMPILED
+    if waiting is None or waiting.is_set():
+        return COMPILED
+    return plain() if _stepping is None else _stepping
+
+
+#: What the playground steps (evaluations, references, RKMK4 steps) compiled, whole runs still
+#: plain: what a first start uses from the moment the compile has got that far.
+_stepping: Kernels | None = None
+
+
+def compiled_for_stepping() -> None:
+    """Use the compiled evaluations, references and RKMK4 steps from now on (the whole-run
+    integrators stay plain until ``plain_until``'s event is set)."""
+    global _stepping
+    _stepping = COMPILED._replace(rkmk4_run=plain().rkmk4_run, dop853_run=plain().dop853_run)
 
 
 @contextlib.contextmanager
@@ -108,8 +123,8 @@ def compiled_in_this_thread() -> Iterator[None]:
 
 def plain_until(done: threading.Event | None) -> None:
     """Use the plain-Python execution until ``done`` is set (None: compiled from now on)."""
-    global _compiling
-    _compiling = done
+    global _compiling, _stepping
+    _compiling, _stepping = done, None
 
 
 def wait_until_compiled(timeout: float | None = None) -> bool:

@@ -18,40 +18,74 @@ import numpy as np
 from . import closed_loop
 from .presets import load_preset
 
+#: The line the compiling child prints when the stepping path is in the cache.
+STEPPING_READY = "stepping path compiled"
+
+
+def _small() -> tuple:
+    scenario = load_preset("paper-social")
+    model = scenario.model()
+    return model, scenario.initial_state(model)
+
+
+def warm_up_stepping() -> None:
+    """What the playground steps: evaluations, references and RKMK4 steps (about half of the
+    compile; a first start switches to it as soon as it is ready)."""
+    model, state = _small()
+    closed_loop.evaluate(model, state)
+    closed_loop.reference_extrema(model, np.array([0.0, 0.01]))
+    closed_loop.step(model, state, 0.01, 2)
+    closed_loop.rkmk4_step(model, state, 0.01)
+
+
+def warm_up_runs() -> None:
+    """Whole runs: fixed-step RKMK4 and adaptive DOP853 (simulate, sweeps, the trade-off)."""
+    model, state = _small()
+    closed_loop.run_fixed(model, state, 0.01, 2, 1)
+    closed_loop.run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
+
 
 def warm_up() -> None:
     """Call every entry point once on a small scenario (compiles them, or loads the cache)."""
-    scenario = load_preset("paper-social")
-    model = scenario.model()
-    state = scenario.initial_state(model)
-    closed_loop.evaluate(model, state)
-    closed_loop.step(model, state, 0.01, 2)
-    closed_loop.run_fixed(model, state, 0.01, 2, 1)
-    closed_loop.run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
-    closed_loop.rkmk4_step(model, state, 0.01)
+    warm_up_stepping()
+    warm_up_runs()
 
 
 def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
     """Use the plain-Python maths until a child process has compiled the maths into numba's
-    cache; then load the compiled code (about a second) and use it. ``on_ready`` gets a
-    one-line message."""
+    cache, and load it in two stages: the stepping path as soon as the child has cached it
+    (the live simulations switch then), the whole runs when the child ends. ``on_ready`` gets a
+    one-line message at each stage."""
     done = threading.Event()
     closed_loop.plain()  # built now, before any request needs it
     closed_loop.plain_until(done)
 
-    def work() -> None:
-        child = subprocess.run(
-            [sys.executable, "-m", __name__], capture_output=True, text=True, check=False
-        )
-        if child.returncode != 0:
-            message = f"warning: compiling failed, staying on plain Python: {child.stderr}"
-        else:
-            with closed_loop.compiled_in_this_thread():
-                warm_up()  # loads what the child compiled, while the others still run plain
-            message = "compiled maths ready"
-            done.set()
+    def say(message: str) -> None:
         if on_ready is not None:
             on_ready(message)
+
+    def work() -> None:
+        child = subprocess.Popen(
+            [sys.executable, "-m", __name__], stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True,
+        )  # fmt: skip
+        other: list[str] = []
+        assert child.stdout is not None
+        for line in child.stdout:
+            if line.strip() == STEPPING_READY:
+                with closed_loop.compiled_in_this_thread():
+                    warm_up_stepping()  # loads what the child cached
+                closed_loop.compiled_for_stepping()
+                say("compiled maths ready for the live simulations")
+            else:
+                other.append(line)
+        if child.wait() != 0:
+            say(f"warning: compiling failed, staying on plain Python: {''.join(other)[-2000:]}")
+            return
+        with closed_loop.compiled_in_this_thread():
+            warm_up()  # loads the rest, while the others still run as before
+        done.set()
+        say("compiled maths ready")
 
     thread = threading.Thread(target=work, daemon=True, name="compile-maths")
     thread.start()
@@ -59,4 +93,6 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
 
 
 if __name__ == "__main__":
-    warm_up()
+    warm_up_stepping()
+    print(STEPPING_READY, flush=True)
+    warm_up_runs()

@@ -25,3 +25,22 @@ def test_plain_python_first_then_compiled(restore):
     )
     sim.step(5)
     assert sim.t == pytest.approx(0.2)
+
+
+def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
+    from formation_playground.warm_up import compile_in_background
+
+    seen: list[tuple[str, closed_loop.Kernels]] = []
+    compile_in_background(lambda message: seen.append((message, closed_loop.kernels())))
+    assert closed_loop.kernels() is closed_loop.plain()
+    support.wait_until(lambda: len(seen) == 2, "both stages", 600.0)
+    (first, stepping), (second, after) = seen
+    assert first == "compiled maths ready for the live simulations"
+    compiled, plain = closed_loop.COMPILED, closed_loop.plain()
+    for name in ("evaluate_into", "references", "reference_extrema", "rkmk4_step",
+                 "rkmk4_advance"):  # fmt: skip
+        assert getattr(stepping, name) is getattr(compiled, name), name
+    for name in ("rkmk4_run", "dop853_run"):
+        assert getattr(stepping, name) is getattr(plain, name), name
+    assert second == "compiled maths ready"
+    assert after is compiled
