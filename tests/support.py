@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -145,3 +149,27 @@ def slider(page: object, label: str) -> object:
     """Viser sliders have no accessible name: label -> its `for` container -> role=slider."""
     container = page.locator("label", has_text=label).first.get_attribute("for")  # type: ignore[attr-defined]
     return page.locator(f'[id="{container}"] [role="slider"]').first  # type: ignore[attr-defined]
+
+
+def serve_cli(*args: str, until: tuple[str, ...], timeout: float = 90.0) -> str:
+    """Run ``formation-playground serve *args`` until every string in ``until`` was printed
+    (or it exits); its output."""
+    cmd = [sys.executable, "-m", "formation_playground.cli", "serve", *args]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )  # fmt: skip
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")))  # type: ignore[union-attr]
+    reader.start()
+    end = time.monotonic() + timeout
+    try:
+        while time.monotonic() < end and proc.poll() is None:
+            if all(u in "".join(lines) for u in until):
+                break
+            time.sleep(0.1)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+        reader.join(timeout=10)
+    return "".join(lines)

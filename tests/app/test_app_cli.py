@@ -2,36 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
-import threading
 import time
 
 import pytest
 
-
-def serve(*args: str, until: tuple[str, ...], timeout: float = 90.0) -> str:
-    """Run the command until every string in ``until`` was printed (or it exits)."""
-    cmd = [sys.executable, "-m", "formation_playground.cli", "serve", *args]
-    proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
-    )  # fmt: skip
-    lines: list[str] = []
-    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")))  # type: ignore[union-attr]
-    reader.start()
-    end = time.monotonic() + timeout
-    try:
-        while time.monotonic() < end and proc.poll() is None:
-            if all(u in "".join(lines) for u in until):
-                break
-            time.sleep(0.1)
-    finally:
-        proc.terminate()
-        proc.wait(timeout=20)
-        reader.join(timeout=10)
-    return "".join(lines)
+from support import serve_cli as serve
 
 
 def test_serve_prints_url_and_warns_when_exposed() -> None:

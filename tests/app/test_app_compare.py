@@ -188,19 +188,15 @@ def test_closing_a_tab_warns_nothing(single: Playground) -> None:
 
 
 def test_serve_compare_says_it_runs_the_two_fleets() -> None:
-    from test_app_cli import serve
-
-    out = serve("--compare", "--port", "0", until=("compare mode",))
+    out = support.serve_cli("--compare", "--port", "0", until=("compare mode",))
     assert "serving 'paper-social' at http://127.0.0.1:" in out
     assert "compare mode: non-social: α = β = 3 vs social: α = β = 1/3" in out
 
 
 def test_plain_serve_opens_the_lesson_and_single_or_a_preset_does_not() -> None:
-    from test_app_cli import serve
-
-    assert "compare mode: non-social" in serve("--port", "0", until=("compare mode",))
+    assert "compare mode: non-social" in support.serve_cli("--port", "0", until=("compare mode",))
     for args in (("--single",), ("--preset", "paper-social")):
-        out = serve(*args, "--port", "0", until=("sessions:",))
+        out = support.serve_cli(*args, "--port", "0", until=("sessions:",))
         assert "sessions: one simulation per tab" in out and "compare mode" not in out
 
 

@@ -26,7 +26,7 @@ from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
 import support
-from formation_playground import load_preset
+from formation_playground import Scenario, load_preset
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.security import MAX_MESSAGE_BYTES, WebSocketGuard
 from formation_playground.app.server import Playground
@@ -143,7 +143,21 @@ def _frame(payload: bytes) -> bytes:
     return head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
 
 
-def test_a_client_that_stops_reading_is_dropped_and_its_session_freed(local) -> None:
+@pytest.fixture
+def large() -> Iterator[Playground]:
+    """200 UAVs: frames large enough to fill a silent reader's socket buffers within a second
+    or two (with five UAVs that took about ten)."""
+    data = load_preset("paper-social").model_dump(mode="json")
+    data["uavs"] = [{**data["uavs"][0], "initial": None, "shape": [0.0, 1.5 * i, 0.0]}
+                    for i in range(200)]  # fmt: skip
+    data["position_edges"] = [[i, i + 1] for i in range(199)]
+    pg = Playground(Scenario.model_validate(data), port=0)
+    yield pg
+    pg.close()
+
+
+def test_a_client_that_stops_reading_is_dropped_and_its_session_freed(large) -> None:
+    local = large
     local.guard.send_timeout = 1.0
     sock = socket.socket()
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # fill up fast
