@@ -15,18 +15,9 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-from pydantic import BaseModel, Field, field_validator, model_validator
+from pydantic import BaseModel, Field, model_validator
 
-from .scenario import (
-    Gain3,
-    GainMat3,
-    Scenario,
-    SigmaSpec,
-    Weight,
-    _check_k,
-    _k_omega_matrix,
-    _Model,
-)
+from .scenario import AttitudeGains, KOmega, Scenario, SigmaSpec, Weight, _Model
 
 Path = tuple[str | int, ...]
 
@@ -43,25 +34,13 @@ class GainChange(_Model):
     )
     alpha: Weight | None = Field(None, description="alpha_i in [0, 1e3]: weight on own position")
     beta: Weight | None = Field(None, description="beta_i in [0, 1e3]: weight on own velocity")
-    K_omega: Gain3 | GainMat3 | None = Field(
+    K_omega: KOmega | None = Field(
         None, description="K_omega for every UAV, N m s, SPD (or diag), eigenvalues <= 1e4"
     )
-    k: Gain3 | None = Field(
+    k: AttitudeGains | None = Field(
         None, description="(k1, k2, k3) for every UAV, N m, positive (<= 1e4) and distinct"
     )
     sigma: SigmaSpec | None = Field(None, description="one sigma for every term of (14)")
-
-    @field_validator("K_omega")
-    @classmethod
-    def _k_omega(cls, v: object) -> object:
-        if v is not None:
-            _k_omega_matrix(v)
-        return v
-
-    @field_validator("k")
-    @classmethod
-    def _k(cls, v: tuple | None) -> tuple | None:
-        return _check_k(v)
 
     @model_validator(mode="after")
     def _uav_only_for_weights(self) -> GainChange:

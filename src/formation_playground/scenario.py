@@ -16,7 +16,15 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from . import closed_loop, files
 from . import formation as fm
@@ -144,6 +152,17 @@ def _check_k(k: Vec3 | None) -> Vec3 | None:
     return k
 
 
+def _valid_k_omega(value: object) -> object:
+    _k_omega_matrix(value)
+    return value
+
+
+#: K_omega of (20): SPD (a 3-vector is its diagonal), eigenvalues <= 1e4; checked where used.
+KOmega = Annotated[Gain3 | GainMat3, AfterValidator(_valid_k_omega)]
+#: (k1, k2, k3) of (19): positive and distinct (Theorem 6).
+AttitudeGains = Annotated[Gain3, AfterValidator(_check_k)]
+
+
 class Initial(_Model):
     """Initial state of one UAV; a missing or null entry means "on its reference"."""
 
@@ -169,22 +188,12 @@ class Initial(_Model):
 class UavController(_Model):
     """Per-UAV overrides of the controller settings; null keeps the scenario's."""
 
-    K_omega: Gain3 | GainMat3 | None = Field(None, description="K_omega,i, N m s, SPD, <= 1e4")
-    k: Gain3 | None = Field(None, description="(k1, k2, k3), N m, positive (<= 1e4) and distinct")
+    K_omega: KOmega | None = Field(None, description="K_omega,i, N m s, SPD, <= 1e4")
+    k: AttitudeGains | None = Field(
+        None, description="(k1, k2, k3), N m, positive (<= 1e4) and distinct"
+    )
     sigma_position: SigmaSpec | None = Field(None, description="sigma_p,i of the alpha term")
     sigma_velocity: SigmaSpec | None = Field(None, description="sigma_v,i of the beta term")
-
-    @field_validator("K_omega")
-    @classmethod
-    def _k_omega(cls, v: object) -> object:
-        if v is not None:
-            _k_omega_matrix(v)
-        return v
-
-    @field_validator("k")
-    @classmethod
-    def _k(cls, v: Vec3 | None) -> Vec3 | None:
-        return _check_k(v)
 
 
 class Uav(_Model):
@@ -380,24 +389,12 @@ class ControllerSpec(_Model):
     sigma_velocity: SigmaSpec | None = Field(None, description="sigma_v,i (beta term)")
     sigma_position_edge: SigmaSpec | None = Field(None, description="sigma_p,ij, all edges")
     sigma_velocity_edge: SigmaSpec | None = Field(None, description="sigma_v,ij, all edges")
-    K_omega: Gain3 | GainMat3 = Field(
+    K_omega: KOmega = Field(
         (1.0, 1.0, 1.0), description="K_omega, N m s, SPD (or diag), eigenvalues <= 1e4"
     )
-    k: Gain3 = Field(
+    k: AttitudeGains = Field(
         (0.9, 1.0, 1.1), description="(k1, k2, k3), N m, positive (<= 1e4) and distinct"
     )
-
-    @field_validator("K_omega")
-    @classmethod
-    def _k_omega(cls, v: object) -> object:
-        _k_omega_matrix(v)
-        return v
-
-    @field_validator("k")
-    @classmethod
-    def _k(cls, v: Vec3) -> Vec3:
-        _check_k(v)
-        return v
 
 
 class IntegratorSpec(_Model):
