@@ -8,15 +8,13 @@ of five UAVs is about 1 MB of output.
 
 from __future__ import annotations
 
-import contextlib
 import html
-import io
-from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from formation_playground import files
 
+from .banner import quiet_viser
 from .replay import FPS, replay_html
 
 if TYPE_CHECKING:
@@ -38,21 +36,6 @@ class InlineReplay:
     def save(self, path: str | Path) -> Path:
         """The standalone page (as ``formation-playground replay`` writes it), atomically."""
         return files.write_bytes(path, self.page.encode(), "replay")
-
-
-@contextlib.contextmanager
-def quiet_viser() -> Iterator[None]:
-    """Swallow the banner viser prints (with rich) when its recording server starts and stops:
-    in a notebook rich renders it as an output of its own, not on stdout."""
-    import rich
-    from rich.console import Console
-
-    previous = rich.get_console()
-    rich._console = Console(file=io.StringIO(), force_jupyter=False)
-    try:
-        yield
-    finally:
-        rich._console = previous
 
 
 def show(result: Result, height: int = 520, fps: float = FPS) -> InlineReplay:

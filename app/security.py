@@ -21,6 +21,8 @@ import websockets.asyncio.server as _ws_server
 import websockets.exceptions
 from viser import _messages
 
+from .banner import quiet_viser
+
 LOCAL_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
 
 
@@ -238,7 +240,8 @@ def guarded_viser_server(guard: WebSocketGuard, **server_kwargs: object) -> vise
         _ws_server.serve = _guarded_serve  # type: ignore[assignment]
         _guard_for_next_server = guard
         try:
-            server = viser.ViserServer(**server_kwargs)  # type: ignore[arg-type]
+            with quiet_viser():  # its banner has the bare URL; the playground prints its own
+                server = viser.ViserServer(**server_kwargs)  # type: ignore[arg-type]
         finally:
             _guard_for_next_server = None
             _ws_server.serve = _original_serve  # type: ignore[assignment]

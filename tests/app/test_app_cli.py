@@ -14,6 +14,8 @@ def test_serve_prints_url_and_warns_when_exposed() -> None:
                 until=("serving", "secret token"))  # fmt: skip
     assert "serving 'paper-nonsocial' at http://localhost:" in out
     assert "/?token=" in out and "secret token" in out
+    # the only URL printed is the one that works: viser's banner (the bare URL) is swallowed
+    assert out.count("http://") == 1 and "ws://" not in out
 
 
 def test_serve_no_token_is_an_explicit_choice_with_a_warning() -> None:
