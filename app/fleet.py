@@ -8,6 +8,7 @@ same scenario (the same initial state, graph and reference) and differs only in 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -31,6 +32,9 @@ class FleetSpec:
     beta: float | None = None
     color: tuple[int, int, int] = FLEET_COLORS[0]
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)  # drawing offset, m (NED)
+    #: the fleet's communication section as (key, value) pairs (None: keep the scenario's;
+    #: () : ideal links)
+    communication: tuple[tuple[str, Any], ...] | None = None
 
 
 #: The lesson's comparison (the paper's section 7): non-social above and behind, social below
@@ -42,6 +46,25 @@ COMPARE_FLEETS = (
     FleetSpec("social: α = β = 1/3", 1.0 / 3.0, 1.0 / 3.0, FLEET_COLORS[1], (0.0, 2.0, 0.8)),
 )
 SINGLE_FLEET = FleetSpec("")
+#: Remark 16 side by side (``serve --compare-links``): the paper's social run with ideal links
+#: and with positions only, velocities from the observer.
+LINKS_COMPARE_FLEETS = (
+    FleetSpec("ideal links (exact controller)", None, None, FLEET_COLORS[0], (0.0, -2.0, -0.8),
+              communication=()),
+    FleetSpec("positions only + observer (Remark 16)", None, None, FLEET_COLORS[2],
+              (0.0, 2.0, 0.8), communication=(("messages", "position"),)),
+)  # fmt: skip
+
+
+def with_communication(draft: Draft, communication: tuple[tuple[str, Any], ...]) -> Draft:
+    """The draft with that communication section (empty: ideal links, no section); links
+    other than ideal need the rk4 integrator."""
+    out = dict(draft)
+    section = dict(communication)
+    out["communication"] = section or None
+    if section and not (section.get("messages", "state") == "state" and not section.get("rate")):
+        out["integrator"] = {**draft["integrator"], "method": "rk4"}
+    return out
 
 
 def with_gains(draft: Draft, alpha: float | None, beta: float | None) -> Draft:

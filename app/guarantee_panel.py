@@ -51,7 +51,7 @@ def _bad(mask: np.ndarray) -> str:
     return ", ".join(str(i + 1) for i in np.flatnonzero(~mask))
 
 
-def markdown(cert: Certificate, max_rows: int = 12) -> str:
+def markdown(cert: Certificate, max_rows: int = 12, disconnected: bool | None = None) -> str:
     """The full panel: each hypothesis with a mark, the saturation check per UAV, the verdict."""
     lines = [
         verdict(cert),
@@ -77,7 +77,7 @@ def markdown(cert: Certificate, max_rows: int = 12) -> str:
         )
     if n > max_rows:
         lines.append(f"| … {n - max_rows} more | | | | |")
-    lines += communication_lines(cert)
+    lines += communication_lines(cert, disconnected)
     lines += ["", REMARK_16]
     return "\n".join(lines)
 

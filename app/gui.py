@@ -17,7 +17,7 @@ import viser
 
 from formation_playground import Certificate, Scenario, load_preset, preset_names
 
-from . import edits, guarantee_panel, inputs
+from . import communication_panel, edits, guarantee_panel, inputs
 from .camera import PRESETS
 from .edits import Draft
 from .scene import BODY_SIZE, ViewOptions
@@ -67,6 +67,7 @@ class ControlPanel:
         self.on_view, self.on_drag_toggle = on_view, on_drag_toggle
         self.on_camera, self.on_frame_fleet = on_camera, on_frame_fleet
         self.fleet = 0  # the fleet the Gains controls edit (compare mode)
+        self.live_disconnected: bool | None = None  # range-limited links: the graph now
         self._local = threading.local()
         self._structure_lock = threading.Lock()
         self.edge_boxes: dict[tuple[str, int, int], viser.GuiCheckboxHandle] = {}
@@ -83,6 +84,9 @@ class ControlPanel:
         with self.guarantee:
             self.guarantee_md = gui.add_markdown(self._guarantee_text())
         self._build_graphs()
+        self.communication = communication_panel.CommunicationPanel(
+            gui, lambda change: self._edit(change), self._guarded
+        )
         self._build_disturb()
         self._build_route()
         self._build_view()
@@ -397,7 +401,9 @@ class ControlPanel:
     def _guarantee_text(self) -> str:
         session = self.session
         if not session.compare:
-            return guarantee_panel.markdown(session.certificate)
+            return guarantee_panel.markdown(
+                session.certificate, disconnected=self.live_disconnected
+            )
         lines = [
             f"- **{spec.title}**: {guarantee_panel.verdict(session.fleet_certificate(k))}"
             for k, spec in enumerate(session.specs)
@@ -453,6 +459,15 @@ class ControlPanel:
         if status.diverged:
             text = f"**{text}**"
         self.status_md.content = text
+
+    def show_links(self, states: Any, connected: bool | None) -> None:
+        """Each frame: the Communication folder's live line; the guarantee panel when the live
+        graph connects or disconnects."""
+        self.communication.show_live(states, connected)
+        disconnected = None if connected is None else not connected
+        if disconnected != self.live_disconnected:
+            self.live_disconnected = disconnected
+            self.show_certificate()
 
     def show_certificate(self, certificate: Certificate | None = None) -> None:
         text = self._guarantee_text()
@@ -519,6 +534,7 @@ class ControlPanel:
             self._sync_selected(draft)
             self._sync_edges(draft)
             self._sync_route(draft)
+            self.communication.sync(draft, self._set)
         finally:
             self._local.syncing = False
 

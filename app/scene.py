@@ -40,6 +40,9 @@ PALETTE = np.array(
 BACKGROUND = np.array([255, 255, 255], dtype=float)
 POSITION_EDGE_COLOR = (30, 60, 160)
 VELOCITY_EDGE_COLOR = (240, 140, 0)
+#: Links by state (closed_loop.LIVE, STALE, DROPPED): green, amber, dark red (darker than any
+#: UAV's colour, so that a dropped link never looks like a body).
+LINK_COLORS = np.array([(40, 170, 70), (235, 160, 20), (140, 0, 0)], dtype=np.uint8)
 #: Velocity edges are drawn this far above position edges (m, along -z) so both stay visible.
 VELOCITY_EDGE_LIFT = 0.12
 #: Width of the line from each UAV to its ghost, in screen pixels.
@@ -235,6 +238,10 @@ class FormationScene:
             f"{r}/graph/velocity", dummy, VELOCITY_EDGE_COLOR, thickness=thick_b,
             thickness_units=units,
         )  # fmt: skip
+        self.links = s.add_line_segments(
+            f"{r}/graph/links", dummy, LINK_COLORS[0], thickness=thick_a,
+            thickness_units=units, visible=False,
+        )  # fmt: skip
         self.trails = s.add_line_segments(
             f"{r}/trails", dummy, (200, 200, 200), thickness=0.02, visible=self.options.trails
         )
@@ -318,11 +325,21 @@ class FormationScene:
                 self.title_label.position = outside + np.array(
                     [snap.formation_position[0], snap.formation_position[1], top - TITLE_LIFT]
                 )
-            self._edges(self.position_edges, edge_segments(snap.position, snap.position_edges))
-            self._edges(
-                self.velocity_edges,
-                edge_segments(snap.position, snap.velocity_edges, VELOCITY_EDGE_LIFT),
-            )
+            if snap.link_states is None:
+                self._edges(self.position_edges, edge_segments(snap.position, snap.position_edges))
+                self._edges(
+                    self.velocity_edges,
+                    edge_segments(snap.position, snap.velocity_edges, VELOCITY_EDGE_LIFT),
+                )
+                self._edges(self.links, np.zeros((0, 2, 3)))
+            else:  # links other than ideal: one segment per pair, coloured by its state
+                self._edges(self.position_edges, np.zeros((0, 2, 3)))
+                self._edges(self.velocity_edges, np.zeros((0, 2, 3)))
+                seg = edge_segments(snap.position, snap.link_pairs)
+                self._edges(self.links, seg)
+                if len(seg):
+                    col = LINK_COLORS[np.clip(snap.link_states, 0, 2)]
+                    self.links.colors = np.repeat(col[:, None, :], 2, axis=1)
             if opts.trails:
                 seg, age = trail_segments(self.trail, self.trail_count)
                 if len(seg):

@@ -10,7 +10,7 @@ import viser
 from formation_playground import Scenario, Simulation
 
 from . import inputs
-from .fleet import COMPARE_FLEETS, FleetSpec
+from .fleet import COMPARE_FLEETS, LINKS_COMPARE_FLEETS, FleetSpec
 from .security import (
     WebSocketGuard,
     check_bindable,
@@ -47,13 +47,16 @@ class Playground:
         shared: bool = False,
         dt: float = 0.02,
         require_token: bool | None = None,
-        compare: bool = False,
+        compare: bool | str = False,
     ) -> None:
         """``require_token``: None means a random token exactly when ``host`` is not loopback;
         False is ``serve --no-token``."""
         self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
-        #: Compare mode: the lesson's fleets (non-social and social) on one clock.
-        self.fleets: tuple[FleetSpec, ...] | None = COMPARE_FLEETS if compare else None
+        #: Compare mode: the lesson's fleets (non-social and social) on one clock; "links":
+        #: ideal links against positions only with the observer (Remark 16).
+        self.fleets: tuple[FleetSpec, ...] | None = (
+            LINKS_COMPARE_FLEETS if compare == "links" else COMPARE_FLEETS if compare else None
+        )
         self.requested_port = port
         inputs.install()  # every GUI value is checked on the server before it is applied
         check_bindable(host, port)  # an address that cannot be bound fails now, not never

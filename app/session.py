@@ -33,7 +33,7 @@ from formation_playground.expect import Expectations, from_metrics
 
 from . import snapshot as snapshots
 from .edits import Draft
-from .fleet import SINGLE_FLEET, Fleet, FleetSpec, uniform_gain, with_gains
+from .fleet import SINGLE_FLEET, Fleet, FleetSpec, uniform_gain, with_communication, with_gains
 from .history import PlotHistory
 from .provenance import mark_edited, mark_scenario_edited
 from .recent_run import RecentRun
@@ -625,7 +625,10 @@ class Session:
 
     def _publish_frame(self) -> None:
         snaps = tuple(
-            snapshots.build(f.sim.scenario, f.sim.state, f.sim.evaluation) for f in self._fleets
+            snapshots.build(
+                f.sim.scenario, f.sim.state, f.sim.evaluation, snapshots.links_of(f.sim)
+            )
+            for f in self._fleets
         )
         self._call(self.hooks.on_frame, snaps)
         self.frames_published += 1
@@ -686,11 +689,14 @@ def _who(uav: int) -> str:
 
 
 def _fleet_scenario(scenario: Scenario, spec: FleetSpec) -> Scenario:
-    """The scenario of one fleet: ``scenario`` with the spec's gains (validated again)."""
-    if spec.alpha is None and spec.beta is None:
+    """The scenario of one fleet: ``scenario`` with the spec's gains and links (validated
+    again)."""
+    if spec.alpha is None and spec.beta is None and spec.communication is None:
         return scenario
     base = scenario.model_dump(mode="json")
     draft = with_gains(base, spec.alpha, spec.beta)
-    if draft["uavs"] == base["uavs"]:
+    if spec.communication is not None:
+        draft = with_communication(draft, spec.communication)
+    if draft == base:
         return scenario
     return validate(mark_edited(draft))

@@ -21,6 +21,7 @@ from viser import _messages
 from formation_playground import Certificate, Scenario
 
 from . import camera as cameras_math
+from .fleet import COMPARE_FLEETS
 from .gui import COMPARE_BODY_SIZE, ControlPanel
 from .lesson import Step
 from .lesson_panel import LessonPanel
@@ -95,7 +96,7 @@ class SessionView:
         self.lesson: LessonPanel | None = None
 
         def lesson_first() -> None:
-            if self.compare:
+            if self.compare and tuple(session.specs) == COMPARE_FLEETS:  # the lesson's fleets
                 self.lesson = LessonPanel(
                     gui, session, self.apply_camera_after_reset, self._on_lesson
                 )
@@ -172,6 +173,8 @@ class SessionView:
         if self.gizmo.visible and not self._dragging:
             if selected < snaps[0].n:
                 self.gizmo.position = snaps[0].position[selected] + self.scenes[0].offset
+        shown = snaps[min(self.panel.fleet, len(snaps) - 1)]
+        self.panel.show_links(shown.link_states, shown.graph_connected)
         self._last = snaps
         if snaps[0].t == 0.0:
             self._initial = snaps

@@ -53,6 +53,11 @@ class Snapshot:
     position_edges: Array  # (E, 2)
     velocity_edges: Array  # (E', 2)
     gravity: float
+    # links other than ideal (links.py): the pairs, their state (closed_loop.LIVE, STALE,
+    # DROPPED) and whether the live graphs are connected; None for ideal links
+    link_pairs: Array | None = None
+    link_states: Array | None = None
+    graph_connected: bool | None = None
 
     @property
     def n(self) -> int:
@@ -65,8 +70,22 @@ class Snapshot:
         return -self.attitude[:, :, 2] * scale[:, None]
 
 
-def build(scenario: Scenario, state: State, evaluation: object) -> Snapshot:
-    """A Snapshot from the core's public state and evaluation (arrays are copied)."""
+def links_of(sim: object) -> tuple[Array, Array, bool] | None:
+    """(pairs, states, live graph connected) of a Simulation with links other than ideal."""
+    if getattr(sim, "network", None) is None:
+        return None
+    pairs, states = sim.link_states()  # type: ignore[attr-defined]
+    return pairs, states, sim.live_graph_connected()  # type: ignore[attr-defined]
+
+
+def build(
+    scenario: Scenario,
+    state: State,
+    evaluation: object,
+    links: tuple[Array, Array, bool] | None = None,
+) -> Snapshot:
+    """A Snapshot from the core's public state and evaluation (arrays are copied); ``links``
+    from :func:`links_of`."""
     ev = evaluation
     c, ref, frame = ev.control, ev.reference, ev.frame  # type: ignore[attr-defined]
     return Snapshot(
@@ -84,4 +103,7 @@ def build(scenario: Scenario, state: State, evaluation: object) -> Snapshot:
         position_edges=np.array(scenario.position_edges, dtype=int).reshape(-1, 2),
         velocity_edges=np.array(scenario.effective_velocity_edges, dtype=int).reshape(-1, 2),
         gravity=float(scenario.gravity),
+        link_pairs=None if links is None else np.array(links[0], dtype=int),
+        link_states=None if links is None else np.array(links[1], dtype=int),
+        graph_connected=None if links is None else bool(links[2]),
     )

@@ -448,6 +448,8 @@ def advance_hybrid(
     ``box`` (changed in place), events in between handled as hybrid.run does; the stepping
     API's counterpart of rkmk4.advance. Raises DivergenceError with the state at the start of
     the call attached as ``exc.state``."""
+    if steps <= 0:  # as rkmk4.advance: no steps, no change
+        return state
     pos, vel, att, omg = _arrays(state)
     t0 = float(state.t)
     t1 = t0 + steps * dt

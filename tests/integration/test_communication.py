@@ -251,6 +251,9 @@ def test_stepping_api_in_chunks_flies_the_run_of_simulate(communication):
         assert abs(sim.t - result.t[k]) < 1e-9
         assert np.abs(sim.state.position - result.position[k]).max() < 1e-9
     assert np.abs(sim.evaluation.control.thrust - result.thrust[-1]).max() < 1e-9
+    before = sim.state
+    assert sim.step(0) is before or np.array_equal(sim.step(0).position, before.position)
+    assert sim.t == before.t  # no steps, no change (never backwards)
     pairs, states = sim.link_states()
     assert pairs.tolist() == [[0, 1], [1, 2], [2, 3], [3, 4]]
     assert sim.live_graph_connected()

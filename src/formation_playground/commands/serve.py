@@ -41,6 +41,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "no scenario is given)",
     )
     p.add_argument(
+        "--compare-links",
+        action="store_true",
+        help="Remark 16 side by side: the scenario (default paper-social) with ideal links and "
+        "with positions only, velocities from an observer, on one clock",
+    )
+    p.add_argument(
         "--single",
         action="store_true",
         help="without a scenario: one fleet of paper-social instead of the lesson",
@@ -92,7 +98,11 @@ def run(args: argparse.Namespace) -> int:
     from ..app.server import Playground
 
     # The front door is the lesson: with no scenario given, both paper fleets side by side.
-    compare = args.compare or not (args.file or args.preset or args.single)
+    compare: bool | str = args.compare or not (
+        args.file or args.preset or args.single or args.compare_links
+    )
+    if args.compare_links:
+        compare = "links"
     _plain_python_until_compiled()
     try:
         playground = Playground(
