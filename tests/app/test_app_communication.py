@@ -118,3 +118,12 @@ def test_links_compare_runs_ideal_against_the_observer() -> None:
         client.close()
     finally:
         pg.close()
+
+
+def test_serve_compare_links_says_it_runs_ideal_against_the_observer() -> None:
+    out = support.serve_cli("--compare-links", "--port", "0", until=("compare mode",))
+    assert "serving 'paper-social' at http://127.0.0.1:" in out
+    assert (
+        "compare mode: ideal links (exact controller) vs positions only + observer (Remark 16)"
+        in out
+    )

@@ -1,5 +1,5 @@
 """formation-playground serve [--preset NAME | FILE.json] [--host H] [--port P] [--shared]
-[--compare]"""
+[--compare | --compare-links]"""
 
 from __future__ import annotations
 
