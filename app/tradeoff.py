@@ -84,7 +84,9 @@ class TradeoffService:
     """One background thread per playground that computes curves and points, caching both.
 
     Every tab of a playground asks for the same curve (the same scenario up to the gains), so
-    it is computed once; a point (a fleet's current setting) is cached by its scenario. Jobs
+    it is computed once; a point (a fleet's current setting) is cached by its scenario. The
+    cache is the process's (a result depends only on its scenario): a second playground in a
+    notebook or a test process, or a preset chosen again, gets its curve at once. Jobs
     are tagged with an ``owner`` (a tab's view): :meth:`cancel` drops an owner's pending
     callbacks, and a curve nobody waits for any more is abandoned between two points. Points
     go before curves: they answer a slider at once.
@@ -95,8 +97,6 @@ class TradeoffService:
         self._cond = threading.Condition()
         self._curve_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
         self._point_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
-        self._curves: OrderedDict[str, Curve] = OrderedDict()
-        self._points: OrderedDict[str, Point] = OrderedDict()
         self._deliveries: deque[tuple[object, Callable, object]] = deque()
         self._stop = False
         self.curves_computed = 0
@@ -111,7 +111,7 @@ class TradeoffService:
         key = curve_key(scenario)
         with self._cond:
             self._drop(self._curve_jobs, owner)
-            cached = self._curves.get(key)
+            cached = _cached(_CURVES, (self.gains, key))
             if cached is None:
                 _, callbacks = self._curve_jobs.setdefault(key, (scenario, []))
                 callbacks.append((owner, callback))
@@ -123,7 +123,7 @@ class TradeoffService:
         """``callback(point)`` with the metrics of ``scenario`` itself."""
         key = scenario.model_dump_json()
         with self._cond:
-            cached = self._points.get(key)
+            cached = _cached(_POINTS, key)
             if cached is None:
                 _, callbacks = self._point_jobs.setdefault(key, (scenario, []))
                 callbacks.append((owner, callback))
@@ -181,11 +181,11 @@ class TradeoffService:
             key = next(iter(self._curve_jobs))
             return "curve", key, self._curve_jobs[key][0]
 
-    def _finish(self, jobs: OrderedDict, cache: OrderedDict, key: str, value: object) -> None:
+    def _finish(
+        self, jobs: OrderedDict, cache: OrderedDict, key: str, value: object, cached_as: Any = None
+    ) -> None:
+        _store(cache, key if cached_as is None else cached_as, value)
         with self._cond:
-            cache[key] = value
-            while len(cache) > CACHE_SIZE:
-                cache.popitem(last=False)
             _, callbacks = jobs.pop(key, (None, []))
         for _, callback in callbacks:
             _report(callback, value)
@@ -205,12 +205,12 @@ class TradeoffService:
             if kind == "deliver":
                 _report(*scenario)
             elif kind == "point":
-                self._finish(self._point_jobs, self._points, key, run_point(scenario))
+                self._finish(self._point_jobs, _POINTS, key, run_point(scenario))
             else:
                 curve = self._curve(key, scenario)
                 if curve is not None:
                     self.curves_computed += 1
-                    self._finish(self._curve_jobs, self._curves, key, curve)
+                    self._finish(self._curve_jobs, _CURVES, key, curve, (self.gains, key))
         except Exception as exc:  # a failed run is reported, never kills the thread
             if not self._stop:
                 print(f"formation-playground: trade-off {kind} failed: {exc!r}")
@@ -235,7 +235,7 @@ class TradeoffService:
                 waiting = next(iter(self._point_jobs.items()), None)
             if waiting is not None:  # answer a slider between two curve points
                 point_key, (scenario, _) = waiting
-                self._finish(self._point_jobs, self._points, point_key, run_point(scenario))
+                self._finish(self._point_jobs, _POINTS, point_key, run_point(scenario))
             # The compiled kernel releases the GIL: WORKERS runs go side by side.
             points += self._pool.map(run_point, scenarios[first : first + WORKERS])
         return Curve(key, tuple(points), base.duration, time.perf_counter() - start)
@@ -244,6 +244,22 @@ class TradeoffService:
 _Callback = tuple[object, Callable]
 #: Curves and points kept (a curve is ~30 runs: keep the recent scenarios of every tab).
 CACHE_SIZE = 64
+#: The process's results: curves by (gains, curve_key), points by scenario JSON.
+_CURVES: OrderedDict[tuple, Curve] = OrderedDict()
+_POINTS: OrderedDict[str, Point] = OrderedDict()
+_CACHE_LOCK = threading.Lock()
+
+
+def _cached(cache: OrderedDict, key: object) -> Any:
+    with _CACHE_LOCK:
+        return cache.get(key)
+
+
+def _store(cache: OrderedDict, key: object, value: object) -> None:
+    with _CACHE_LOCK:
+        cache[key] = value
+        while len(cache) > CACHE_SIZE:
+            cache.popitem(last=False)
 
 
 def _report(callback: Callable, value: object) -> None:

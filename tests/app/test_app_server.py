@@ -208,6 +208,9 @@ def test_dragging_the_gizmo_holds_the_selected_uav(playground: Playground) -> No
     client, view = open_tab(playground)
     session = view.session
     client.set_value(view.panel.selected, "5")
+    # viser may handle a tab's messages on different threads: let the selection land first
+    # (no person selects and drags within the same millisecond)
+    wait_until(lambda: view.panel.selected_uav() == 4, "UAV 5 selected")
     client.set_value(view.panel.drag, True)
     wait_until(lambda: view.gizmo.visible, "the gizmo to show")
     owner = view.scene.scene._owner_id
