@@ -277,3 +277,37 @@ def test_link_states_show_the_wandering_uav_dropped_then_live():
     assert all(state == closed_loop.DROPPED and not connected
                for t, state, connected in seen if 2.0 <= t <= 9.5)  # fmt: skip
     assert all(state == closed_loop.LIVE and connected for t, state, connected in seen if t >= 10)
+
+
+def _attitude_lyapunov(sim) -> np.ndarray:
+    """V_i = sum_j k_j (1 - e_j^T R~_i e_j) + 1/2 omega~_i^T J omega~_i (J = I here)."""
+    c = sim.evaluation.control
+    k = np.array(sim.scenario.controller.k)
+    diagonal = np.einsum("nii->ni", c.attitude_error)
+    return (k * (1 - diagonal)).sum(axis=1) + 0.5 * np.einsum(
+        "ni,ni->n", c.omega_error, c.omega_error
+    )
+
+
+def test_taylor_hold_keeps_the_attitude_error_dynamics_between_messages():
+    """The README's claim on derivatives: with the Taylor hold, omega_d and omega_d' are the
+    exact rates of the R_d applied between two messages, so (20) still gives (21d) there and
+    the attitude Lyapunov function never increases between messages (it jumps at them). With
+    the zero-order hold they are the neighbour's last reported rates, and it does increase."""
+    from formation_playground import Simulation
+
+    increase = {}
+    for hold in ("taylor", "zero_order"):
+        s = Scenario.model_validate(_data("paper-social", 4.0, 0.01, {"rate": 10, "hold": hold}))
+        sim = Simulation(s, dt=0.01)
+        inside, at_messages = [], []
+        v = _attitude_lyapunov(sim)
+        for k in range(1, 300):
+            sim.step(1)  # a step from a broadcast (every 10th) starts with its message
+            now = _attitude_lyapunov(sim)
+            (at_messages if k % 10 == 1 else inside).append((now - v).max())
+            v = now
+        increase[hold] = (max(inside), max(at_messages))
+    assert increase["taylor"][0] < 1e-12
+    assert increase["zero_order"][0] > 1e-7
+    assert min(increase["taylor"][1], increase["zero_order"][1]) > 1e-4  # R_d jumps
