@@ -45,10 +45,24 @@ def warm_up_runs() -> None:
     closed_loop.run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
 
 
+def warm_up_links() -> None:
+    """The closed loop with messages (links.py, hybrid.py): a run, the stepping API's windows
+    and an evaluation from the inbox (one set of types whatever the links' settings)."""
+    scenario = load_preset("range-wander")
+    model = scenario.model()
+    state = scenario.initial_state(model)
+    net = scenario.network(model)
+    closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
+    box = closed_loop.start_inbox(model, net, state)
+    closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
+    closed_loop.evaluate_received(model, net, box, state)
+
+
 def warm_up() -> None:
     """Call every entry point once on a small scenario (compiles them, or loads the cache)."""
     warm_up_stepping()
     warm_up_runs()
+    warm_up_links()
 
 
 def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
@@ -96,3 +110,4 @@ if __name__ == "__main__":
     warm_up_stepping()
     print(STEPPING_READY, flush=True)
     warm_up_runs()
+    warm_up_links()
