@@ -13,6 +13,10 @@ repeats of a whole run (compiled, JIT excluded by a warm-up run), divided by n x
   with a 20 m range; position-only messages with the observer (continuous, and at 50 Hz).
 
 Target (issue 11): at most 1.5x the ideal cost at n = 1000.
+
+Whole runs depend on the flight (the swarm flies differently with other links); the second
+table times one closed-loop evaluation at the same state (the initial one, every held message
+delivered at t = 0), in a compiled loop, which isolates the layer's own cost.
 """
 
 from __future__ import annotations
@@ -22,12 +26,14 @@ import os
 import sys
 from pathlib import Path
 
+import numba
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import best, machine, swarm
 
-from formation_playground import closed_loop
+from formation_playground import closed_loop, hybrid, links, loop
+from formation_playground.model import evaluation
 from formation_playground.scenario import Scenario
 
 DT, DURATION, OUTPUT_DT = 0.01, 10.0, 0.1
@@ -63,6 +69,37 @@ def timer(s: Scenario):
     return steps, lambda: closed_loop.run_hybrid(model, net, state, times, DT)
 
 
+@numba.njit
+def _ideal_evaluations(model, pos, vel, att, omg, ev, count):
+    for _ in range(count):
+        loop.evaluate_into(model, 0.1, pos, vel, att, omg, ev)
+
+
+@numba.njit
+def _message_evaluations(model, net, box, pos, vel, att, omg, ev, count):
+    for _ in range(count):
+        hybrid.evaluate_now(model, net, box, 0.1, pos, vel, att, omg, ev)
+
+
+def evaluation_cost(s: Scenario, repeats: int, count: int = 200) -> float:
+    """Seconds per UAV of one closed-loop evaluation at the initial state."""
+    model, state = s.model(), s.initial_state()
+    pos, vel, att, omg = closed_loop._arrays(state)
+    ev = evaluation(model.n)
+    if s.communication is None:
+        run = lambda: _ideal_evaluations(model, pos, vel, att, omg, ev, count)  # noqa: E731
+    else:
+        net = s.network(model)
+        box = closed_loop.start_inbox(model, net, state)
+        if not net.continuous:  # one broadcast at t = 0, delivered: every link holds a message
+            loop.evaluate_into(model, 0.0, pos, vel, att, omg, ev)
+            links.broadcast(net, box, 0, 0.0, pos, ev.control)
+            links.deliver(net, box, 0)
+        run = lambda: _message_evaluations(model, net, box, pos, vel, att, omg, ev, count)  # noqa: E731
+    run()
+    return best(run, repeats) / (count * model.n)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=1000)
@@ -81,6 +118,13 @@ def main() -> None:
         cost = best(run, args.repeats) / (args.n * steps)
         ideal = cost if ideal is None else ideal
         print(f"{name:<40} {cost * 1e6:>16.2f} {cost / ideal:>8.2f}x", flush=True)
+    print()
+    print(f"{'one evaluation at the same state':<40} {'ns per UAV':>16} {'vs ideal':>9}")
+    ideal = None
+    for name, comm in SETTINGS.items():
+        cost = evaluation_cost(scenario(args.n, comm), args.repeats)
+        ideal = cost if ideal is None else ideal
+        print(f"{name:<40} {cost * 1e9:>16.0f} {cost / ideal:>8.2f}x", flush=True)
 
 
 if __name__ == "__main__":

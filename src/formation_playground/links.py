@@ -63,11 +63,9 @@ import numpy as np
 
 from .compiler import inline, jit
 from .jets import Array
-from .model import Model
+from .model import I64, Model
 from .saturation import sigma, sigma_acceleration, sigma_rate
 from .vec3 import add, cross, dot, neg, scale, sub, vector
-
-I64 = np.ndarray
 
 STATE, POSITION = 0, 1  # message contents
 ZERO_ORDER, TAYLOR = 0, 1  # holds
