@@ -71,10 +71,11 @@ def add_edge_sums(order: int, x0, x1, x2, edges, s: Sigma, out) -> None:
             out[j, a] -= term[a]
 
 
-@jit
+@inline
 def own_terms(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
     """out_i <- -(out_i + alpha_i s_pi(p_e,i) + beta_i s_vi(v_e,i)), derivative ``order``: (14)
-    from its neighbour sums."""
+    from its neighbour sums. (Inlined: a compiled call taking the Model, a tuple of ~25 arrays,
+    costs a reference-count update per array, 5 % of a step at n = 10.)"""
     sp, sv = model.sigma_p, model.sigma_v
     for i in range(len(out)):
         own_p = sigma_jet(order, p0, p1, p2, i, -1, sp.k0[i], sp.c[i])
@@ -94,16 +95,13 @@ def virtual_input(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None
     own_terms(model, order, p0, p1, p2, v0, v1, v2, out)
 
 
-@inline
-def neighbour_input(model: Model, rx, order: int, w_f, dw_f, p0, p1, p2, v0, v1, v2, out) -> None:
-    """Derivative ``order`` of u_e (14): from the neighbours' exact values (rx None: the exact
-    controller), or from the messages each UAV has received (links.py)."""
-    if rx is None:
-        virtual_input(model, order, p0, p1, p2, v0, v1, v2, out)
-    else:
-        out[:] = 0.0
-        add_link_sums(model, rx, order, w_f, dw_f, p0, p1, p2, v0, v1, v2, out)
-        own_terms(model, order, p0, p1, p2, v0, v1, v2, out)
+@jit
+def received_input(model: Model, rx, order: int, w_f, dw_f, p0, p1, p2, v0, v1, v2, out) -> None:
+    """Derivative ``order`` of u_e (14) where each UAV reads its received messages (links.py)
+    for its neighbours' values."""
+    out[:] = 0.0
+    add_link_sums(model, rx, order, w_f, dw_f, p0, p1, p2, v0, v1, v2, out)
+    own_terms(model, order, p0, p1, p2, v0, v1, v2, out)
 
 
 # ---- the per-UAV steps --------------------------------------------------------------------------
@@ -226,7 +224,11 @@ def control(
         )
         store_vector(c.p_e, i, p_e)
         store_vector(c.v_e, i, v_e)
-    neighbour_input(model, rx, 0, w_f, dw_f, c.p_e, c.p_e, c.p_e, c.v_e, c.v_e, c.v_e, c.u_e)  # 2.
+    # 2. (rx None: the exact controller; numba prunes the other branch)
+    if rx is None:
+        virtual_input(model, 0, c.p_e, c.p_e, c.p_e, c.v_e, c.v_e, c.v_e, c.u_e)
+    else:
+        received_input(model, rx, 0, w_f, dw_f, c.p_e, c.p_e, c.p_e, c.v_e, c.v_e, c.v_e, c.u_e)
     for i in range(n):
         m, f_r, r_r = model.mass[i], ref.thrust[i], matrix(ref.attitude, i)
         m_rf = mat_mul(transpose(r_r), r_f)
@@ -240,9 +242,13 @@ def control(
         store_vector(c.u_bar, i, u_bar)
         store_vector(c.p_e_rate, i, dp_e)
         store_vector(c.v_e_rate, i, dv_e)
-    neighbour_input(  # 6.
-        model, rx, 1, w_f, dw_f, c.p_e, c.p_e_rate, c.p_e, c.v_e, c.v_e_rate, c.v_e, c.u_e_rate
-    )
+    if rx is None:  # 6.
+        virtual_input(model, 1, c.p_e, c.p_e_rate, c.p_e, c.v_e, c.v_e_rate, c.v_e, c.u_e_rate)
+    else:
+        received_input(
+            model, rx, 1, w_f, dw_f, c.p_e, c.p_e_rate, c.p_e, c.v_e, c.v_e_rate, c.v_e,
+            c.u_e_rate,
+        )  # fmt: skip
     for i in range(n):
         m, f, f_d = model.mass[i], c.thrust[i], vector(c.thrust_direction, i)
         f_r, df_r = ref.thrust[i], ref.thrust_rate[i]
@@ -266,10 +272,17 @@ def control(
         store_vector(c.u_bar_rate, i, du_bar)
         store_vector(c.p_e_acceleration, i, ddp_e)
         store_vector(c.v_e_acceleration, i, ddv_e)
-    neighbour_input(  # 10. (information from two hops away, or relayed in messages)
-        model, rx, 2, w_f, dw_f, c.p_e, c.p_e_rate, c.p_e_acceleration, c.v_e, c.v_e_rate,
-        c.v_e_acceleration, c.u_e_acceleration,
-    )  # fmt: skip
+    # 10. (information from two hops away, or relayed in messages)
+    if rx is None:
+        virtual_input(
+            model, 2, c.p_e, c.p_e_rate, c.p_e_acceleration, c.v_e, c.v_e_rate,
+            c.v_e_acceleration, c.u_e_acceleration,
+        )  # fmt: skip
+    else:
+        received_input(
+            model, rx, 2, w_f, dw_f, c.p_e, c.p_e_rate, c.p_e_acceleration, c.v_e, c.v_e_rate,
+            c.v_e_acceleration, c.u_e_acceleration,
+        )  # fmt: skip
     for i in range(n):
         f_d, df_d = vector(c.thrust_direction, i), vector(c.thrust_direction_rate, i)
         r_r = matrix(ref.attitude, i)

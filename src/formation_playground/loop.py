@@ -23,23 +23,11 @@ BUDGET = 5  # dop853.run took its step budget for this call: call again (not an 
 
 
 @jit
-def evaluate_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation) -> None:
-    """One closed-loop evaluation at (t, rho, rho', R, omega), the exact controller."""
-    closed_loop_into(model, t, pos, vel, att, omg, out, None)
-
-
-@jit
-def evaluate_received(model: Model, rx: Received, t: float, pos, vel, att, omg, out) -> None:
-    """One closed-loop evaluation where each UAV computes from its received messages
-    (links.py): the held messages at t first, then the same closed loop."""
-    net = rx.net
-    if net.mode == STATE and net.continuous == 0:
-        hold(net, rx.inbox, t)
-    closed_loop_into(model, t, pos, vel, att, omg, out, rx)
-
-
-@inline
-def closed_loop_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation, rx) -> None:
+def evaluate_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation, rx=None) -> None:
+    """One closed-loop evaluation at (t, rho, rho', R, omega): the exact controller (rx left
+    out), or each UAV computing from its received messages (rx: links.Received; see
+    :func:`evaluate_received`). numba compiles one version per case, so the exact controller's
+    code has no trace of the messages."""
     frame, ref, c, rate = out.frame, out.reference, out.control, out.rate
     references(model, t, frame, ref)
     r_f = matrix(frame.rotation, 0)
@@ -59,6 +47,16 @@ def closed_loop_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation
                 vector(c.torque, i),
             ),
         )  # fmt: skip
+
+
+@jit
+def evaluate_received(model: Model, rx: Received, t: float, pos, vel, att, omg, out) -> None:
+    """One closed-loop evaluation where each UAV computes from its received messages
+    (links.py): the held messages at t first, then the closed loop."""
+    net = rx.net
+    if net.mode == STATE and net.continuous == 0:
+        hold(net, rx.inbox, t)
+    evaluate_into(model, t, pos, vel, att, omg, out, rx)
 
 
 @inline
