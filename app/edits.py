@@ -18,8 +18,12 @@ Edge = tuple[int, int]
 
 #: The GUI offers one checkbox per possible edge only up to this many UAVs (n(n-1)/2 each).
 MAX_UAVS_WITH_EDGE_CHECKBOXES = 8
-#: UAV count range offered by the GUI.
-MIN_UAVS, MAX_UAVS = 1, 200
+#: UAV count range offered by the GUI (issue 10: 1000 UAVs live, ring or chain graphs).
+MIN_UAVS, MAX_UAVS = 1, 1000
+#: Most edges one graph may have in the playground: the complete graph of 200 UAVs. Every
+#: edge costs the controller (14) a term per step and the scene a segment per frame; the
+#: complete graph of 1000 UAVs (499 500 edges) would stall the simulation.
+MAX_EDGES = 200 * 199 // 2
 
 
 def _finite(value: object, what: str) -> float:
@@ -61,7 +65,16 @@ def _graph_key(graph: str) -> str:
     return f"{graph}_edges"
 
 
+def _check_edge_count(count: int, n: int, what: str) -> None:
+    if count > MAX_EDGES:
+        raise ValueError(
+            f"{what}: {count} edges for {n} UAVs; the playground allows at most "
+            f"{MAX_EDGES} per graph (choose ring, chain or star for a large fleet)"
+        )
+
+
 def _with_edges(draft: Draft, graph: str, edges: list[Edge]) -> Draft:
+    _check_edge_count(len(edges), n_uavs(draft), f"{graph} graph")
     out = _copy(draft)
     if graph == "position" and out.get("velocity_edges") is None:
         # Keep the velocity graph where it was: editing A must not silently edit B.
@@ -85,7 +98,9 @@ def set_topology(draft: Draft, graph: str, kind: str) -> Draft:
     """Replace one graph ("position", "velocity") or both ("both") by a standard topology."""
     if kind not in TOPOLOGIES:
         raise ValueError(f"unknown topology {kind!r}")
-    edges = topology(kind, n_uavs(draft))
+    n = n_uavs(draft)
+    _check_edge_count(_edge_count(kind, n), n, f"{kind} graph")
+    edges = topology(kind, n)
     if graph == "both":
         out = _copy(draft)
         out["position_edges"] = [list(e) for e in edges]
@@ -94,11 +109,20 @@ def set_topology(draft: Draft, graph: str, kind: str) -> Draft:
     return _with_edges(draft, graph, edges)
 
 
+def _edge_count(kind: str, n: int) -> int:
+    """Edges of a standard topology of n UAVs, without building it (the complete graph of
+    1000 UAVs has half a million)."""
+    counts = {"chain": max(0, n - 1), "ring": n if n > 2 else max(0, n - 1),
+              "star": max(0, n - 1), "complete": n * (n - 1) // 2, "none": 0}  # fmt: skip
+    return counts[kind] if kind in counts else len(topology(kind, n))
+
+
 def detect_topology(edges: list[Edge], n: int) -> str | None:
-    """The standard topology these edges form, or None."""
+    """The standard topology these edges form, or None (only topologies with as many edges
+    as ``edges`` are built and compared)."""
     current = _normalise(edges)
     for kind in TOPOLOGIES:
-        if _normalise(topology(kind, n)) == current:
+        if _edge_count(kind, n) == len(current) and _normalise(topology(kind, n)) == current:
             return kind
     return None
 
@@ -193,6 +217,7 @@ def resize(draft: Draft, n: int) -> Draft:
             edges = velocity_edges(draft)
         kind = detect_topology(edges, old)
         if kind is not None:
+            _check_edge_count(_edge_count(kind, n), n, f"{kind} graph")
             new_edges = topology(kind, n)
         else:
             new_edges = [e for e in edges if max(e) < n]

@@ -30,6 +30,9 @@ BODY_SIZE = 1.07
 MAX_LABELS = 12
 TRAIL_POINTS = 50  # samples per trail
 TRAIL_SPACING = 0.1  # sim seconds between trail samples
+#: At most this many UAVs draw a trail (evenly spread over the fleet, the selected one among
+#: them): 1000 trails are an unreadable blob and 49 000 segments a frame.
+MAX_TRAILS = 200
 PALETTE = np.array(
     [
         [31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
@@ -82,6 +85,27 @@ def trail_segments(trail: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarra
     seg = np.stack([pts[:-1], pts[1:]], axis=2).reshape(-1, 2, 3)  # (k-1)*n segments
     age = np.repeat(np.linspace(0.1, 1.0, k - 1), pts.shape[1])  # 1 = newest
     return seg, age
+
+
+def trailed_uavs(n: int, selected: int = 0) -> np.ndarray:
+    """The UAVs (0-based, sorted) that draw a trail: all up to MAX_TRAILS, else MAX_TRAILS
+    spread evenly from UAV 1 to UAV n, with the selected UAV in place of its nearest."""
+    if n <= MAX_TRAILS:
+        return np.arange(n)
+    chosen = np.unique(np.round(np.linspace(0, n - 1, MAX_TRAILS)).astype(int))
+    selected = min(max(selected, 0), n - 1)
+    if selected not in chosen:
+        chosen[np.argmin(np.abs(chosen - selected))] = selected
+        chosen = np.unique(chosen)
+    return chosen
+
+
+def trail_colors(base: np.ndarray, k: int) -> np.ndarray:
+    """(k-1)*m segment colours (each segment's two ends) fading from the background (oldest)
+    to ``base`` (m, 3), in the segment order of :func:`trail_segments`."""
+    age = np.repeat(np.linspace(0.1, 1.0, k - 1), len(base))[:, None]
+    col = age * np.tile(base.astype(float), (k - 1, 1)) + (1 - age) * BACKGROUND
+    return np.repeat(col[:, None, :], 2, axis=1).astype(np.uint8)
 
 
 def departure_text(uav: int, departure: float) -> str:
@@ -235,9 +259,14 @@ class FormationScene:
             f"{r}/graph/velocity", dummy, VELOCITY_EDGE_COLOR, thickness=thick_b,
             thickness_units=units,
         )  # fmt: skip
+        # Trails are stored relative to ρ_f and hang under a frame that sits at ρ_f: a frame
+        # then moves them with one small update, and the segments go out only when a trail
+        # sample is added (every TRAIL_SPACING of sim time), not with every frame.
+        self.trail_frame = s.add_frame(f"{r}/trail_frame", show_axes=False)
         self.trails = s.add_line_segments(
-            f"{r}/trails", dummy, (200, 200, 200), thickness=0.02, visible=self.options.trails
-        )
+            f"{r}/trail_frame/trails", dummy, (200, 200, 200), thickness=0.02,
+            visible=self.options.trails,
+        )  # fmt: skip
         line = (60, 60, 60) if self.color is None else self.color
         self.ghost_lines = s.add_line_segments(
             f"{r}/ghost_lines", np.zeros((n, 2, 3)), line, thickness=GHOST_LINE_PX,
@@ -247,9 +276,13 @@ class FormationScene:
             f"{r}/thrust", np.zeros((n, 2, 3)), (220, 30, 30), shaft_radius=0.02,
             head_radius=0.05, visible=self.options.thrust_arrows,
         )  # fmt: skip
-        self.trail = np.zeros((TRAIL_POINTS, n, 3))
+        self.trail_uavs = trailed_uavs(n, self.selected)
+        self.trail = np.zeros((TRAIL_POINTS, len(self.trail_uavs), 3))
         self.trail_count = 0
         self.trail_t = -np.inf
+        self.trail_version = 0  # counts every change of the trail (a sample, a restart)
+        self.trail_sent = -1  # trail_version last drawn (-1: draw at the next frame)
+        self._trail_colors: tuple[int, np.ndarray] | None = None  # (k, colours) last built
         self.n = n
         self._build_labels()
 
@@ -271,6 +304,11 @@ class FormationScene:
         self.selected = uav
         if self.n and label_indices(self.n, uav) != self.label_uavs:
             self._build_labels()
+        if self.n and uav not in self.trail_uavs:  # a large fleet: the new UAV's trail
+            self.trail_uavs = trailed_uavs(self.n, uav)
+            self.trail = np.zeros((TRAIL_POINTS, len(self.trail_uavs), 3))
+            self.trail_count, self.trail_t, self._trail_colors = 0, -np.inf, None
+            self.trail_version += 1
 
     def set_options(self, options: ViewOptions) -> None:
         size_changed = options.body_size != self.options.body_size
@@ -279,6 +317,7 @@ class FormationScene:
             self.ghosts.visible = options.ghosts
             self.thrust.visible = options.thrust_arrows
             self.trails.visible = options.trails
+            self.trail_sent = -1
             self.ghost_lines.visible = options.ghost_lines
             for label in self.labels:
                 label.visible = options.labels
@@ -295,12 +334,14 @@ class FormationScene:
             self._build(snap.n)
         if snap.t < self.trail_t:  # a reset: the old trail belongs to another run
             self.trail_count, self.trail_t = 0, -np.inf
+            self.trail_version += 1
         if snap.t >= self.trail_t + TRAIL_SPACING:
             # Trails are kept in the formation frame's translation (relative to ρ_f), so they
             # show each UAV's path around its place in the formation, not a streak along x.
             self.trail = np.roll(self.trail, -1, axis=0)
-            self.trail[-1] = snap.position - snap.formation_position
+            self.trail[-1] = snap.position[self.trail_uavs] - snap.formation_position
             self.trail_count += 1
+            self.trail_version += 1
             self.trail_t = snap.t
         opts = self.options
         with self.atomic():
@@ -324,12 +365,9 @@ class FormationScene:
                 edge_segments(snap.position, snap.velocity_edges, VELOCITY_EDGE_LIFT),
             )
             if opts.trails:
-                seg, age = trail_segments(self.trail, self.trail_count)
-                if len(seg):
-                    base = np.tile(self.uav_colors(snap.n).astype(float), (len(seg) // snap.n, 1))
-                    col = age[:, None] * base + (1 - age[:, None]) * BACKGROUND
-                    self.trails.points = seg + snap.formation_position
-                    self.trails.colors = np.repeat(col[:, None, :], 2, axis=1).astype(np.uint8)
+                self.trail_frame.position = snap.formation_position
+                if self.trail_sent != self.trail_version:
+                    self._draw_trails(snap.n)
             if opts.thrust_arrows:
                 tip = snap.position + 0.6 * snap.thrust_vector
                 self.thrust.points = np.stack([snap.position, tip], axis=1)
@@ -344,6 +382,22 @@ class FormationScene:
                         text = departure_text(i, float(departure[i]))
                         if label.text != text:
                             label.text = text
+
+    def _draw_trails(self, n: int) -> None:
+        seg, _ = trail_segments(self.trail, self.trail_count)
+        self.trail_sent = self.trail_version
+        if not len(seg):
+            # A restart: no old run's trail (one degenerate segment, colours to match).
+            self.trails.points = np.zeros((1, 2, 3))
+            self.trails.colors = np.full((1, 2, 3), 255, dtype=np.uint8)
+            self._trail_colors = None
+            return
+        k = len(seg) // len(self.trail_uavs) + 1
+        if self._trail_colors is None or self._trail_colors[0] != k:
+            base = self.uav_colors(n)[self.trail_uavs]
+            self._trail_colors = (k, trail_colors(base, k))
+            self.trails.colors = self._trail_colors[1]
+        self.trails.points = seg
 
     def _edges(self, handle: viser.LineSegmentsHandle, seg: np.ndarray) -> None:
         visible = self.options.edges and len(seg) > 0

@@ -1,12 +1,20 @@
 """Measured rates of the playground's session loop and scene, headless (no browser).
 
-    python benchmarks/playground_rates.py [--seconds 8] [--only compare]
+    python benchmarks/playground_rates.py [--seconds 8] [--only compare|live]
+    python benchmarks/playground_rates.py --only live --uavs 200 1000 2000 5000
 
 For n = 5 and n = 200 at speed 1x and 8x: the measured real-time factor, frames and plot
 updates published per wall second, and the cost of one scene render and one draft edit.
 Compare mode (``serve --compare``): the same for two fleets of the paper's five UAVs on one
 clock, and the wall time of the trade-off curve (30 runs, as the page computes it), cold
 (first in this process) and again.
+
+Live (issue 10, item 6): the whole playground (one tab's session, scene, plots and panel)
+with n UAVs on a ring graph, and one headless tab of viser's protocol in its own process
+that counts the frames moving the bodies. Per n: the real-time factor, scene updates/s the
+tab received, kB/s, and where the frame's time goes: the simulation step, the snapshot and
+plot history, the scene and plot calls (Python side, on the sim thread) and viser's event
+loop (serialising, compressing and sending), in ms per wall second (CPU per thread).
 """
 
 from __future__ import annotations
@@ -24,13 +32,106 @@ from formation_playground.app.session import Hooks, Session
 from formation_playground.graph import topology
 
 
-def fleet(n: int) -> Scenario:
+def fleet(n: int, graph: str = "chain") -> Scenario:
     base = load_preset("paper-social").model_dump(mode="json")
     uav = {**base["uavs"][0], "initial": None}
     side = int(np.ceil(np.sqrt(n)))
     base["uavs"] = [{**uav, "shape": [1.5 * (i % side), 1.5 * (i // side), 0.0]} for i in range(n)]
-    base["position_edges"] = [list(e) for e in topology("chain", n)]
+    base["position_edges"] = [list(e) for e in topology(graph, n)]
     return Scenario.model_validate(base)
+
+
+def live(n: int, seconds: float, settle: float) -> dict[str, float]:
+    """One tab of the full playground with n UAVs (ring graph); see the module docstring."""
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import thread_cpu
+
+    from formation_playground.app.server import Playground
+
+    pg = Playground(fleet(n, "ring"), port=0)
+    try:
+        while pg.tradeoff.curves_computed < 1:  # its 30 background runs: measure after them
+            time.sleep(0.2)
+        tab = subprocess.Popen(
+            [sys.executable, "-m", "formation_playground.app.load_clients", pg.url, "--tabs",
+             "1", "--seconds", str(seconds), "--settle", str(settle)],
+            stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        time.sleep(settle)
+        (view,) = pg.views.values()
+        session = view.session
+        named = {pg.server._websock_server._server_thread: "viser event loop"}
+        timers = _instrument(session, view)
+        g0, t0, w0 = thread_cpu.by_group(named), session.status.t, time.monotonic()
+        time.sleep(seconds)
+        wall = time.monotonic() - w0
+        g1, t1 = thread_cpu.by_group(named), session.status.t
+        load = thread_cpu.load_average()
+        (count,) = json.loads(tab.communicate(timeout=seconds + settle + 60)[0])
+    finally:
+        pg.close()
+    ms = {k: 1e3 * v / wall for k, v in timers.items()}
+    return {
+        "rtf": (t1 - t0) / wall,
+        "updates_per_s": count["scene_updates_per_s"],
+        "kb_per_s": count["bytes"] / seconds / 1e3,
+        "sim_thread_ms": 1e3
+        * (g1.get("simulation threads", 0) - g0.get("simulation threads", 0))
+        / wall,
+        "event_loop_ms": 1e3
+        * (g1.get("viser event loop", 0) - g0.get("viser event loop", 0))
+        / wall,
+        **ms,
+        "load": load,
+    }
+
+
+def _used(before: dict[str, float], after: dict[str, float], group: str) -> float:
+    return after.get(group, 0.0) - before.get(group, 0.0)
+
+
+def _instrument(session: Session, view: object) -> dict[str, float]:
+    """Wall seconds spent in the session's step, its frame hook and its plot hook (these run
+    on the sim thread, one after the other, so their sum is the sim thread's busy time)."""
+    spent = {"step_ms": 0.0, "frame_ms": 0.0, "plot_ms": 0.0, "status_ms": 0.0}
+
+    def timed(key: str, fn):
+        def run(*args: object):
+            start = time.perf_counter()
+            try:
+                return fn(*args)
+            finally:
+                spent[key] += time.perf_counter() - start
+
+        return run
+
+    session._step = timed("step_ms", session._step)  # type: ignore[method-assign]
+    hooks = session.hooks
+    session.hooks = Hooks(
+        on_frame=timed("frame_ms", hooks.on_frame), on_plot=timed("plot_ms", hooks.on_plot),
+        on_status=timed("status_ms", hooks.on_status), on_scenario=hooks.on_scenario,
+        on_rejected=hooks.on_rejected,
+    )  # fmt: skip
+    return spent
+
+
+def live_report(sizes: list[int], seconds: float) -> None:
+    print("live: one tab of the whole playground, ring graph (ms are per wall second)")
+    for n in sizes:
+        r = live(n, seconds, settle=6.0 if n < 2000 else 10.0)
+        print(
+            f"  n = {n}: real-time factor {r['rtf']:.3f}, {r['updates_per_s']:.1f} scene "
+            f"updates/s received, {r['kb_per_s']:.0f} kB/s; sim thread {r['sim_thread_ms']:.0f} "
+            f"ms/s = step {r['step_ms']:.0f} (with snapshots and history) + frame "
+            f"{r['frame_ms']:.0f} + plots {r['plot_ms']:.0f} + status {r['status_ms']:.0f}; "
+            f"viser event loop {r['event_loop_ms']:.0f} ms/s; load average {r['load']}",
+            flush=True,
+        )
 
 
 def measure(
@@ -129,8 +230,13 @@ def compare(seconds: float) -> None:
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--seconds", type=float, default=8.0)
-    p.add_argument("--only", choices=("compare",), help="only the compare-mode figures")
+    p.add_argument("--only", choices=("compare", "live"), help="only these figures")
+    p.add_argument("--uavs", type=int, nargs="+", default=[200, 1000, 2000, 5000],
+                   help="fleet sizes of the live figures")  # fmt: skip
     args = p.parse_args()
+    if args.only == "live":
+        live_report(args.uavs, args.seconds)
+        return
     compare(args.seconds)
     if args.only == "compare":
         return
@@ -144,6 +250,7 @@ def main() -> None:
                 f"  asked {speed:g}x: real-time factor {r['rtf']:.2f}, step {r['step_ms']:.2f} ms, "
                 f"{r['frames_per_s']:.1f} frames/s, {r['plots_per_s']:.1f} plot updates/s"
             )
+    live_report(args.uavs, args.seconds)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,146 @@
+"""Classroom load: N concurrent tabs on one playground server (issue 13), bounded in time.
+
+    python benchmarks/classroom_load.py [--tabs 20 40 60 100] [--shared] [--seconds 10]
+
+For each N it starts a Playground on paper-social (port 0), opens N headless tabs of viser's
+protocol in a separate process (``formation_playground.app.load_clients``: each sends a camera
+and counts the frames that move the UAV bodies), lets them settle, then measures for
+``--seconds``. It prints per N: the min and median scene updates/s per tab, every
+simulation's real-time factor (min / median / max, sim seconds per wall second over the
+window), the server's CPU (percent of one core) split by thread group, its resident memory
+and the memory per extra session, and how many tabs were refused as over capacity.
+Each N takes about settle + seconds + 10 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import thread_cpu
+from stack_sampler import StackSampler
+
+from formation_playground import load_preset
+from formation_playground.app.server import Playground
+
+
+def sessions(pg: Playground) -> list:
+    if pg.shared_view is not None:
+        return [pg.shared_view.session]
+    with pg._lock:
+        return [v.session for v in pg.views.values()]
+
+
+def wait_for_curve(pg: Playground, timeout: float = 90.0) -> float:
+    """The trade-off curve's 30 runs start with the server; measure after them."""
+    start = time.monotonic()
+    while pg.tradeoff.curves_computed < 1 and time.monotonic() - start < timeout:
+        time.sleep(0.2)
+    return time.monotonic() - start
+
+
+def one_round(
+    tabs: int, shared: bool, seconds: float, settle: float, cap: int | None, profile: bool
+) -> dict:
+    kwargs = {} if cap is None else {"max_sessions": cap}
+    pg = Playground(load_preset("paper-social"), port=0, shared=shared, **kwargs)
+    try:
+        wait_for_curve(pg)
+        time.sleep(1.0)
+        rss0 = thread_cpu.rss_mb()
+        clients = subprocess.Popen(
+            [sys.executable, "-m", "formation_playground.app.load_clients", pg.url,
+             "--tabs", str(tabs), "--seconds", str(seconds), "--settle", str(settle)],
+            stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        time.sleep(settle)
+        named = {pg.server._websock_server._server_thread: "viser event loop"}
+        cpu0, groups0, wall0 = (
+            thread_cpu.process_seconds(),
+            thread_cpu.by_group(named),
+            time.monotonic(),
+        )
+        live = sessions(pg)
+        t0 = {id(s): s.status.t for s in live}
+        if profile:
+            with StackSampler(named) as sampler:
+                time.sleep(seconds)
+            print(sampler.report(), flush=True)
+        else:
+            time.sleep(seconds)
+        wall = time.monotonic() - wall0
+        cpu = (thread_cpu.process_seconds() - cpu0) / wall
+        groups1 = thread_cpu.by_group(named)
+        rtf = [(s.status.t - t0[id(s)]) / wall for s in live if id(s) in t0]
+        rss1 = thread_cpu.rss_mb()
+        load = thread_cpu.load_average()
+        out, _ = clients.communicate(timeout=seconds + settle + 120)
+        counts = json.loads(out)
+    finally:
+        pg.close()
+    served = [c for c in counts if not c["refused"] and c["total_frames"] > 0 and
+              not c["first_text"].startswith("**server busy")]  # fmt: skip
+    busy = [c for c in counts if c["first_text"].startswith("**server busy")]
+    rates = [c["scene_updates_per_s"] for c in served] or [0.0]
+    return {
+        "tabs": tabs,
+        "served": len(served),
+        "busy": len(busy),
+        "failed": sum(1 for c in counts if c["refused"] and c not in busy),
+        "rate_min": min(rates),
+        "rate_median": statistics.median(rates),
+        "kb_per_s_median": statistics.median([c["bytes"] / seconds / 1e3 for c in served] or [0]),
+        "rtf": sorted(rtf),
+        "cpu_percent": 100 * cpu,
+        "groups": {k: 100 * (groups1.get(k, 0.0) - groups0.get(k, 0.0)) / wall for k in groups1},
+        "rss_mb": rss1,
+        "mb_per_session": (rss1 - rss0) / max(1, len(live) if not shared else tabs),
+        "load": load,
+    }
+
+
+def report(r: dict) -> None:
+    rtf = r["rtf"] or [0.0]
+    print(
+        f"{r['tabs']:4d} tabs: served {r['served']}, busy {r['busy']}, failed {r['failed']}; "
+        f"scene updates/s per tab min {r['rate_min']:.1f} / median {r['rate_median']:.1f} "
+        f"({r['kb_per_s_median']:.0f} kB/s); real-time factor of {len(r['rtf'])} simulations "
+        f"min {min(rtf):.3f} / median {statistics.median(rtf):.3f} / max {max(rtf):.3f}",
+        flush=True,
+    )
+    groups = ", ".join(
+        f"{k} {v:.0f}%" for k, v in sorted(r["groups"].items(), key=lambda kv: -kv[1]) if v >= 0.5
+    )
+    print(
+        f"      server CPU {r['cpu_percent']:.0f}% of one core ({groups}); "
+        f"RSS {r['rss_mb']:.0f} MB, "
+        f"{r['mb_per_session']:.1f} MB per extra session; load average {r['load']}",
+        flush=True,
+    )
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--tabs", type=int, nargs="+", default=[20, 40, 60, 100])
+    p.add_argument("--shared", action="store_true", help="projector mode (serve --shared)")
+    p.add_argument("--seconds", type=float, default=10.0, help="measured window per N (s)")
+    p.add_argument("--settle", type=float, default=8.0, help="after the connects (s)")
+    p.add_argument("--cap", type=int, default=None, help="session cap (default: the server's)")
+    p.add_argument("--profile", action="store_true", help="print where the server's time goes")
+    args = p.parse_args()
+    mode = "shared (projector)" if args.shared else "one session per tab"
+    print(f"classroom load, paper-social, {mode}; {args.seconds:g} s measured per N "
+          f"after {args.settle:g} s; load average {thread_cpu.load_average()}")  # fmt: skip
+    for tabs in args.tabs:
+        report(one_round(tabs, args.shared, args.seconds, args.settle, args.cap, args.profile))
+
+
+if __name__ == "__main__":
+    main()
