@@ -22,7 +22,7 @@ from .security import (
 )
 from .session import Session
 from .session_view import SessionView
-from .tradeoff import TradeoffService
+from .tradeoff import TradeoffService, has_curve
 
 LOADING_NOTE = "**formation-playground**: loading the simulation…"
 
@@ -71,15 +71,16 @@ class Playground:
         #: so the first tab finds the curve of the starting scenario ready (or nearly).
         self.tradeoff = TradeoffService()
         started = time.monotonic()
-        self.tradeoff.request_curve(
-            scenario,
-            self,
-            lambda curve: print(
-                f"trade-off curve ready ({len(curve.points)} runs, "
-                f"{time.monotonic() - started:.1f} s after start)",
-                flush=True,
-            ),
-        )
+        if has_curve(scenario):
+            self.tradeoff.request_curve(
+                scenario,
+                self,
+                lambda curve: print(
+                    f"trade-off curve ready ({len(curve.points)} runs, "
+                    f"{time.monotonic() - started:.1f} s after start)",
+                    flush=True,
+                ),
+            )
         self.views: dict[int, SessionView] = {}
         self.shared_view: SessionView | None = None
         if shared:

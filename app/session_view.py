@@ -113,8 +113,9 @@ class SessionView:
         self._own_service = tradeoff is None
         self.tradeoff_service = tradeoff or TradeoffService()
         self.tradeoff_worker = FleetTradeoff(
-            self.tradeoff_service, session.fleet_count, self._on_curve, self._on_dots
-        )
+            self.tradeoff_service, session.fleet_count, self._on_curve, self._on_dots,
+            self._on_no_curve,
+        )  # fmt: skip
         for k in range(session.fleet_count):
             self.tradeoff_worker.request(k, session.fleet_scenario(k))
         self.gizmo = scene.add_transform_controls(
@@ -198,6 +199,11 @@ class SessionView:
         if not self._detached:
             with self._dead_writes_ok():
                 self.tradeoff.show_dots(dots)
+
+    def _on_no_curve(self, n: int) -> None:
+        if not self._detached:
+            with self._dead_writes_ok():
+                self.tradeoff.show_not_computed(n)
 
     def _on_lesson(self, step: Step) -> None:
         self.panel._set_guarded(self.panel.stop_at_end, True)

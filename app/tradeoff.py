@@ -32,6 +32,13 @@ GAINS = tuple(float(g) for g in np.geomspace(0.1, 10.0, 30))
 RUN_TIMEOUT = 20.0
 #: Curve points computed side by side (the machine this was built for has 2 cores).
 WORKERS = 2
+#: Largest fleet that gets a curve: its 30 runs of 1000 UAVs took over two minutes of both
+#: cores here, taking them from the live simulation.
+MAX_CURVE_UAVS = 50
+
+
+def has_curve(scenario: Scenario) -> bool:
+    return scenario.n <= MAX_CURVE_UAVS
 
 
 @dataclass(frozen=True)
@@ -262,8 +269,10 @@ class FleetTradeoff:
         fleets: int,
         on_curve: Callable[[Curve], None],
         on_dots: Callable[[tuple[Point | None, ...]], None],
+        on_not_computed: Callable[[int], None] = lambda n: None,
     ) -> None:
         self.service, self.on_curve, self.on_dots = service, on_curve, on_dots
+        self.on_not_computed = on_not_computed
         self.dots: list[Point | None] = [None] * fleets
         self.curve: Curve | None = None
         self._wanted: list[str | None] = [None] * fleets
@@ -276,6 +285,13 @@ class FleetTradeoff:
         wanted = scenario.model_dump_json()
         with self._lock:
             self._wanted[fleet] = wanted
+        if not has_curve(scenario):
+            self.dots[fleet] = None
+            if fleet == 0:
+                self._key = None
+                self.service.cancel(self)
+                self.on_not_computed(scenario.n)
+            return
         self.service.request_point(scenario, self, lambda p, k=fleet, w=wanted: self._dot(k, w, p))
         key = curve_key(scenario)
         if fleet == 0 and key != self._key:

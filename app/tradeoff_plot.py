@@ -8,6 +8,7 @@ colour, so moving a gain slider moves the dot along (or off) the curve.
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Sequence
 
@@ -17,7 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .fleet import FleetSpec
-from .tradeoff import Curve, Point
+from .tradeoff import MAX_CURVE_UAVS, Curve, Point
 
 SIZE_PX = (560, 470)  # drawn at the panel's width or so, so that its text reads on a projector
 DPI = 100
@@ -35,10 +36,32 @@ def _times(points: Sequence[Point], field: str, ceiling: float) -> tuple[np.ndar
     return np.array([ceiling if v is None else v for v in values], dtype=float), never
 
 
+WAITING = "computing the curve…"
+
+
 def render(
-    curve: Curve | None, dots: Sequence[Point | None], fleets: Sequence[FleetSpec]
+    curve: Curve | None,
+    dots: Sequence[Point | None],
+    fleets: Sequence[FleetSpec],
+    note: str = WAITING,
 ) -> np.ndarray:
-    """An RGB image (H, W, 3) of the curve and the dots."""
+    """An RGB image (H, W, 3) of the curve and the dots (read-only: the same picture is
+    shared by every tab that shows it, so a class of tabs draws it once, not once a tab)."""
+    return _render(curve, tuple(dots), tuple(fleets), note)
+
+
+@functools.lru_cache(maxsize=32)
+def _render(
+    curve: Curve | None, dots: tuple[Point | None, ...], fleets: tuple[FleetSpec, ...], note: str
+) -> np.ndarray:
+    image = _draw(curve, dots, fleets, note)
+    image.flags.writeable = False
+    return image
+
+
+def _draw(
+    curve: Curve | None, dots: Sequence[Point | None], fleets: Sequence[FleetSpec], note: str
+) -> np.ndarray:
     fig = Figure(figsize=(SIZE_PX[0] / DPI, SIZE_PX[1] / DPI), dpi=DPI)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
@@ -47,7 +70,7 @@ def render(
     ax.tick_params(labelsize=FONT - 2)
     ceiling = curve.duration if curve is not None else 30.0
     if curve is None:
-        ax.text(0.5, 0.5, "computing the curve…", ha="center", va="center", fontsize=FONT + 2,
+        ax.text(0.5, 0.5, note, ha="center", va="center", fontsize=FONT + 2,
                 transform=ax.transAxes)  # fmt: skip
     else:
         ok = [p for p in curve.points if p.status == "ok" and p.social is not None]
@@ -111,6 +134,18 @@ class TradeoffPanel:
         self.status.content = (
             f"{len(curve.points)} settings of α = β in [0.1, 10] for this scenario and graph "
             f"({ok} ran to the end), computed in {curve.seconds:.1f} s by the same core."
+        )
+
+    def show_not_computed(self, n: int) -> None:
+        """A fleet too large for the curve's 30 background runs (tradeoff.MAX_CURVE_UAVS)."""
+        text = f"no curve for {n} UAVs (it is computed for up to {MAX_CURVE_UAVS})"
+        with self._lock:
+            self.curve, self.dots = None, (None,) * len(self.fleets)
+            self.image.image = render(None, self.dots, self.fleets, text)
+            self.redraws += 1
+        self.status.content = (
+            f"The trade-off curve takes 30 runs of the whole fleet: it is computed for fleets "
+            f"of up to {MAX_CURVE_UAVS} UAVs."
         )
 
     def show_dots(self, dots: tuple[Point | None, ...]) -> None:

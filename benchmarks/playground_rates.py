@@ -55,8 +55,10 @@ def live(n: int, seconds: float, settle: float) -> dict[str, float]:
 
     pg = Playground(fleet(n, "ring"), port=0)
     try:
-        while pg.tradeoff.curves_computed < 1:  # its 30 background runs: measure after them
-            time.sleep(0.2)
+        from formation_playground.app.tradeoff import has_curve
+
+        while has_curve(pg.scenario) and pg.tradeoff.curves_computed < 1:
+            time.sleep(0.2)  # the curve's 30 background runs: measure after them
         tab = subprocess.Popen(
             [sys.executable, "-m", "formation_playground.app.load_clients", pg.url, "--tabs",
              "1", "--seconds", str(seconds), "--settle", str(settle)],

@@ -1,0 +1,131 @@
+"""A thousand UAVs in the playground (issue 10, item 6): the count, the graphs a fleet that
+large may have, and what the scene draws of it (sampled trails, a few labels, aggregate plots)
+instead of per-UAV detail nobody can read. Rates are measured in
+benchmarks/playground_rates.py, not here."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import viser
+
+from formation_playground import load_preset
+from formation_playground.app import edits, scene, snapshot, tradeoff, tradeoff_plot
+from formation_playground.app.history import per_uav_series
+from formation_playground.app.validation import validate
+from formation_playground.graph import topology
+
+
+@pytest.fixture(scope="module")
+def social() -> dict:
+    return load_preset("paper-social").model_dump(mode="json")
+
+
+@pytest.fixture(scope="module")
+def thousand(social: dict) -> dict:
+    return edits.set_topology(edits.resize(social, 1000), "both", "ring")
+
+
+def test_the_count_reaches_a_thousand_on_a_ring(thousand: dict) -> None:
+    assert edits.MAX_UAVS >= 1000
+    assert len(thousand["uavs"]) == 1000
+    edges = edits.position_edges(thousand)
+    assert len(edges) == 1000 and (0, 999) in edges and (499, 500) in edges
+    assert edits.detect_topology(edges, 1000) == "ring"
+    assert validate(thousand).n == 1000
+    with pytest.raises(ValueError, match="UAV count"):
+        edits.resize(thousand, edits.MAX_UAVS + 1)
+
+
+def test_a_graph_too_large_to_simulate_is_refused_by_its_edge_count(social: dict) -> None:
+    two_hundred = edits.resize(social, 200)
+    full = edits.set_topology(two_hundred, "position", "complete")
+    assert len(edits.position_edges(full)) == 200 * 199 // 2  # the largest allowed
+    three_hundred = edits.resize(social, 300)
+    with pytest.raises(ValueError, match=r"complete graph: 44850 edges for 300 UAVs"):
+        edits.set_topology(three_hundred, "both", "complete")
+    # Growing a complete graph past the cap is refused too, before it is built.
+    with pytest.raises(ValueError, match="edges for 1000 UAVs"):
+        edits.resize(full, 1000)
+
+
+def test_detect_topology_at_a_thousand_agrees_with_the_edge_lists() -> None:
+    for kind in ("chain", "ring", "star", "none"):
+        assert edits.detect_topology(topology(kind, 1000), 1000) == kind
+    assert edits.detect_topology(topology("complete", 9), 9) == "complete"
+    almost_ring = [*topology("ring", 1000)[:-1], (0, 500)]
+    assert edits.detect_topology(almost_ring, 1000) is None
+
+
+def test_trails_are_drawn_for_an_even_sample_with_the_selected_uav() -> None:
+    assert list(scene.trailed_uavs(scene.MAX_TRAILS)) == list(range(scene.MAX_TRAILS))
+    chosen = scene.trailed_uavs(1000, selected=501)
+    assert len(chosen) == scene.MAX_TRAILS
+    assert chosen[0] == 0 and chosen[-1] == 999 and 501 in chosen
+    assert np.all(np.diff(chosen) > 0)
+    gaps = np.diff(chosen)
+    assert gaps.max() <= 2 * int(np.ceil(999 / (scene.MAX_TRAILS - 1)))  # evenly spread
+
+
+def test_trail_colours_fade_from_the_background_to_the_uav_colour() -> None:
+    base = np.array([[200, 0, 0], [0, 100, 50]], dtype=np.uint8)
+    col = scene.trail_colors(base, 4)  # 3 segments per UAV, the oldest first
+    assert col.shape == (6, 2, 3)
+    # Segment 0 of UAV 2 (index 1), weight 0.1: 0.1 * colour + 0.9 * white, both ends.
+    expected = (0.1 * np.array([0, 100, 50]) + 0.9 * 255).astype(np.uint8)
+    assert np.array_equal(col[1, 0], expected) and np.array_equal(col[1, 1], expected)
+    assert np.array_equal(col[4, 0], [200, 0, 0])  # newest segment of UAV 1: weight 1
+
+
+def test_a_thousand_uav_frame_draws_sampled_trails_three_labels_and_one_edge_set(
+    thousand: dict,
+) -> None:
+    from formation_playground import Simulation
+
+    scenario = validate(thousand)
+    sim = Simulation(scenario, dt=0.02)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        fleet = scene.FormationScene(server.scene, atomic=server.atomic)
+        drawn: list[int] = []
+        draw = fleet._draw_trails
+        fleet._draw_trails = lambda n: (drawn.append(fleet.trail_count), draw(n))  # type: ignore[method-assign]
+        fleet.render(snapshot.build(scenario, sim.state, sim.evaluation))
+        fleet.set_selected(500)  # UAV 501: its own label, and a trail from now on
+        assert 500 in fleet.trail_uavs
+        for _ in range(4):
+            snap = snapshot.build(scenario, sim.state, sim.evaluation)
+            fleet.render(snap)
+            fleet.render(snap)  # the same instant again: the trail is not sent again
+            sim.step(int(scene.TRAIL_SPACING / 0.02) + 1)  # a little more than the spacing
+        assert drawn == [1, 1, 2, 3, 4]  # the new selection restarted the trail once
+        assert [label.text for label in fleet.labels] == ["UAV 1", "UAV 501", "UAV 1000"]
+        segments = np.asarray(fleet.trails.points)
+        assert segments.shape == (3 * scene.MAX_TRAILS, 2, 3)
+        # The trail is kept relative to the formation frame's origin, which its frame carries.
+        assert np.allclose(fleet.trail_frame.position, snap.formation_position)
+        edges = np.asarray(fleet.position_edges.points)
+        assert edges.shape == (1000, 2, 3)  # the ring: one batched line set
+        assert np.allclose(edges[999], snap.position[[999, 0]], atol=1e-5)
+    finally:
+        server.stop()
+
+
+def test_plots_of_a_thousand_uavs_are_max_and_mean() -> None:
+    values = np.arange(12.0).reshape(3, 4) @ np.ones((4, 1000)) + np.arange(1000.0)
+    names, series = per_uav_series(values, 1000)
+    assert names == ["max", "mean"]
+    assert np.allclose(series[0], values[:, -1]) and np.allclose(series[1], values.sum(1) / 1000)
+
+
+def test_no_trade_off_curve_for_a_large_fleet(thousand: dict, social: dict) -> None:
+    assert tradeoff.has_curve(validate(social))
+    assert not tradeoff.has_curve(validate(thousand))
+
+
+def test_the_trade_off_picture_is_drawn_once_for_every_tab() -> None:
+    first = tradeoff_plot.render(None, (None,), ())
+    again = tradeoff_plot.render(None, [None], [])
+    assert first is again and not first.flags.writeable
+    other = tradeoff_plot.render(None, (None,), (), "another note")
+    assert other is not first and other.shape == first.shape
