@@ -20,6 +20,7 @@ import viser
 import viser.transforms as vtf
 
 from . import quadrotor
+from .scene_batch import FrameBatch
 from .snapshot import Snapshot
 
 #: The drawn width of a body (m, rotor tip to rotor tip) in single-fleet mode: larger than
@@ -344,64 +345,76 @@ class FormationScene:
             self.trail_version += 1
             self.trail_t = snap.t
         opts = self.options
-        with self.atomic():
-            self.bodies.batched_positions = snap.position
-            self.bodies.batched_wxyzs = wxyz(snap.attitude)
-            if opts.ghosts:
-                self.ghosts.batched_positions = snap.reference_position
-                self.ghosts.batched_wxyzs = wxyz(snap.reference_attitude)
-            if opts.ghost_lines:
-                self.ghost_lines.points = np.stack([snap.position, snap.reference_position], 1)
-            self.frame_axes.position = snap.formation_position
-            self.frame_axes.wxyz = wxyz(snap.formation_attitude)
-            if self.title_label is not None:
-                top = snap.reference_position[:, 2].min()
-                self.title_label.position = outside + np.array(
-                    [snap.formation_position[0], snap.formation_position[1], top - TITLE_LIFT]
-                )
-            self._edges(self.position_edges, edge_segments(snap.position, snap.position_edges))
-            self._edges(
-                self.velocity_edges,
-                edge_segments(snap.position, snap.velocity_edges, VELOCITY_EDGE_LIFT),
+        batch = FrameBatch()  # one message per node: viser's setters cost ~0.1 ms each
+        batch.props(self.bodies, batched_positions=snap.position,
+                    batched_wxyzs=wxyz(snap.attitude))  # fmt: skip
+        if opts.ghosts:
+            batch.props(self.ghosts, batched_positions=snap.reference_position,
+                        batched_wxyzs=wxyz(snap.reference_attitude))  # fmt: skip
+        if opts.ghost_lines:
+            batch.props(
+                self.ghost_lines, points=np.stack([snap.position, snap.reference_position], 1)
             )
-            if opts.trails:
-                self.trail_frame.position = snap.formation_position
-                if self.trail_sent != self.trail_version:
-                    self._draw_trails(snap.n)
-            if opts.thrust_arrows:
-                tip = snap.position + 0.6 * snap.thrust_vector
-                self.thrust.points = np.stack([snap.position, tip], axis=1)
-            if opts.labels:
-                lift = np.array([0.0, 0.0, -0.25 - 0.5 * opts.body_size])
-                # Compare mode reads out each UAV's departure from its ghost in the label.
-                readout = self.color is not None
-                departure = np.linalg.norm(snap.position - snap.reference_position, axis=1)
-                for i, label in zip(self.label_uavs, self.labels, strict=True):
-                    label.position = outside + snap.position[i] + lift
-                    if readout:
-                        text = departure_text(i, float(departure[i]))
-                        if label.text != text:
-                            label.text = text
+        batch.pose(self.frame_axes, snap.formation_position, wxyz(snap.formation_attitude))
+        if self.title_label is not None:
+            top = snap.reference_position[:, 2].min()
+            batch.pose(self.title_label, outside + np.array(
+                [snap.formation_position[0], snap.formation_position[1], top - TITLE_LIFT]
+            ))  # fmt: skip
+        shown = [
+            self._edges(batch, self.position_edges,
+                        edge_segments(snap.position, snap.position_edges)),
+            self._edges(batch, self.velocity_edges,
+                        edge_segments(snap.position, snap.velocity_edges, VELOCITY_EDGE_LIFT)),
+        ]  # fmt: skip
+        if opts.trails:
+            batch.pose(self.trail_frame, snap.formation_position)
+            if self.trail_sent != self.trail_version:
+                self._draw_trails(batch, snap.n)
+        if opts.thrust_arrows:
+            tip = snap.position + 0.6 * snap.thrust_vector
+            batch.props(self.thrust, points=np.stack([snap.position, tip], axis=1))
+        texts: list[tuple[viser.LabelHandle, str]] = []
+        if opts.labels:
+            lift = np.array([0.0, 0.0, -0.25 - 0.5 * opts.body_size])
+            # Compare mode reads out each UAV's departure from its ghost in the label.
+            readout = self.color is not None
+            departure = np.linalg.norm(snap.position - snap.reference_position, axis=1)
+            for i, label in zip(self.label_uavs, self.labels, strict=True):
+                batch.pose(label, outside + snap.position[i] + lift)
+                if readout:
+                    text = departure_text(i, float(departure[i]))
+                    if label.text != text:
+                        texts.append((label, text))
+        with self.atomic():
+            batch.send()
+            for label, text in texts:
+                label.text = text
+            for handle, visible in shown:
+                if handle.visible != visible:
+                    handle.visible = visible
 
-    def _draw_trails(self, n: int) -> None:
+    def _draw_trails(self, batch: FrameBatch, n: int) -> None:
         seg, _ = trail_segments(self.trail, self.trail_count)
         self.trail_sent = self.trail_version
         if not len(seg):
             # A restart: no old run's trail (one degenerate segment, colours to match).
-            self.trails.points = np.zeros((1, 2, 3))
-            self.trails.colors = np.full((1, 2, 3), 255, dtype=np.uint8)
+            batch.props(self.trails, points=np.zeros((1, 2, 3)),
+                        colors=np.full((1, 2, 3), 255, dtype=np.uint8))  # fmt: skip
             self._trail_colors = None
             return
         k = len(seg) // len(self.trail_uavs) + 1
         if self._trail_colors is None or self._trail_colors[0] != k:
             base = self.uav_colors(n)[self.trail_uavs]
             self._trail_colors = (k, trail_colors(base, k))
-            self.trails.colors = self._trail_colors[1]
-        self.trails.points = seg
+            batch.props(self.trails, colors=self._trail_colors[1])
+        batch.props(self.trails, points=seg)
 
-    def _edges(self, handle: viser.LineSegmentsHandle, seg: np.ndarray) -> None:
+    def _edges(
+        self, batch: FrameBatch, handle: viser.LineSegmentsHandle, seg: np.ndarray
+    ) -> tuple[viser.LineSegmentsHandle, bool]:
+        """Queue the edges' segments; (the handle, whether it is to be shown)."""
         visible = self.options.edges and len(seg) > 0
         if visible:
-            handle.points = seg
-        if handle.visible != visible:
-            handle.visible = visible
+            batch.props(handle, points=seg)
+        return handle, visible

@@ -12,6 +12,7 @@ import ipaddress
 import secrets
 import socket
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from http.cookies import SimpleCookie
 from urllib.parse import parse_qs, urlsplit
@@ -90,6 +91,8 @@ MAX_MESSAGE_BYTES = 1 * 2**20
 #: A client whose socket accepts nothing for this long is dropped, s.
 SEND_TIMEOUT = 10.0
 TOKEN_COOKIE = "formation_playground_token"
+#: The unlisted status page (plain text; behind the token like everything else).
+STATUS_PATH = "/_status"
 
 
 def new_token() -> str:
@@ -115,6 +118,9 @@ class WebSocketGuard:
     send_timeout: float = SEND_TIMEOUT
     refused: list[str] = field(default_factory=list)  # reasons, for tests and logs
     dropped: int = 0  # connections dropped for not reading
+    #: The text of the unlisted ``/_status`` page (open sessions and their rates), served
+    #: behind the same token as the playground; None: no such page.
+    status_page: Callable[[], str] | None = None
 
     @property
     def cookie_name(self) -> str:
@@ -188,6 +194,8 @@ class WebSocketGuard:
             refusal, set_cookie = self.check(connection, request)
             if refusal is not None:
                 return refusal
+            if self.status_page is not None and urlsplit(request.path).path == STATUS_PATH:
+                return connection.respond(http.HTTPStatus.OK, self.status_page() + "\n")
             response = original(connection, request) if original is not None else None
             if set_cookie and response is not None and self.token is not None:
                 response.headers["Set-Cookie"] = (

@@ -11,6 +11,7 @@ from formation_playground import Scenario, Simulation
 
 from . import inputs
 from .fleet import COMPARE_FLEETS, FleetSpec
+from .frame_governor import FrameGovernor
 from .security import (
     WebSocketGuard,
     check_bindable,
@@ -25,6 +26,19 @@ from .session_view import SessionView
 from .tradeoff import TradeoffService, has_curve
 
 LOADING_NOTE = "**formation-playground**: loading the simulation…"
+#: Sessions (tabs with their own simulation; tabs watching in --shared mode) served at once.
+#: Measured on a 2-core machine (benchmarks/classroom_load.py): 40 tabs hold 15 frames/s
+#: and real time; past the cap a new tab is told the server is busy instead of slowing all.
+MAX_SESSIONS = 50
+#: Seconds between two log lines on the open sessions and their rates (while there are any).
+LOG_PERIOD = 60.0
+
+
+def busy_note(sessions: int, cap: int) -> str:
+    return (
+        f"**server busy: {sessions} sessions** (at most {cap} at once on this server, "
+        "`serve --max-sessions`). Reload this page in a while."
+    )
 
 
 def warm_up(scenario: Scenario, dt: float) -> None:
@@ -48,10 +62,17 @@ class Playground:
         dt: float = 0.02,
         require_token: bool | None = None,
         compare: bool = False,
+        max_sessions: int = MAX_SESSIONS,
+        log_period: float = LOG_PERIOD,
     ) -> None:
         """``require_token``: None means a random token exactly when ``host`` is not loopback;
         False is ``serve --no-token``."""
         self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
+        if max_sessions < 1:
+            raise ValueError(f"max_sessions = {max_sessions}: must be at least 1")
+        self.max_sessions = max_sessions
+        self.refused_busy = 0  # tabs told the server is busy
+        self._building: set[int] = set()  # tabs whose session is being built
         #: Compare mode: the lesson's fleets (non-social and social) on one clock.
         self.fleets: tuple[FleetSpec, ...] | None = COMPARE_FLEETS if compare else None
         self.requested_port = port
@@ -67,6 +88,10 @@ class Playground:
         self.share_refusal = disable_share_url(self.server)
         self.server.scene.set_up_direction("-z")
         self._lock = threading.Lock()
+        #: One frame rate for every tab, lowered evenly under load (frame_governor.py).
+        self.governor = FrameGovernor(loop=_event_loop(self.server))
+        self.guard.status_page = self.status_text
+        self._watchers: set[int] = set()  # --shared: the tabs watching
         #: One trade-off computation for every tab (they share the scenario). It starts now,
         #: so the first tab finds the curve of the starting scenario ready (or nearly).
         self.tradeoff = TradeoffService()
@@ -94,6 +119,8 @@ class Playground:
                 tradeoff=self.tradeoff,
             )
             session.start()
+        self._closed = threading.Event()
+        threading.Thread(target=self._log, args=(log_period,), daemon=True, name="log").start()
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
 
@@ -126,10 +153,61 @@ class Playground:
 
     # ---- sessions ----------------------------------------------------------------------------
     def _session(self, name: str) -> Session:
-        return Session(
+        session = Session(
             self.scenario, fleets=self.fleets, dt=self.dt, name=name,
-            stop_at_end=self.fleets is not None,
+            stop_at_end=self.fleets is not None, pacer=self.governor,
         )  # fmt: skip
+        self.governor.add(session)
+        return session
+
+    @property
+    def session_count(self) -> int:
+        with self._lock:
+            return len(self._watchers) if self.shared else len(self.views)
+
+    def _admit(self, client: viser.ClientHandle) -> bool:
+        """Reserve a place for the tab, or tell it the server is busy."""
+        with self._lock:
+            taken = len(self._watchers) if self.shared else len(self.views) + len(self._building)
+            if taken < self.max_sessions:
+                (self._watchers if self.shared else self._building).add(client.client_id)
+                return True
+            self.refused_busy += 1
+        client.gui.configure_theme(show_share_button=False)
+        client.gui.add_markdown(busy_note(taken, self.max_sessions))
+        print(f"formation-playground: {busy_note(taken, self.max_sessions)}", flush=True)
+        return False
+
+    def status_text(self) -> str:
+        """The unlisted status page (``/_status``) and the periodic log line."""
+        g = self.governor
+        with self._lock:
+            views = list(self.views.values())
+        sessions = [self.shared_view.session] if self.shared_view else [v.session for v in views]
+        rtf = [s.status.real_time_factor for s in sessions]
+        measured = [r for r in rtf if r is not None]
+        lines = [
+            f"formation-playground: {self.session_count} sessions "
+            f"({'shared' if self.shared else 'one simulation per tab'}; cap {self.max_sessions}, "
+            f"{self.refused_busy} tabs told busy); frame rate {g.frame_hz:.1f}/s per tab, "
+            f"{len(measured)} running simulations at "
+            + (f"{min(measured):.2f}–{max(measured):.2f}× real time" if measured else "–")
+            + f"; event loop lag {1e3 * g.loop_lag:.0f} ms",
+        ]
+        for v in views:
+            st = v.session.status
+            r = "–" if st.real_time_factor is None else f"{st.real_time_factor:.2f}×"
+            lines.append(
+                f"  {v.session.name}: t = {st.t:.1f} s, {r} real time, "
+                f"{v.session.frames_published} frames, {v.reader.skipped} skipped unread"
+                + (", hidden" if v.hidden else "")
+            )
+        return "\n".join(lines)
+
+    def _log(self, period: float) -> None:
+        while not self._closed.wait(period):
+            if self.session_count:
+                print(self.status_text().split("\n", 1)[0], flush=True)
 
     def session_for(self, client_id: int) -> Session | None:
         if self.shared_view is not None:
@@ -139,6 +217,15 @@ class Playground:
         return None if view is None else view.session
 
     def _connect(self, client: viser.ClientHandle) -> None:
+        if not self._admit(client):
+            return
+        try:
+            self._open(client)
+        finally:
+            with self._lock:
+                self._building.discard(client.client_id)
+
+    def _open(self, client: viser.ClientHandle) -> None:
         if self.shared_view is not None:
             self.shared_view.place_camera(client.camera)
             if self.shared_view.compare:
@@ -172,10 +259,14 @@ class Playground:
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
             view = self.views.pop(client.client_id, None)
+            self._watchers.discard(client.client_id)
         if view is not None:
+            self.governor.discard(view.session)
             view.close()
 
     def close(self) -> None:
+        self._closed.set()
+        self.governor.close()
         with self._lock:
             views, self.views = list(self.views.values()), {}
         for view in views:
@@ -184,6 +275,14 @@ class Playground:
             self.shared_view.close()
         self.tradeoff.close()
         self.server.stop()
+
+
+def _event_loop(server: viser.ViserServer) -> object | None:
+    """Viser's event loop (viser 1.1.1 internals), for the governor's lag probe."""
+    try:
+        return server._websock_server._background_event_loop
+    except AttributeError:
+        return None
 
 
 def _buffer(client: viser.ClientHandle) -> object | None:

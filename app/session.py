@@ -27,6 +27,7 @@ from formation_playground.expect import Expectations, from_metrics
 from . import snapshot as snapshots
 from .edits import Draft
 from .fleet import SINGLE_FLEET, Fleet, FleetSpec, uniform_gain, with_gains
+from .frame_governor import FixedPace, FrameGovernor
 from .history import PlotHistory
 from .provenance import mark_edited
 from .recent_run import RecentRun
@@ -95,6 +96,9 @@ class Hooks:
     on_status: Callable[[Status], None] = lambda status: None
     on_scenario: Callable[[int, Scenario, Certificate, bool], None] = lambda k, s, c, r: None
     on_rejected: Callable[[str], None] = lambda message: None
+    #: Asked before each periodic frame and plot: False skips it (the tab has not read the
+    #: last one yet, or is hidden), so a tab that reads nothing costs nothing.
+    frame_wanted: Callable[[], bool] = lambda: True
 
 
 @dataclass
@@ -118,6 +122,7 @@ class Session:
         frame_hz: float = 30.0,
         plot_hz: float = 10.0,
         status_hz: float = 4.0,
+        pacer: FixedPace | FrameGovernor | None = None,
         hooks: Hooks | None = None,
         running: bool = True,
         stop_at_end: bool = False,
@@ -125,8 +130,9 @@ class Session:
     ) -> None:
         self.hooks = hooks or Hooks()
         self.dt = dt
-        self._frame_period, self._plot_period = 1.0 / frame_hz, 1.0 / plot_hz
-        self._status_period = 1.0 / status_hz
+        #: The frame, plot and status periods (a server's governor lowers them under load).
+        self.pacer = pacer or FixedPace(frame_hz, plot_hz, status_hz)
+        self._backlog_peak = 0.0  # largest sim-time backlog since the governor last looked
         self.specs: tuple[FleetSpec, ...] = tuple(fleets) if fleets else (SINGLE_FLEET,)
         self._lock = threading.Lock()  # guards the drafts and the published read-outs
         window = window_samples(scenario.duration)
@@ -168,6 +174,11 @@ class Session:
         return self._thread.is_alive()
 
     # ---- reading (any thread) ------------------------------------------------------------------
+    @property
+    def clock(self) -> float:
+        """The simulation time now (s; the status line's ``t`` lags it by up to its period)."""
+        return self._fleets[0].sim.t
+
     @property
     def fleet_count(self) -> int:
         return len(self._fleets)
@@ -354,23 +365,25 @@ class Session:
         while not self._stop.is_set():
             try:
                 self._drain_commands()
+                pace = self.pacer.pace
                 now = time.monotonic()
-                self._advance(now - last, deadline=now + self._frame_period)
+                self._advance(now - last, deadline=now + pace.frame, period=pace.frame)
                 last = now
                 now = time.monotonic()
+                # The simulation is stepped in chunks just before each frame, plot or status
+                # (sim time in between is never shown): one wake-up per frame, not per dt.
                 if now >= next_frame:
-                    next_frame = max(next_frame + self._frame_period, now)
-                    self._publish_frame()
+                    next_frame = max(next_frame + pace.frame, now)
+                    if self._wanted():
+                        self._publish_frame()
                 if now >= next_plot:
-                    next_plot = max(next_plot + self._plot_period, now)
-                    self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
+                    next_plot = max(next_plot + pace.plot, now)
+                    if self._wanted():
+                        self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
                 if now >= next_status:
-                    next_status = max(next_status + self._status_period, now)
+                    next_status = max(next_status + pace.status, now)
                     self._publish_status()
                 wait = min(next_frame, next_plot, next_status) - time.monotonic()
-                if self._pacing.running and not self._halted():
-                    owed = (self.dt - self._pacing.debt) / self._pacing.speed
-                    wait = min(wait, owed)
                 self._wait_for_command(max(0.0, wait))
             except Exception as exc:  # no input may kill the loop: pause and show it
                 traceback.print_exc()
@@ -378,6 +391,18 @@ class Session:
                 self._error = f"{type(exc).__name__}: {exc}"
                 self._publish_status()
                 self._wait_for_command(0.1)
+
+    def _wanted(self) -> bool:
+        try:
+            return bool(self.hooks.frame_wanted())
+        except Exception:
+            return True
+
+    def take_backlog_peak(self) -> float:
+        """How late (s) the session ran since the last call: the larger of its latest wake-up
+        beyond one frame period and the sim time it could not step before a frame was due."""
+        peak, self._backlog_peak = self._backlog_peak, 0.0
+        return peak
 
     def _halted(self) -> bool:
         """A fleet diverged or the run reached its end: the clock stands still."""
@@ -490,27 +515,45 @@ class Session:
         self._publish_frame()
         self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
 
-    def _advance(self, wall_elapsed: float, deadline: float) -> None:
+    def _advance(self, wall_elapsed: float, deadline: float, period: float = 0.0) -> None:
         pacing = self._pacing
         if not pacing.running or self._halted():
             return
+        # Woken later than one frame after the last time: the machine is short of time (the
+        # governor lowers every tab's frame rate before the backlog cap below loses real time).
+        self._backlog_peak = max(self._backlog_peak, wall_elapsed - period)
         pacing.debt += wall_elapsed * pacing.speed
         # Never build an unbounded backlog: beyond MAX_BACKLOG the sim simply runs slower than
         # asked, and the measured real-time factor (and the warning) says so.
         pacing.debt = min(pacing.debt, MAX_BACKLOG * pacing.speed + self.dt)
+        per_sample = max(1, round(SAMPLE_INTERVAL / self.dt))
         while pacing.debt >= self.dt and time.monotonic() < deadline:
-            if not self._step(1):
+            owed = min(per_sample, int(pacing.debt / self.dt + 1e-9))
+            if not self._step(owed):
                 return
-            pacing.debt -= self.dt
+            pacing.debt -= owed * self.dt
+        self._backlog_peak = max(self._backlog_peak, pacing.debt / pacing.speed)
         pacing.samples.append((time.monotonic(), self._fleets[0].sim.t))
 
     def _step(self, count: int) -> bool:
-        """One clock tick per count: every fleet steps dt. False when the clock stopped."""
-        for _ in range(count):
+        """``count`` clock ticks: every fleet steps dt each. False when the clock stopped.
+
+        The ticks go to the core in chunks (one compiled call each) that end on the plot
+        sampling instants, the end of the run, and after every tick while a UAV is held."""
+        per_sample = max(1, round(SAMPLE_INTERVAL / self.dt))
+        left = count
+        while left > 0:
+            chunk = min(left, per_sample - self.steps_taken % per_sample)
+            if any(f.held is not None for f in self._fleets):
+                chunk = 1
+            if self._pacing.stop_at_end:
+                to_end = int(np.ceil((self._end_time() - self._fleets[0].sim.t) / self.dt - 1e-9))
+                chunk = max(1, min(chunk, to_end))
+            left -= chunk
             start = time.perf_counter()
             for f in self._fleets:
                 try:
-                    f.sim.step(1)
+                    f.sim.step(chunk)
                 except DivergenceError as exc:
                     prefix = f"{f.spec.title}: " if f.spec.title else ""
                     f.diverged = (
@@ -521,9 +564,8 @@ class Session:
                     return False
                 if f.held is not None:
                     self._hold_now(f)
-            self._pacing.step_costs.append(time.perf_counter() - start)
-            self.steps_taken += 1
-            per_sample = max(1, round(SAMPLE_INTERVAL / self.dt))
+            self._pacing.step_costs.append((time.perf_counter() - start) / chunk)
+            self.steps_taken += chunk
             if self.steps_taken % per_sample == 0:
                 for f in self._fleets:
                     ev = f.sim.evaluation

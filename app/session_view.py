@@ -28,6 +28,7 @@ from .plots import PlotPanel
 from .scene import FormationScene, SceneRoot, ViewOptions
 from .session import Hooks, Session
 from .snapshot import Snapshot
+from .tab_reader import TabReader
 from .tradeoff import FleetTradeoff, TradeoffService
 from .tradeoff_plot import TradeoffPanel
 
@@ -74,6 +75,10 @@ class SessionView:
         self.cameras = cameras
         self.compare = session.compare
         self._message_buffer = message_buffer
+        #: Frames and plots go out only once the tab has read the last ones, and never
+        #: while it reports itself hidden.
+        self.reader = TabReader(message_buffer)
+        self.hidden = False
         self._detached = False
         self._render_lock = threading.RLock()
         self._last: tuple[Snapshot, ...] = ()
@@ -123,12 +128,23 @@ class SessionView:
         )
         self.gizmo.on_update(self._on_gizmo)
         session.hooks = Hooks(
-            on_frame=self._guard(self._on_frame),
-            on_plot=self._guard(self.plots.update),
+            on_frame=self._guard(self._marked(self._on_frame)),
+            on_plot=self._guard(self._marked(self.plots.update)),
             on_status=self._guard(self.panel.show_status),
             on_scenario=self._guard(self._on_scenario),
             on_rejected=self._guard(self.panel.on_rejected),
+            frame_wanted=self.wants_frame,
         )
+
+    def wants_frame(self) -> bool:
+        return not self.hidden and not self._detached and self.reader.caught_up()
+
+    def _marked(self, hook: Callable[..., None]) -> Callable[..., None]:
+        def run(*args: Any) -> None:
+            hook(*args)
+            self.reader.mark()
+
+        return run
 
     # ---- lifetime ----------------------------------------------------------------------------
     def _guard(self, hook: Callable[..., None]) -> Callable[..., None]:

@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import hook_timer
 import thread_cpu
 from stack_sampler import StackSampler
 
@@ -68,8 +69,11 @@ def one_round(
             time.monotonic(),
         )
         live = sessions(pg)
-        t0 = {id(s): s.status.t for s in live}
+        t0 = {id(s): s.clock for s in live}
+        spent = dict.fromkeys(hook_timer.PARTS, 0.0)
         if profile:
+            for s in live:
+                hook_timer.instrument(s, spent)
             with StackSampler(named) as sampler:
                 time.sleep(seconds)
             print(sampler.report(), flush=True)
@@ -78,7 +82,8 @@ def one_round(
         wall = time.monotonic() - wall0
         cpu = (thread_cpu.process_seconds() - cpu0) / wall
         groups1 = thread_cpu.by_group(named)
-        rtf = [(s.status.t - t0[id(s)]) / wall for s in live if id(s) in t0]
+        rtf = [(s.clock - t0[id(s)]) / wall for s in live if id(s) in t0]
+        frame_hz = pg.governor.frame_hz
         rss1 = thread_cpu.rss_mb()
         load = thread_cpu.load_average()
         out, _ = clients.communicate(timeout=seconds + settle + 120)
@@ -103,6 +108,8 @@ def one_round(
         "rss_mb": rss1,
         "mb_per_session": (rss1 - rss0) / max(1, len(live) if not shared else tabs),
         "load": load,
+        "frame_hz": frame_hz,
+        "spent_ms": {k: 1e3 * v / wall for k, v in spent.items()},
     }
 
 
@@ -121,9 +128,13 @@ def report(r: dict) -> None:
     print(
         f"      server CPU {r['cpu_percent']:.0f}% of one core ({groups}); "
         f"RSS {r['rss_mb']:.0f} MB, "
-        f"{r['mb_per_session']:.1f} MB per extra session; load average {r['load']}",
+        f"{r['mb_per_session']:.1f} MB per extra session; governor at {r['frame_hz']:.1f} "
+        f"frames/s; load average {r['load']}",
         flush=True,
     )
+    if any(r["spent_ms"].values()):
+        parts = ", ".join(f"{k} {v:.0f}" for k, v in r["spent_ms"].items())
+        print(f"      session threads, ms per wall second summed over sessions: {parts}")
 
 
 def main() -> None:

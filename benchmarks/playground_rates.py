@@ -68,16 +68,18 @@ def live(n: int, seconds: float, settle: float) -> dict[str, float]:
         (view,) = pg.views.values()
         session = view.session
         named = {pg.server._websock_server._server_thread: "viser event loop"}
-        timers = _instrument(session, view)
-        g0, t0, w0 = thread_cpu.by_group(named), session.status.t, time.monotonic()
+        import hook_timer
+
+        timers = hook_timer.instrument(session)
+        g0, t0, w0 = thread_cpu.by_group(named), session.clock, time.monotonic()
         time.sleep(seconds)
         wall = time.monotonic() - w0
-        g1, t1 = thread_cpu.by_group(named), session.status.t
+        g1, t1 = thread_cpu.by_group(named), session.clock
         load = thread_cpu.load_average()
         (count,) = json.loads(tab.communicate(timeout=seconds + settle + 60)[0])
     finally:
         pg.close()
-    ms = {k: 1e3 * v / wall for k, v in timers.items()}
+    ms = {f"{k}_ms": 1e3 * v / wall for k, v in timers.items()}
     return {
         "rtf": (t1 - t0) / wall,
         "updates_per_s": count["scene_updates_per_s"],
@@ -95,31 +97,6 @@ def live(n: int, seconds: float, settle: float) -> dict[str, float]:
 
 def _used(before: dict[str, float], after: dict[str, float], group: str) -> float:
     return after.get(group, 0.0) - before.get(group, 0.0)
-
-
-def _instrument(session: Session, view: object) -> dict[str, float]:
-    """Wall seconds spent in the session's step, its frame hook and its plot hook (these run
-    on the sim thread, one after the other, so their sum is the sim thread's busy time)."""
-    spent = {"step_ms": 0.0, "frame_ms": 0.0, "plot_ms": 0.0, "status_ms": 0.0}
-
-    def timed(key: str, fn):
-        def run(*args: object):
-            start = time.perf_counter()
-            try:
-                return fn(*args)
-            finally:
-                spent[key] += time.perf_counter() - start
-
-        return run
-
-    session._step = timed("step_ms", session._step)  # type: ignore[method-assign]
-    hooks = session.hooks
-    session.hooks = Hooks(
-        on_frame=timed("frame_ms", hooks.on_frame), on_plot=timed("plot_ms", hooks.on_plot),
-        on_status=timed("status_ms", hooks.on_status), on_scenario=hooks.on_scenario,
-        on_rejected=hooks.on_rejected,
-    )  # fmt: skip
-    return spent
 
 
 def live_report(sizes: list[int], seconds: float) -> None:

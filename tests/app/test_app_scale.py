@@ -89,7 +89,7 @@ def test_a_thousand_uav_frame_draws_sampled_trails_three_labels_and_one_edge_set
         fleet = scene.FormationScene(server.scene, atomic=server.atomic)
         drawn: list[int] = []
         draw = fleet._draw_trails
-        fleet._draw_trails = lambda n: (drawn.append(fleet.trail_count), draw(n))  # type: ignore[method-assign]
+        fleet._draw_trails = lambda b, n: (drawn.append(fleet.trail_count), draw(b, n))  # type: ignore[method-assign]
         fleet.render(snapshot.build(scenario, sim.state, sim.evaluation))
         fleet.set_selected(500)  # UAV 501: its own label, and a trail from now on
         assert 500 in fleet.trail_uavs

@@ -1,5 +1,5 @@
 """formation-playground serve [--preset NAME | FILE.json] [--host H] [--port P] [--shared]
-[--compare]"""
+[--compare] [--max-sessions N]"""
 
 from __future__ import annotations
 
@@ -51,6 +51,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=0.02,
         help="fixed RK4 step of the live simulation, s",
     )
+    p.add_argument(
+        "--max-sessions",
+        type=arguments.integer(1, 10_000),
+        default=None,
+        help="tabs served at once (each with its own simulation; with --shared, watching); "
+        "past it a new tab is told the server is busy (default 50, measured on 2 cores)",
+    )
 
 
 def _plain_python_until_compiled() -> None:
@@ -98,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
         playground = Playground(
             scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt,
             require_token=False if args.no_token else None, compare=compare,
+            **({} if args.max_sessions is None else {"max_sessions": args.max_sessions}),
         )  # fmt: skip
     except OSError as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -1,0 +1,123 @@
+"""How often every tab is drawn: one frame rate for the whole server, lowered evenly under load.
+
+Every session of a playground steps its simulation and draws its tab on its own thread, and
+they share one Python interpreter (one GIL) and viser's one event loop. When they ask for more
+than the machine has, something has to give; the order here is: the simulations keep real
+time first, then every tab's frame rate falls by the same amount (never a slideshow for some
+and 30 frames/s for others), then plots and the status line, which run at a fraction of it.
+
+:class:`FrameGovernor` watches the sessions it is given: each records the largest backlog of
+simulation time it could not step in time (``Session.backlog_peak``), and a probe measures how
+late viser's event loop runs a callback. Every ``PERIOD`` s it lowers the frame rate by
+``DECREASE`` (multiplicative) while any simulation fell behind or the loop lagged, and raises
+it by ``INCREASE`` frames/s once all is well (additive), between ``MIN_HZ`` and ``MAX_HZ``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+import time
+import weakref
+from dataclasses import dataclass
+from typing import Any
+
+#: Frame rates a tab may get (frames/s).
+MAX_HZ, MIN_HZ = 30.0, 3.0
+#: Plots and the status line run at these fractions of the frame rate, at most these rates.
+PLOT_FRACTION, MAX_PLOT_HZ = 1 / 3, 10.0
+STATUS_FRACTION, MAX_STATUS_HZ = 1 / 8, 4.0
+#: Control period (s) and steps.
+PERIOD = 0.5
+DECREASE = 0.85
+INCREASE = 1.0
+#: A simulation whose unstepped backlog passed this (s of sim time) fell behind real time.
+BEHIND = 0.06
+#: Viser's event loop is late when a callback waits this long (s) before it runs.
+LOOP_LATE = 0.1
+
+
+@dataclass(frozen=True)
+class Pace:
+    """Periods (s) for a session's frames, plots and status line."""
+
+    frame: float
+    plot: float
+    status: float
+
+
+def pace_at(frame_hz: float) -> Pace:
+    plot_hz = min(MAX_PLOT_HZ, PLOT_FRACTION * frame_hz)
+    status_hz = min(MAX_STATUS_HZ, STATUS_FRACTION * frame_hz)
+    return Pace(1.0 / frame_hz, 1.0 / plot_hz, 1.0 / status_hz)
+
+
+class FixedPace:
+    """A constant pace (a session on its own, tests)."""
+
+    def __init__(self, frame_hz: float = 30.0, plot_hz: float = 10.0, status_hz: float = 4.0):
+        self.pace = Pace(1.0 / frame_hz, 1.0 / plot_hz, 1.0 / status_hz)
+
+
+class FrameGovernor:
+    """One per server; sessions read :attr:`pace` before every frame."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
+        self.frame_hz = MAX_HZ
+        self.pace = pace_at(self.frame_hz)
+        self.loop_lag = 0.0  # the last probe's delay (s)
+        self.behind = 0  # sessions behind real time at the last control step
+        self._loop = loop
+        self._sessions: weakref.WeakSet[Any] = weakref.WeakSet()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="frame-governor", daemon=True)
+        self._thread.start()
+
+    def add(self, session: Any) -> None:
+        with self._lock:
+            self._sessions.add(session)
+
+    def discard(self, session: Any) -> None:
+        with self._lock:
+            self._sessions.discard(session)
+
+    @property
+    def sessions(self) -> list[Any]:
+        with self._lock:
+            return list(self._sessions)
+
+    def close(self) -> None:
+        self._stop.set()
+
+    def _probe_loop(self) -> float:
+        """How late viser's event loop runs a callback queued now (s; 0 without a loop)."""
+        if self._loop is None or self._loop.is_closed():
+            return 0.0
+        ran = threading.Event()
+        queued = time.monotonic()
+        try:
+            self._loop.call_soon_threadsafe(ran.set)
+        except RuntimeError:
+            return 0.0
+        ran.wait(timeout=1.0)
+        return time.monotonic() - queued
+
+    def step(self, behind: int, loop_lag: float) -> float:
+        """One control step (pure but for the state it updates); the new frame rate."""
+        self.behind, self.loop_lag = behind, loop_lag
+        if behind or loop_lag > LOOP_LATE:
+            self.frame_hz = max(MIN_HZ, self.frame_hz * DECREASE)
+        else:
+            self.frame_hz = min(MAX_HZ, self.frame_hz + INCREASE)
+        self.pace = pace_at(self.frame_hz)
+        return self.frame_hz
+
+    def _run(self) -> None:
+        while not self._stop.wait(PERIOD):
+            lag = self._probe_loop()
+            behind = 0
+            for session in self.sessions:
+                if session.take_backlog_peak() > BEHIND:
+                    behind += 1
+            self.step(behind, lag)
