@@ -24,15 +24,19 @@ from typing import Any
 
 #: Frame rates a tab may get (frames/s).
 MAX_HZ, MIN_HZ = 30.0, 3.0
-#: Plots and the status line run at these fractions of the frame rate, at most these rates.
-PLOT_FRACTION, MAX_PLOT_HZ = 1 / 3, 10.0
+#: Plots and the status line run at these fractions of the frame rate, at most these rates
+#: (a plot update costs as much as two frames: three charts of a 20 s window).
+PLOT_FRACTION, MAX_PLOT_HZ = 1 / 6, 5.0
 STATUS_FRACTION, MAX_STATUS_HZ = 1 / 8, 4.0
 #: Control period (s) and steps.
 PERIOD = 0.5
 DECREASE = 0.85
 INCREASE = 1.0
 #: A simulation whose unstepped backlog passed this (s of sim time) fell behind real time.
-BEHIND = 0.06
+BEHIND = 0.05
+#: Tabs are short of frames when more than this share of the frames due was skipped because
+#: the tab had not yet been sent the previous one (viser's event loop is behind).
+SKIPPED = 0.25
 #: Viser's event loop is late when a callback waits this long (s) before it runs.
 LOOP_LATE = 0.1
 
@@ -67,6 +71,7 @@ class FrameGovernor:
         self.pace = pace_at(self.frame_hz)
         self.loop_lag = 0.0  # the last probe's delay (s)
         self.behind = 0  # sessions behind real time at the last control step
+        self.skipped = 0.0  # share of due frames skipped as unread at the last step
         self._loop = loop
         self._sessions: weakref.WeakSet[Any] = weakref.WeakSet()
         self._lock = threading.Lock()
@@ -103,10 +108,12 @@ class FrameGovernor:
         ran.wait(timeout=1.0)
         return time.monotonic() - queued
 
-    def step(self, behind: int, loop_lag: float) -> float:
-        """One control step (pure but for the state it updates); the new frame rate."""
-        self.behind, self.loop_lag = behind, loop_lag
-        if behind or loop_lag > LOOP_LATE:
+    def step(self, behind: int, loop_lag: float, skipped: float = 0.0) -> float:
+        """One control step (pure but for the state it updates); the new frame rate.
+        ``behind``: simulations that fell behind real time; ``loop_lag``: the event loop's
+        delay (s); ``skipped``: the share of due frames skipped as unread."""
+        self.behind, self.loop_lag, self.skipped = behind, loop_lag, skipped
+        if behind or loop_lag > LOOP_LATE or skipped > SKIPPED:
             self.frame_hz = max(MIN_HZ, self.frame_hz * DECREASE)
         else:
             self.frame_hz = min(MAX_HZ, self.frame_hz + INCREASE)
@@ -116,8 +123,10 @@ class FrameGovernor:
     def _run(self) -> None:
         while not self._stop.wait(PERIOD):
             lag = self._probe_loop()
-            behind = 0
+            behind, due, skipped = 0, 0, 0
             for session in self.sessions:
                 if session.take_backlog_peak() > BEHIND:
                     behind += 1
-            self.step(behind, lag)
+                d, s = session.take_frame_counts()
+                due, skipped = due + d, skipped + s
+            self.step(behind, lag, skipped / due if due else 0.0)

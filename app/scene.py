@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import viser
-import viser.transforms as vtf
 
 from . import quadrotor
 from .scene_batch import FrameBatch
@@ -63,9 +62,39 @@ def fleet_colors(n: int, rgb: tuple[int, int, int]) -> np.ndarray:
     return np.clip(np.asarray(rgb, dtype=float)[None, :] * shade[:, None], 0, 255).astype(np.uint8)
 
 
+# Linear maps from a row-major rotation matrix (R00, R01, ..., R22) to the ten numbers of
+# Shepperd's method: 4w² - 1, 4x² - 1, 4y² - 1, 4z² - 1 (the constant 1 is added after), then
+# R21 - R12, R02 - R20, R10 - R01 (4wx, 4wy, 4wz) and R01 + R10, R02 + R20, R12 + R21 (4xy,
+# 4xz, 4yz).
+_SHEPPERD = np.zeros((9, 10))
+for _col, _terms in enumerate((
+    ((0, 1), (4, 1), (8, 1)), ((0, 1), (4, -1), (8, -1)), ((0, -1), (4, 1), (8, -1)),
+    ((0, -1), (4, -1), (8, 1)), ((7, 1), (5, -1)), ((2, 1), (6, -1)), ((3, 1), (1, -1)),
+    ((1, 1), (3, 1)), ((2, 1), (6, 1)), ((5, 1), (7, 1)),
+)):  # fmt: skip
+    for _index, _sign in _terms:
+        _SHEPPERD[_index, _col] = _sign
+_SHEPPERD_ONE = np.array([1.0, 1, 1, 1, 0, 0, 0, 0, 0, 0])
+# Row k: 4 q_k (w, x, y, z) as indices into those ten numbers, when q_k is the largest.
+_SHEPPERD_ROWS = np.array([[0, 4, 5, 6], [4, 1, 7, 8], [5, 7, 2, 9], [6, 8, 9, 3]])
+
+
 def wxyz(rotations: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w, x, y, z) of rotation matrices (..., 3, 3)."""
-    return np.asarray(vtf.SO3.from_matrix(rotations).wxyz, dtype=float)
+    """Unit quaternions (w, x, y, z), w >= 0, of rotation matrices (..., 3, 3).
+
+    Shepperd's method: the largest of |w|, |x|, |y|, |z| from the diagonal (4 w² = 1 + R00 +
+    R11 + R22, 4 x² = 1 + R00 - R11 - R22, ...), the other three from the off-diagonal sums and
+    differences (R21 - R12 = 4 w x, R01 + R10 = 4 x y, ...), then normalised, so no division
+    is by a small number. A few numpy calls: viser's SO3.from_matrix took 0.1 ms a call, a
+    quarter of a frame's drawing at n = 5. Tested against it."""
+    R = np.asarray(rotations, dtype=float)
+    flat = R.reshape(-1, 9)
+    ten = flat @ _SHEPPERD + _SHEPPERD_ONE
+    k = np.argmax(ten[:, :4], axis=1)
+    q = np.take_along_axis(ten, _SHEPPERD_ROWS[k], axis=1)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    return q.reshape(*R.shape[:-2], 4)
 
 
 def edge_segments(position: np.ndarray, edges: np.ndarray, lift: float = 0.0) -> np.ndarray:

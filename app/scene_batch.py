@@ -21,7 +21,25 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from viser import _messages
+
+#: dtype of each float-array property type hint (viser casts these with ``astype``).
+_FLOAT_HINTS = {npt.NDArray[t]: np.dtype(t) for t in (np.float16, np.float32, np.float64)}
+#: (handle class, property) -> the dtype its arrays are sent in, or None: viser's own cast.
+_dtypes: dict[tuple[type, str], np.dtype | None] = {}
+
+
+def _cast(handle: Any, name: str, value: Any) -> Any:
+    """``value`` as viser's setter would cast it; float arrays without viser's slow typing
+    comparisons (its cast compares each hint with ``npt.NDArray[...]`` on every call)."""
+    key = (type(handle), name)
+    if key not in _dtypes:
+        _dtypes[key] = _FLOAT_HINTS.get(handle._prop_hints[name])
+    dtype = _dtypes[key]
+    if dtype is not None:
+        return np.asarray(value).astype(dtype)
+    return handle._cast_value_recursive(handle._prop_hints[name], value, name)
 
 
 class FrameBatch:
@@ -37,9 +55,8 @@ class FrameBatch:
         if impl.removed:
             return
         _, updates = self._props.setdefault(id(handle), (handle, {}))
-        hints = handle._prop_hints
         for name, value in values.items():
-            cast = handle._cast_value_recursive(hints[name], value, name)
+            cast = _cast(handle, name, value)
             current = getattr(impl.props, name)
             if isinstance(cast, np.ndarray):
                 if hasattr(current, "dtype") and cast.dtype != current.dtype:

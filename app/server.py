@@ -200,7 +200,6 @@ class Playground:
             lines.append(
                 f"  {v.session.name}: t = {st.t:.1f} s, {r} real time, "
                 f"{v.session.frames_published} frames, {v.reader.skipped} skipped unread"
-                + (", hidden" if v.hidden else "")
             )
         return "\n".join(lines)
 

@@ -3,9 +3,11 @@
 The sim thread owns the fleets (one Simulation each). Everything else (GUI callbacks, the
 validation workers) talks to it through :meth:`Session.request`-style methods that only put
 commands on a queue; the thread applies them before its next step. It calls the render hooks
-at fixed rates independent of dt: ``on_frame`` (scene, ~30 Hz wall), ``on_plot`` (~10 Hz) and
-``on_status``. Compare mode is the same loop with several fleets: every tick steps each fleet
-by the same dt, so they share one clock and one Pause/Reset.
+at rates independent of dt: ``on_frame`` (scene, 30 Hz wall), ``on_plot`` (10 Hz) and
+``on_status`` (4 Hz) on its own; a playground's governor lowers them for every tab alike
+under load (frame_governor.py). The simulation is stepped in chunks just before each of
+them. Compare mode is the same loop with several fleets: every tick steps each fleet by the
+same dt, so they share one clock and one Pause/Reset.
 """
 
 from __future__ import annotations
@@ -97,7 +99,7 @@ class Hooks:
     on_scenario: Callable[[int, Scenario, Certificate, bool], None] = lambda k, s, c, r: None
     on_rejected: Callable[[str], None] = lambda message: None
     #: Asked before each periodic frame and plot: False skips it (the tab has not read the
-    #: last one yet, or is hidden), so a tab that reads nothing costs nothing.
+    #: last one yet), so a tab that reads nothing costs nothing.
     frame_wanted: Callable[[], bool] = lambda: True
 
 
@@ -133,6 +135,7 @@ class Session:
         #: The frame, plot and status periods (a server's governor lowers them under load).
         self.pacer = pacer or FixedPace(frame_hz, plot_hz, status_hz)
         self._backlog_peak = 0.0  # largest sim-time backlog since the governor last looked
+        self._frames_due = self._frames_skipped = 0  # since the governor last looked
         self.specs: tuple[FleetSpec, ...] = tuple(fleets) if fleets else (SINGLE_FLEET,)
         self._lock = threading.Lock()  # guards the drafts and the published read-outs
         window = window_samples(scenario.duration)
@@ -367,7 +370,7 @@ class Session:
                 self._drain_commands()
                 pace = self.pacer.pace
                 now = time.monotonic()
-                self._advance(now - last, deadline=now + pace.frame, period=pace.frame)
+                self._advance(now - last, deadline=now + pace.frame)
                 last = now
                 now = time.monotonic()
                 # The simulation is stepped in chunks just before each frame, plot or status
@@ -393,14 +396,23 @@ class Session:
                 self._wait_for_command(0.1)
 
     def _wanted(self) -> bool:
+        self._frames_due += 1
         try:
-            return bool(self.hooks.frame_wanted())
+            wanted = bool(self.hooks.frame_wanted())
         except Exception:
-            return True
+            wanted = True
+        self._frames_skipped += not wanted
+        return wanted
+
+    def take_frame_counts(self) -> tuple[int, int]:
+        """(frames and plots due, of them skipped as unread or hidden) since the last call."""
+        counts = (self._frames_due, self._frames_skipped)
+        self._frames_due = self._frames_skipped = 0
+        return counts
 
     def take_backlog_peak(self) -> float:
-        """How late (s) the session ran since the last call: the larger of its latest wake-up
-        beyond one frame period and the sim time it could not step before a frame was due."""
+        """How far (s of wall time) the simulation fell behind real time since the last call:
+        time it lost to the backlog cap, or sim time it could not step before a frame."""
         peak, self._backlog_peak = self._backlog_peak, 0.0
         return peak
 
@@ -515,17 +527,18 @@ class Session:
         self._publish_frame()
         self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
 
-    def _advance(self, wall_elapsed: float, deadline: float, period: float = 0.0) -> None:
+    def _advance(self, wall_elapsed: float, deadline: float) -> None:
         pacing = self._pacing
         if not pacing.running or self._halted():
             return
-        # Woken later than one frame after the last time: the machine is short of time (the
-        # governor lowers every tab's frame rate before the backlog cap below loses real time).
-        self._backlog_peak = max(self._backlog_peak, wall_elapsed - period)
         pacing.debt += wall_elapsed * pacing.speed
         # Never build an unbounded backlog: beyond MAX_BACKLOG the sim simply runs slower than
-        # asked, and the measured real-time factor (and the warning) says so.
-        pacing.debt = min(pacing.debt, MAX_BACKLOG * pacing.speed + self.dt)
+        # asked, and the measured real-time factor (and the warning) says so. The governor
+        # hears of any time lost here, and of a backlog left after stepping (below).
+        cap = MAX_BACKLOG * pacing.speed + self.dt
+        if pacing.debt > cap:
+            self._backlog_peak = max(self._backlog_peak, (pacing.debt - cap) / pacing.speed)
+        pacing.debt = min(pacing.debt, cap)
         per_sample = max(1, round(SAMPLE_INTERVAL / self.dt))
         while pacing.debt >= self.dt and time.monotonic() < deadline:
             owed = min(per_sample, int(pacing.debt / self.dt + 1e-9))

@@ -75,10 +75,8 @@ class SessionView:
         self.cameras = cameras
         self.compare = session.compare
         self._message_buffer = message_buffer
-        #: Frames and plots go out only once the tab has read the last ones, and never
-        #: while it reports itself hidden.
+        #: Frames and plots go out only once the tab has read the last ones.
         self.reader = TabReader(message_buffer)
-        self.hidden = False
         self._detached = False
         self._render_lock = threading.RLock()
         self._last: tuple[Snapshot, ...] = ()
@@ -137,7 +135,7 @@ class SessionView:
         )
 
     def wants_frame(self) -> bool:
-        return not self.hidden and not self._detached and self.reader.caught_up()
+        return not self._detached and self.reader.caught_up()
 
     def _marked(self, hook: Callable[..., None]) -> Callable[..., None]:
         def run(*args: Any) -> None:

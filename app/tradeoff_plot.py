@@ -47,7 +47,11 @@ def render(
 ) -> np.ndarray:
     """An RGB image (H, W, 3) of the curve and the dots (read-only: the same picture is
     shared by every tab that shows it, so a class of tabs draws it once, not once a tab)."""
-    return _render(curve, tuple(dots), tuple(fleets), note)
+    with _drawing:  # tabs connecting at once must not all draw the same picture
+        return _render(curve, tuple(dots), tuple(fleets), note)
+
+
+_drawing = threading.Lock()
 
 
 @functools.lru_cache(maxsize=32)

@@ -129,3 +129,22 @@ def test_the_trade_off_picture_is_drawn_once_for_every_tab() -> None:
     assert first is again and not first.flags.writeable
     other = tradeoff_plot.render(None, (None,), (), "another note")
     assert other is not first and other.shape == first.shape
+
+
+def test_quaternions_of_rotations_agree_with_viser_and_rebuild_the_matrices() -> None:
+    import viser.transforms as vtf
+
+    rng = np.random.default_rng(7)
+    q = rng.normal(size=(500, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    axis = rng.normal(size=(50, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    half_turns = 2 * axis[:, :, None] * axis[:, None, :] - np.eye(3)  # w = 0: the hard case
+    rotations = np.concatenate([vtf.SO3(q).as_matrix(), half_turns, np.eye(3)[None]])
+    mine = scene.wxyz(rotations)
+    theirs = np.asarray(vtf.SO3.from_matrix(rotations).wxyz)
+    same = np.minimum(np.abs(mine - theirs).max(1), np.abs(mine + theirs).max(1))
+    assert same.max() < 1e-12  # q and -q are the same rotation
+    assert np.abs(vtf.SO3(mine).as_matrix() - rotations).max() < 1e-12
+    assert np.all(mine[:, 0] >= 0) and np.allclose(scene.wxyz(np.eye(3)), [1, 0, 0, 0])
+    assert scene.wxyz(rotations[:6].reshape(2, 3, 3, 3)).shape == (2, 3, 4)

@@ -1,0 +1,166 @@
+"""A class of tabs on one server (issue 13): the shared frame-rate governor, the per-tab read
+check, one message per node per frame, the session cap, the status page, and (slow) ten live
+tabs that must each keep a watchable frame rate. Figures for 20–100 tabs come from
+benchmarks/classroom_load.py, not from here."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import statistics
+import subprocess
+import sys
+import time
+import urllib.request
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import viser
+from viser import _messages
+
+import support
+from formation_playground import load_preset
+from formation_playground.app import frame_governor as fg
+from formation_playground.app.load_clients import run_tabs
+from formation_playground.app.scene_batch import FrameBatch
+from formation_playground.app.server import Playground
+from formation_playground.app.tab_reader import TabReader
+
+
+def test_the_governor_lowers_every_tab_evenly_and_recovers() -> None:
+    g = fg.FrameGovernor(loop=None)
+    try:
+        assert g.frame_hz == fg.MAX_HZ
+        assert g.step(behind=1, loop_lag=0.0) == pytest.approx(fg.MAX_HZ * fg.DECREASE)
+        assert g.step(behind=0, loop_lag=2 * fg.LOOP_LATE) == pytest.approx(
+            fg.MAX_HZ * fg.DECREASE**2
+        )
+        assert g.step(behind=0, loop_lag=0.0, skipped=0.5) == pytest.approx(
+            fg.MAX_HZ * fg.DECREASE**3
+        )
+        for _ in range(100):
+            g.step(behind=3, loop_lag=0.0)
+        assert g.frame_hz == fg.MIN_HZ  # never a standstill
+        g.step(behind=0, loop_lag=0.0)
+        assert g.frame_hz == pytest.approx(fg.MIN_HZ + fg.INCREASE)
+        for _ in range(100):
+            g.step(behind=0, loop_lag=0.0)
+        assert g.frame_hz == fg.MAX_HZ
+    finally:
+        g.close()
+
+
+def test_plots_and_status_run_at_fractions_of_the_frame_rate() -> None:
+    full = fg.pace_at(30.0)
+    assert full.frame == pytest.approx(1 / 30) and full.plot == pytest.approx(1 / 5)
+    assert full.status == pytest.approx(1 / 3.75)
+    slow = fg.pace_at(6.0)
+    assert slow.plot == pytest.approx(1 / 1) and slow.status == pytest.approx(1 / 0.75)
+
+
+def test_a_tab_is_drawn_again_only_once_it_has_read_the_last_frame() -> None:
+    buffer = SimpleNamespace(message_counter=0, generator_cursors={})
+    reader = TabReader(buffer)
+    assert reader.caught_up()  # nothing sent yet
+    buffer.message_counter = 12  # a frame: messages 0..11
+    reader.mark()
+    buffer.generator_cursors[7] = 5  # the tab's producer took messages up to 5
+    assert not reader.caught_up() and reader.skipped == 1
+    buffer.generator_cursors[7] = 11
+    assert reader.caught_up()
+    assert TabReader(None).caught_up()  # the shared scene: viser drops stale frames itself
+
+
+def test_one_message_per_node_carries_every_property_of_the_frame() -> None:
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        lines = server.scene.add_line_segments("/lines", np.zeros((2, 2, 3)), (0, 0, 0))
+        frame = server.scene.add_frame("/f", show_axes=False)
+        buffer = server._websock_server.get_message_buffer()
+        before = buffer.message_counter
+        batch = FrameBatch()
+        points = np.arange(12.0).reshape(2, 2, 3)
+        colors = np.full((2, 2, 3), 7, dtype=np.uint8)
+        batch.props(lines, points=points)
+        batch.props(lines, colors=colors)
+        batch.pose(frame, position=np.array([1.0, 2.0, 3.0]))
+        batch.pose(frame, position=np.array([1.0, 2.0, 3.0]))  # unchanged: nothing more
+        assert batch.send() == 2
+        new = [buffer.message_from_id[k] for k in range(before, buffer.message_counter)
+               if k in buffer.message_from_id]  # fmt: skip
+        updates = [m for m in new if isinstance(m, _messages.SceneNodeUpdateMessage)]
+        assert len(updates) == 1 and set(updates[0].updates) == {"points", "colors"}
+        assert np.array_equal(updates[0].updates["points"], points.astype(np.float32))
+        points[0, 0, 0] = 99.0  # the caller's array may change: the queued copy does not
+        assert updates[0].updates["points"][0, 0, 0] == 0.0
+        assert np.array_equal(lines.points, np.arange(12.0).reshape(2, 2, 3))
+        assert np.array_equal(lines.colors, colors)
+        assert np.allclose(frame.position, [1.0, 2.0, 3.0])
+        moves = [m for m in new if isinstance(m, _messages.SetPositionMessage)]
+        assert [m.position for m in moves] == [(1.0, 2.0, 3.0)]
+        batch.props(lines, points=lines.points.copy())  # the same values: nothing to send
+        assert batch.send() == 0
+    finally:
+        server.stop()
+
+
+def _tabs(url: str, tabs: int, seconds: float, settle: float) -> list:
+    return asyncio.run(run_tabs(url, tabs, seconds, settle, origin=None, stagger=0.05))
+
+
+def test_past_the_cap_a_new_tab_is_told_the_server_is_busy() -> None:
+    pg = Playground(load_preset("paper-social"), port=0, max_sessions=2)
+    try:
+        counts = _tabs(pg.url, 3, seconds=1.0, settle=4.0)
+        texts = sorted(c.first_text for c in counts)
+        assert texts[-1].startswith("**server busy: 2 sessions** (at most 2 at once"), texts
+        assert all("loading the simulation" in t for t in texts[:2]), texts
+        assert pg.refused_busy == 1
+        assert all(c.scene_updates > 0 for c in counts if "loading" in c.first_text)
+    finally:
+        pg.close()
+
+
+def test_the_status_page_lists_the_sessions_behind_the_token() -> None:
+    pg = Playground(load_preset("paper-social"), port=0, require_token=True)
+    try:
+        with pytest.raises(urllib.error.HTTPError) as refused:
+            urllib.request.urlopen(f"http://127.0.0.1:{pg.port}/_status", timeout=10)
+        assert refused.value.code == 403
+        page = f"http://127.0.0.1:{pg.port}/_status?token={pg.guard.token}"
+        text = urllib.request.urlopen(page, timeout=10).read().decode()
+        assert text.startswith("formation-playground: 0 sessions (one simulation per tab; cap")
+        assert "frame rate 30.0/s per tab" in text
+    finally:
+        pg.close()
+
+
+@pytest.mark.slow
+def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time() -> None:
+    """Ten tabs in another process (so their CPU is not the server's) for 8 s after 8 s."""
+    tabs, seconds, settle = 10, 8.0, 8.0
+    pg = Playground(load_preset("paper-social"), port=0)
+    try:
+        support.wait_until(lambda: pg.tradeoff.curves_computed >= 1, "the trade-off curve", 120)
+        clients = subprocess.Popen(
+            [sys.executable, "-m", "formation_playground.app.load_clients", pg.url,
+             "--tabs", str(tabs), "--seconds", str(seconds), "--settle", str(settle)],
+            stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        time.sleep(settle)
+        sessions = [v.session for v in list(pg.views.values())]
+        assert len(sessions) == tabs
+        start = {id(s): s.clock for s in sessions}
+        wall0 = time.monotonic()
+        time.sleep(seconds)
+        wall = time.monotonic() - wall0
+        rtf = [(s.clock - start[id(s)]) / wall for s in sessions]
+        counts = json.loads(clients.communicate(timeout=60)[0])
+    finally:
+        pg.close()
+    rates = [c["scene_updates_per_s"] for c in counts]
+    print(f"\n10 tabs: scene updates/s min {min(rates):.1f} / median "
+          f"{statistics.median(rates):.1f}; real-time factor min {min(rtf):.3f}")  # fmt: skip
+    assert min(rates) >= 20.0, rates
+    assert min(rtf) >= 0.95, rtf
