@@ -131,6 +131,7 @@ class Session:
         name: str = "session",
     ) -> None:
         self.hooks = hooks or Hooks()
+        self.name = name
         self.dt = dt
         #: The frame, plot and status periods (a server's governor lowers them under load).
         self.pacer = pacer or FixedPace(frame_hz, plot_hz, status_hz)

@@ -23,6 +23,7 @@ import support
 from formation_playground import load_preset
 from formation_playground.app import frame_governor as fg
 from formation_playground.app.load_clients import run_tabs
+from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.scene_batch import FrameBatch
 from formation_playground.app.server import Playground
 from formation_playground.app.tab_reader import TabReader
@@ -118,12 +119,15 @@ def test_past_the_cap_a_new_tab_is_told_the_server_is_busy() -> None:
         assert all("loading the simulation" in t for t in texts[:2]), texts
         assert pg.refused_busy == 1
         assert all(c.scene_updates > 0 for c in counts if "loading" in c.first_text)
+        status = pg.status_text()  # the tabs have closed by now: their sessions are gone
+        assert "(one simulation per tab; cap 2, 1 tabs told busy)" in status, status
     finally:
         pg.close()
 
 
-def test_the_status_page_lists_the_sessions_behind_the_token() -> None:
-    pg = Playground(load_preset("paper-social"), port=0, require_token=True)
+def test_the_status_page_lists_the_sessions_behind_the_token(capsys) -> None:
+    pg = Playground(load_preset("paper-social"), port=0, require_token=True, log_period=0.5)
+    client = None
     try:
         with pytest.raises(urllib.error.HTTPError) as refused:
             urllib.request.urlopen(f"http://127.0.0.1:{pg.port}/_status", timeout=10)
@@ -131,8 +135,19 @@ def test_the_status_page_lists_the_sessions_behind_the_token() -> None:
         page = f"http://127.0.0.1:{pg.port}/_status?token={pg.guard.token}"
         text = urllib.request.urlopen(page, timeout=10).read().decode()
         assert text.startswith("formation-playground: 0 sessions (one simulation per tab; cap")
-        assert "frame rate 30.0/s per tab" in text
+        client = ProtocolClient(pg.url)
+        support.wait_until(lambda: pg.views, "a session", 60)
+        (view,) = pg.views.values()
+        support.wait_until(lambda: view.session.status.real_time_factor, "a measured rate", 60)
+        text = urllib.request.urlopen(page, timeout=10).read().decode()
+        first, tab = text.splitlines()[:2]
+        assert first.startswith("formation-playground: 1 sessions"), text
+        assert "1 running simulations at" in first and "event loop lag" in first
+        assert tab.startswith(f"  {view.session.name}: t = ") and "× real time" in tab
+        support.wait_until(lambda: "1 sessions" in capsys.readouterr().out, "a log line", 10)
     finally:
+        if client is not None:
+            client.close()
         pg.close()
 
 
