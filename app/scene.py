@@ -201,7 +201,9 @@ class SceneRoot:
         ghosts then stand still on screen and each UAV's departure from its ghost is what
         moves."""
         if self.follow:
-            self.world.position = -snap.formation_position
+            batch = FrameBatch()
+            batch.pose(self.world, -snap.formation_position)
+            batch.send()
 
     @property
     def shift(self) -> np.ndarray:
@@ -331,6 +333,8 @@ class FormationScene:
 
     def set_selected(self, uav: int) -> None:
         """The selected UAV keeps a label in a large fleet."""
+        if uav == self.selected:
+            return
         self.selected = uav
         if self.n and label_indices(self.n, uav) != self.label_uavs:
             self._build_labels()

@@ -51,7 +51,11 @@ class FrameBatch:
 
     def props(self, handle: Any, **values: Any) -> None:
         """Property updates of one node (``points``, ``batched_positions``, ...)."""
-        impl = handle._impl
+        impl = getattr(handle, "_impl", None)
+        if impl is None:  # not a viser handle (a test double): plain attribute writes
+            for name, value in values.items():
+                setattr(handle, name, value)
+            return
         if impl.removed:
             return
         _, updates = self._props.setdefault(id(handle), (handle, {}))
@@ -76,7 +80,12 @@ class FrameBatch:
         self, handle: Any, position: np.ndarray | None = None, wxyz: np.ndarray | None = None
     ) -> None:
         """A new position and/or orientation of a frame or label (sent when it changed)."""
-        impl = handle._impl
+        impl = getattr(handle, "_impl", None)
+        if impl is None:  # not a viser handle (a test double): plain attribute writes
+            for name, value in (("position", position), ("wxyz", wxyz)):
+                if value is not None:
+                    setattr(handle, name, value)
+            return
         if impl.removed:
             return
         if position is not None:

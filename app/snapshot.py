@@ -65,8 +65,40 @@ class Snapshot:
         return -self.attitude[:, :, 2] * scale[:, None]
 
 
+@dataclass(frozen=True)
+class _Fixed:
+    """What a snapshot takes from the scenario rather than the state (built once per
+    scenario: at n = 1000 the edge lists alone took 0.2 ms a frame)."""
+
+    scenario: Scenario
+    mass: Array
+    position_edges: Array
+    velocity_edges: Array
+
+
+_fixed: dict[int, _Fixed] = {}
+
+
+def _fixed_parts(scenario: Scenario) -> _Fixed:
+    fixed = _fixed.get(id(scenario))
+    if fixed is None or fixed.scenario is not scenario:
+        fixed = _Fixed(
+            scenario,
+            np.array([u.mass for u in scenario.uavs], dtype=float),
+            np.array(scenario.position_edges, dtype=int).reshape(-1, 2),
+            np.array(scenario.effective_velocity_edges, dtype=int).reshape(-1, 2),
+        )
+        for a in (fixed.mass, fixed.position_edges, fixed.velocity_edges):
+            a.flags.writeable = False  # shared by every snapshot of the scenario
+        if len(_fixed) > 256:  # scenarios come and go with edits: keep the recent ones
+            _fixed.clear()
+        _fixed[id(scenario)] = fixed
+    return fixed
+
+
 def build(scenario: Scenario, state: State, evaluation: object) -> Snapshot:
-    """A Snapshot from the core's public state and evaluation (arrays are copied)."""
+    """A Snapshot from the core's public state and evaluation (state arrays are copied)."""
+    fixed = _fixed_parts(scenario)
     ev = evaluation
     c, ref, frame = ev.control, ev.reference, ev.frame  # type: ignore[attr-defined]
     return Snapshot(
@@ -78,10 +110,10 @@ def build(scenario: Scenario, state: State, evaluation: object) -> Snapshot:
         formation_position=np.array(frame.position[0], dtype=float),
         formation_attitude=np.array(frame.rotation[0], dtype=float),
         thrust=np.array(c.thrust, dtype=float),
-        mass=np.array([u.mass for u in scenario.uavs], dtype=float),
+        mass=fixed.mass,
         p_e=np.array(c.p_e, dtype=float),
         attitude_error=attitude_error_angle(np.asarray(c.attitude_error)),
-        position_edges=np.array(scenario.position_edges, dtype=int).reshape(-1, 2),
-        velocity_edges=np.array(scenario.effective_velocity_edges, dtype=int).reshape(-1, 2),
+        position_edges=fixed.position_edges,
+        velocity_edges=fixed.velocity_edges,
         gravity=float(scenario.gravity),
     )
