@@ -126,6 +126,10 @@ class TradeoffService:
         if cached is not None:
             self._deliver(owner, callback, cached)
 
+    def curve_known(self, scenario: Scenario) -> bool:
+        """The curve of ``scenario`` (gains ignored) is computed (in this process)."""
+        return _cached(_CURVES, (self.gains, curve_key(scenario))) is not None
+
     def request_point(self, scenario: Scenario, owner: object, callback: Callable) -> None:
         """``callback(point)`` with the metrics of ``scenario`` itself."""
         key = scenario.model_dump_json()

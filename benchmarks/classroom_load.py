@@ -42,7 +42,7 @@ def sessions(pg: Playground) -> list:
 def wait_for_curve(pg: Playground, timeout: float = 90.0) -> float:
     """The trade-off curve's 30 runs start with the server; measure after them."""
     start = time.monotonic()
-    while pg.tradeoff.curves_computed < 1 and time.monotonic() - start < timeout:
+    while not pg.tradeoff.curve_known(pg.scenario) and time.monotonic() - start < timeout:
         time.sleep(0.2)
     return time.monotonic() - start
 

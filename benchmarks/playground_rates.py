@@ -57,7 +57,7 @@ def live(n: int, seconds: float, settle: float) -> dict[str, float]:
     try:
         from formation_playground.app.tradeoff import has_curve
 
-        while has_curve(pg.scenario) and pg.tradeoff.curves_computed < 1:
+        while has_curve(pg.scenario) and not pg.tradeoff.curve_known(pg.scenario):
             time.sleep(0.2)  # the curve's 30 background runs: measure after them
         tab = subprocess.Popen(
             [sys.executable, "-m", "formation_playground.app.load_clients", pg.url, "--tabs",

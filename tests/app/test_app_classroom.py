@@ -157,7 +157,7 @@ def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time() -> None:
     tabs, seconds, settle = 10, 8.0, 8.0
     pg = Playground(load_preset("paper-social"), port=0)
     try:
-        support.wait_until(lambda: pg.tradeoff.curves_computed >= 1, "the trade-off curve", 120)
+        support.wait_until(lambda: pg.tradeoff.curve_known(pg.scenario), "the trade-off curve", 120)
         clients = subprocess.Popen(
             [sys.executable, "-m", "formation_playground.app.load_clients", pg.url,
              "--tabs", str(tabs), "--seconds", str(seconds), "--settle", str(settle)],
