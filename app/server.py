@@ -200,6 +200,7 @@ class Playground:
             lines.append(
                 f"  {v.session.name}: t = {st.t:.1f} s, {r} real time, "
                 f"{v.session.frames_published} frames, {v.reader.skipped} skipped unread"
+                + (", in the background" if v.hidden else "")
             )
         return "\n".join(lines)
 

@@ -108,6 +108,8 @@ class Hooks:
     #: Asked before each periodic frame and plot: False skips it (the tab has not read the
     #: last one yet), so a tab that reads nothing costs nothing.
     frame_wanted: Callable[[], bool] = lambda: True
+    #: The tab is in the background: no frames or plots, and none counted as skipped.
+    tab_hidden: Callable[[], bool] = lambda: False
 
 
 @dataclass
@@ -433,6 +435,8 @@ class Session:
                 self._wait_for_command(0.1)
 
     def _wanted(self) -> bool:
+        if self.hooks.tab_hidden():
+            return False
         self._frames_due += 1
         try:
             wanted = bool(self.hooks.frame_wanted())

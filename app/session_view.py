@@ -29,6 +29,7 @@ from .scene import FormationScene, SceneRoot, ViewOptions
 from .session import Hooks, Session
 from .snapshot import Snapshot
 from .tab_reader import TabReader
+from .tab_visibility import TabVisibility
 from .tradeoff import FleetTradeoff, TradeoffService
 from .tradeoff_plot import TradeoffPanel
 
@@ -132,7 +133,15 @@ class SessionView:
             on_scenario=self._guard(self._on_scenario),
             on_rejected=self._guard(self.panel.on_rejected),
             frame_wanted=self.wants_frame,
+            tab_hidden=lambda: self.hidden,
         )
+        # A tab of its own (not the shared scene): it says when it goes to the background.
+        self.hidden = False
+        if message_buffer is not None:
+            self.visibility = TabVisibility(gui, self._on_visibility)
+
+    def _on_visibility(self, hidden: bool) -> None:
+        self.hidden = hidden
 
     def wants_frame(self) -> bool:
         return not self._detached and self.reader.caught_up()

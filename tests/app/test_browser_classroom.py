@@ -1,0 +1,58 @@
+"""Real-browser test of a background tab (issue 13): the page tells the server when it is
+hidden, the server then draws nothing for it, and drawing resumes when it comes back. The two
+reporting buttons are hidden by the page's script."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+import support
+from formation_playground import load_preset
+from formation_playground.app.server import Playground
+from formation_playground.app.tab_visibility import HIDDEN_LABEL
+
+CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
+TIMEOUT = 90.0
+SET_VISIBILITY = """(state) => {
+  Object.defineProperty(document, "visibilityState", {value: state, configurable: true});
+  document.dispatchEvent(new Event("visibilitychange"));
+}"""
+
+
+@pytest.mark.browser
+def test_a_background_tab_gets_no_frames_until_it_comes_back(tmp_path: Path) -> None:
+    support.require_chromium()
+    from playwright.sync_api import sync_playwright
+
+    pg = Playground(load_preset("paper-social"), port=0)
+    try:
+        with sync_playwright() as p:
+            ctx = p.chromium.launch_persistent_context(
+                str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,
+            )  # fmt: skip
+            ctx.set_default_timeout(TIMEOUT * 1000)
+            page = ctx.pages[0] if ctx.pages else ctx.new_page()
+            page.goto(pg.url)
+            page.get_by_role("button", name="Reset").wait_for()
+            view = support.wait_until(lambda: next(iter(pg.views.values()), None),
+                                      "a session for the tab", TIMEOUT)  # fmt: skip
+            support.wait_until(lambda: view.session.frames_published > 10, "frames", TIMEOUT)
+            hidden_button = page.get_by_role("button", name=HIDDEN_LABEL, exact=True)
+            support.wait_until(lambda: not hidden_button.is_visible(), "the buttons hidden", 30)
+            page.evaluate(SET_VISIBILITY, "hidden")
+            support.wait_until(lambda: view.hidden, "the server told the tab is hidden", 30)
+            time.sleep(0.5)  # a frame already on its way
+            frames, t = view.session.frames_published, view.session.clock
+            time.sleep(2.0)
+            assert view.session.frames_published == frames  # nothing drawn for it
+            assert view.session.clock > t + 1.0  # while its simulation runs on
+            page.evaluate(SET_VISIBILITY, "visible")
+            support.wait_until(lambda: not view.hidden, "the tab back", 30)
+            support.wait_until(lambda: view.session.frames_published > frames + 10,
+                               "frames again", 30)  # fmt: skip
+            ctx.close()
+    finally:
+        pg.close()
