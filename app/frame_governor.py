@@ -120,13 +120,20 @@ class FrameGovernor:
         self.pace = pace_at(self.frame_hz)
         return self.frame_hz
 
+    def _measure(self) -> tuple[int, float]:
+        """(simulations behind real time, share of due frames skipped) since the last call.
+        A function of its own: its locals (the sessions) are gone when it returns, so the
+        governor never keeps a closed tab's session alive."""
+        behind, due, skipped = 0, 0, 0
+        for session in self.sessions:
+            if session.take_backlog_peak() > BEHIND:
+                behind += 1
+            d, s = session.take_frame_counts()
+            due, skipped = due + d, skipped + s
+        return behind, skipped / due if due else 0.0
+
     def _run(self) -> None:
         while not self._stop.wait(PERIOD):
             lag = self._probe_loop()
-            behind, due, skipped = 0, 0, 0
-            for session in self.sessions:
-                if session.take_backlog_peak() > BEHIND:
-                    behind += 1
-                d, s = session.take_frame_counts()
-                due, skipped = due + d, skipped + s
-            self.step(behind, lag, skipped / due if due else 0.0)
+            behind, skipped = self._measure()
+            self.step(behind, lag, skipped)
