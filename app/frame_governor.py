@@ -36,7 +36,7 @@ INCREASE = 1.0
 BEHIND = 0.05
 #: Tabs are short of frames when more than this share of the frames due was skipped because
 #: the tab had not yet been sent the previous one (viser's event loop is behind).
-SKIPPED = 0.25
+SKIPPED = 0.5
 #: Viser's event loop is late when a callback waits this long (s) before it runs.
 LOOP_LATE = 0.1
 

@@ -425,7 +425,10 @@ class Session:
                 if now >= next_status:
                     next_status = max(next_status + pace.status, now)
                     self._publish_status()
-                wait = min(next_frame, next_plot, next_status) - time.monotonic()
+                # Plots and the status line go out at the first frame tick after they are due:
+                # one wake-up per frame, whatever their rates (each wake-up of each of many
+                # sessions' threads is a hand-off of the GIL).
+                wait = next_frame - time.monotonic()
                 self._wait_for_command(max(0.0, wait))
             except Exception as exc:  # no input may kill the loop: pause and show it
                 traceback.print_exc()

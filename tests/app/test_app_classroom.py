@@ -37,7 +37,7 @@ def test_the_governor_lowers_every_tab_evenly_and_recovers() -> None:
         assert g.step(behind=0, loop_lag=2 * fg.LOOP_LATE) == pytest.approx(
             fg.MAX_HZ * fg.DECREASE**2
         )
-        assert g.step(behind=0, loop_lag=0.0, skipped=0.5) == pytest.approx(
+        assert g.step(behind=0, loop_lag=0.0, skipped=(1 + fg.SKIPPED) / 2) == pytest.approx(
             fg.MAX_HZ * fg.DECREASE**3
         )
         for _ in range(100):
