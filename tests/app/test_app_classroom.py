@@ -179,3 +179,18 @@ def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time() -> None:
           f"{statistics.median(rates):.1f}; real-time factor min {min(rtf):.3f}")  # fmt: skip
     assert min(rates) >= 20.0, rates
     assert min(rtf) >= 0.95, rtf
+
+
+def test_the_cap_is_a_serve_flag_with_a_checked_range() -> None:
+    import argparse
+
+    from formation_playground.commands import serve
+
+    parser = argparse.ArgumentParser()
+    serve.add_arguments(parser)
+    assert parser.parse_args(["--max-sessions", "7"]).max_sessions == 7
+    assert parser.parse_args([]).max_sessions is None  # the server's default
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--max-sessions", "0"])
+    with pytest.raises(ValueError, match="max_sessions = 0: must be at least 1"):
+        Playground(load_preset("paper-social"), port=0, max_sessions=0)
