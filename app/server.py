@@ -168,7 +168,8 @@ class Playground:
     def _admit(self, client: viser.ClientHandle) -> bool:
         """Reserve a place for the tab, or tell it the server is busy."""
         with self._lock:
-            taken = len(self._watchers) if self.shared else len(self.views) + len(self._building)
+            # A tab is in _building until its view is in views, and briefly in both.
+            taken = len(self._watchers) if self.shared else len(self._building | set(self.views))
             if taken < self.max_sessions:
                 (self._watchers if self.shared else self._building).add(client.client_id)
                 return True

@@ -414,13 +414,16 @@ class Session:
                 now = time.monotonic()
                 # The simulation is stepped in chunks just before each frame, plot or status
                 # (sim time in between is never shown): one wake-up per frame, not per dt.
-                if now >= next_frame:
+                frame_due, plot_due = now >= next_frame, now >= next_plot
+                if frame_due:
                     next_frame = max(next_frame + pace.frame, now)
-                    if self._wanted():
-                        self._publish_frame()
-                if now >= next_plot:
+                if plot_due:
                     next_plot = max(next_plot + pace.plot, now)
-                    if self._wanted():
+                # Asked once for both: a frame queued now is unread an instant later.
+                if (frame_due or plot_due) and self._wanted():
+                    if frame_due:
+                        self._publish_frame()
+                    if plot_due:
                         self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
                 if now >= next_status:
                     next_status = max(next_status + pace.status, now)

@@ -90,15 +90,18 @@ def one_round(
         counts = json.loads(out)
     finally:
         pg.close()
-    served = [c for c in counts if not c["refused"] and c["total_frames"] > 0 and
-              not c["first_text"].startswith("**server busy")]  # fmt: skip
+    # A tab is served once it shows the loading note (its session is being built), told busy
+    # once it shows the busy note; a tab with neither had no answer within settle + seconds.
+    served = [c for c in counts if "loading the simulation" in c["first_text"]]
     busy = [c for c in counts if c["first_text"].startswith("**server busy")]
+    failed = [c for c in counts if c["refused"] and c not in served and c not in busy]
     rates = [c["scene_updates_per_s"] for c in served] or [0.0]
     return {
         "tabs": tabs,
         "served": len(served),
         "busy": len(busy),
-        "failed": sum(1 for c in counts if c["refused"] and c not in busy),
+        "failed": len(failed),
+        "unanswered": len(counts) - len(served) - len(busy) - len(failed),
         "rate_min": min(rates),
         "rate_median": statistics.median(rates),
         "kb_per_s_median": statistics.median([c["bytes"] / seconds / 1e3 for c in served] or [0]),
@@ -116,7 +119,8 @@ def one_round(
 def report(r: dict) -> None:
     rtf = r["rtf"] or [0.0]
     print(
-        f"{r['tabs']:4d} tabs: served {r['served']}, busy {r['busy']}, failed {r['failed']}; "
+        f"{r['tabs']:4d} tabs: served {r['served']}, told busy {r['busy']}, failed "
+        f"{r['failed']}, no answer yet {r['unanswered']}; "
         f"scene updates/s per tab min {r['rate_min']:.1f} / median {r['rate_median']:.1f} "
         f"({r['kb_per_s_median']:.0f} kB/s); real-time factor of {len(r['rtf'])} simulations "
         f"min {min(rtf):.3f} / median {statistics.median(rtf):.3f} / max {max(rtf):.3f}",

@@ -194,3 +194,31 @@ def test_the_cap_is_a_serve_flag_with_a_checked_range() -> None:
         parser.parse_args(["--max-sessions", "0"])
     with pytest.raises(ValueError, match="max_sessions = 0: must be at least 1"):
         Playground(load_preset("paper-social"), port=0, max_sessions=0)
+
+
+def test_plots_go_out_with_the_frames_when_the_tab_reads_between_ticks() -> None:
+    """A tab that reads each frame before the next tick (the read check says "unread" just
+    after a frame is queued) still gets its plots: both are asked for once per tick."""
+    from formation_playground.app.session import Hooks, Session
+
+    counts = {"frames": 0, "plots": 0, "unread": False}
+
+    def on_frame(snaps: object) -> None:
+        counts["frames"] += 1
+        counts["unread"] = True
+
+    def wanted() -> bool:
+        ok = not counts["unread"]
+        counts["unread"] = False  # read by the next question
+        return ok
+
+    def on_plot(histories: object) -> None:
+        counts["plots"] += 1
+
+    hooks = Hooks(on_frame=on_frame, on_plot=on_plot, frame_wanted=wanted)
+    session = Session(load_preset("paper-social"), hooks=hooks).start()
+    try:
+        support.wait_until(lambda: counts["plots"] >= 5, "five plot updates", 30)
+        assert counts["frames"] >= 5
+    finally:
+        session.close()
