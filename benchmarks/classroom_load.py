@@ -90,10 +90,12 @@ def one_round(
         counts = json.loads(out)
     finally:
         pg.close()
-    # A tab is served once it shows the loading note (its session is being built), told busy
-    # once it shows the busy note; a tab with neither had no answer within settle + seconds.
-    served = [c for c in counts if "loading the simulation" in c["first_text"]]
+    # A tab is served once it shows the loading note (its session is being built) or, in
+    # --shared mode, moving bodies; told busy once it shows the busy note; a tab with neither
+    # had no answer within settle + seconds.
     busy = [c for c in counts if c["first_text"].startswith("**server busy")]
+    served = [c for c in counts if c not in busy and
+              ("loading the simulation" in c["first_text"] or c["scene_updates"] > 0)]  # fmt: skip
     failed = [c for c in counts if c["refused"] and c not in served and c not in busy]
     rates = [c["scene_updates_per_s"] for c in served] or [0.0]
     return {
