@@ -134,11 +134,11 @@ def measure(
     session.start()
     time.sleep(2.0)  # JIT warm-up and settling
     c0 = dict(counts)
-    t0 = session.status.t
+    t0 = session.clock
     w0 = time.monotonic()
     time.sleep(seconds)
     wall = time.monotonic() - w0
-    rtf = (session.status.t - t0) / wall
+    rtf = (session.clock - t0) / wall
     out = {
         "rtf": rtf,
         "frames_per_s": (counts["frames"] - c0["frames"]) / wall,
