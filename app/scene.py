@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import viser
-import viser.transforms as vtf
 
 from . import quadrotor
+from .scene_batch import FrameBatch
 from .snapshot import Snapshot
 
 #: The drawn width of a body (m, rotor tip to rotor tip) in single-fleet mode: larger than
@@ -30,6 +30,9 @@ BODY_SIZE = 1.07
 MAX_LABELS = 12
 TRAIL_POINTS = 50  # samples per trail
 TRAIL_SPACING = 0.1  # sim seconds between trail samples
+#: At most this many UAVs draw a trail (evenly spread over the fleet, the selected one among
+#: them): 1000 trails are an unreadable blob and 49 000 segments a frame.
+MAX_TRAILS = 200
 PALETTE = np.array(
     [
         [31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
@@ -62,9 +65,39 @@ def fleet_colors(n: int, rgb: tuple[int, int, int]) -> np.ndarray:
     return np.clip(np.asarray(rgb, dtype=float)[None, :] * shade[:, None], 0, 255).astype(np.uint8)
 
 
+# Linear maps from a row-major rotation matrix (R00, R01, ..., R22) to the ten numbers of
+# Shepperd's method: 4w² - 1, 4x² - 1, 4y² - 1, 4z² - 1 (the constant 1 is added after), then
+# R21 - R12, R02 - R20, R10 - R01 (4wx, 4wy, 4wz) and R01 + R10, R02 + R20, R12 + R21 (4xy,
+# 4xz, 4yz).
+_SHEPPERD = np.zeros((9, 10))
+for _col, _terms in enumerate((
+    ((0, 1), (4, 1), (8, 1)), ((0, 1), (4, -1), (8, -1)), ((0, -1), (4, 1), (8, -1)),
+    ((0, -1), (4, -1), (8, 1)), ((7, 1), (5, -1)), ((2, 1), (6, -1)), ((3, 1), (1, -1)),
+    ((1, 1), (3, 1)), ((2, 1), (6, 1)), ((5, 1), (7, 1)),
+)):  # fmt: skip
+    for _index, _sign in _terms:
+        _SHEPPERD[_index, _col] = _sign
+_SHEPPERD_ONE = np.array([1.0, 1, 1, 1, 0, 0, 0, 0, 0, 0])
+# Row k: 4 q_k (w, x, y, z) as indices into those ten numbers, when q_k is the largest.
+_SHEPPERD_ROWS = np.array([[0, 4, 5, 6], [4, 1, 7, 8], [5, 7, 2, 9], [6, 8, 9, 3]])
+
+
 def wxyz(rotations: np.ndarray) -> np.ndarray:
-    """Unit quaternions (w, x, y, z) of rotation matrices (..., 3, 3)."""
-    return np.asarray(vtf.SO3.from_matrix(rotations).wxyz, dtype=float)
+    """Unit quaternions (w, x, y, z), w >= 0, of rotation matrices (..., 3, 3).
+
+    Shepperd's method: the largest of |w|, |x|, |y|, |z| from the diagonal (4 w² = 1 + R00 +
+    R11 + R22, 4 x² = 1 + R00 - R11 - R22, ...), the other three from the off-diagonal sums and
+    differences (R21 - R12 = 4 w x, R01 + R10 = 4 x y, ...), then normalised, so no division
+    is by a small number. A few numpy calls: viser's SO3.from_matrix took 0.1 ms a call, a
+    quarter of a frame's drawing at n = 5. Tested against it."""
+    R = np.asarray(rotations, dtype=float)
+    flat = R.reshape(-1, 9)
+    ten = flat @ _SHEPPERD + _SHEPPERD_ONE
+    k = np.argmax(ten[:, :4], axis=1)
+    q = np.take_along_axis(ten, _SHEPPERD_ROWS[k], axis=1)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    return q.reshape(*R.shape[:-2], 4)
 
 
 def edge_segments(position: np.ndarray, edges: np.ndarray, lift: float = 0.0) -> np.ndarray:
@@ -85,6 +118,27 @@ def trail_segments(trail: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarra
     seg = np.stack([pts[:-1], pts[1:]], axis=2).reshape(-1, 2, 3)  # (k-1)*n segments
     age = np.repeat(np.linspace(0.1, 1.0, k - 1), pts.shape[1])  # 1 = newest
     return seg, age
+
+
+def trailed_uavs(n: int, selected: int = 0) -> np.ndarray:
+    """The UAVs (0-based, sorted) that draw a trail: all up to MAX_TRAILS, else MAX_TRAILS
+    spread evenly from UAV 1 to UAV n, with the selected UAV in place of its nearest."""
+    if n <= MAX_TRAILS:
+        return np.arange(n)
+    chosen = np.unique(np.round(np.linspace(0, n - 1, MAX_TRAILS)).astype(int))
+    selected = min(max(selected, 0), n - 1)
+    if selected not in chosen:
+        chosen[np.argmin(np.abs(chosen - selected))] = selected
+        chosen = np.unique(chosen)
+    return chosen
+
+
+def trail_colors(base: np.ndarray, k: int) -> np.ndarray:
+    """(k-1)*m segment colours (each segment's two ends) fading from the background (oldest)
+    to ``base`` (m, 3), in the segment order of :func:`trail_segments`."""
+    age = np.repeat(np.linspace(0.1, 1.0, k - 1), len(base))[:, None]
+    col = age * np.tile(base.astype(float), (k - 1, 1)) + (1 - age) * BACKGROUND
+    return np.repeat(col[:, None, :], 2, axis=1).astype(np.uint8)
 
 
 def departure_text(uav: int, departure: float) -> str:
@@ -150,7 +204,9 @@ class SceneRoot:
         ghosts then stand still on screen and each UAV's departure from its ghost is what
         moves."""
         if self.follow:
-            self.world.position = -snap.formation_position
+            batch = FrameBatch()
+            batch.pose(self.world, -snap.formation_position)
+            batch.send()
 
     @property
     def shift(self) -> np.ndarray:
@@ -242,9 +298,14 @@ class FormationScene:
             f"{r}/graph/links", dummy, LINK_COLORS[0], thickness=thick_a,
             thickness_units=units, visible=False,
         )  # fmt: skip
+        # Trails are stored relative to ρ_f and hang under a frame that sits at ρ_f: a frame
+        # then moves them with one small update, and the segments go out only when a trail
+        # sample is added (every TRAIL_SPACING of sim time), not with every frame.
+        self.trail_frame = s.add_frame(f"{r}/trail_frame", show_axes=False)
         self.trails = s.add_line_segments(
-            f"{r}/trails", dummy, (200, 200, 200), thickness=0.02, visible=self.options.trails
-        )
+            f"{r}/trail_frame/trails", dummy, (200, 200, 200), thickness=0.02,
+            visible=self.options.trails,
+        )  # fmt: skip
         line = (60, 60, 60) if self.color is None else self.color
         self.ghost_lines = s.add_line_segments(
             f"{r}/ghost_lines", np.zeros((n, 2, 3)), line, thickness=GHOST_LINE_PX,
@@ -254,9 +315,13 @@ class FormationScene:
             f"{r}/thrust", np.zeros((n, 2, 3)), (220, 30, 30), shaft_radius=0.02,
             head_radius=0.05, visible=self.options.thrust_arrows,
         )  # fmt: skip
-        self.trail = np.zeros((TRAIL_POINTS, n, 3))
+        self.trail_uavs = trailed_uavs(n, self.selected)
+        self.trail = np.zeros((TRAIL_POINTS, len(self.trail_uavs), 3))
         self.trail_count = 0
         self.trail_t = -np.inf
+        self.trail_version = 0  # counts every change of the trail (a sample, a restart)
+        self.trail_sent = -1  # trail_version last drawn (-1: draw at the next frame)
+        self._trail_colors: tuple[int, np.ndarray] | None = None  # (k, colours) last built
         self.n = n
         self._build_labels()
 
@@ -275,9 +340,16 @@ class FormationScene:
 
     def set_selected(self, uav: int) -> None:
         """The selected UAV keeps a label in a large fleet."""
+        if uav == self.selected:
+            return
         self.selected = uav
         if self.n and label_indices(self.n, uav) != self.label_uavs:
             self._build_labels()
+        if self.n and uav not in self.trail_uavs:  # a large fleet: the new UAV's trail
+            self.trail_uavs = trailed_uavs(self.n, uav)
+            self.trail = np.zeros((TRAIL_POINTS, len(self.trail_uavs), 3))
+            self.trail_count, self.trail_t, self._trail_colors = 0, -np.inf, None
+            self.trail_version += 1
 
     def set_options(self, options: ViewOptions) -> None:
         size_changed = options.body_size != self.options.body_size
@@ -286,6 +358,7 @@ class FormationScene:
             self.ghosts.visible = options.ghosts
             self.thrust.visible = options.thrust_arrows
             self.trails.visible = options.trails
+            self.trail_sent = -1
             self.ghost_lines.visible = options.ghost_lines
             for label in self.labels:
                 label.visible = options.labels
@@ -302,69 +375,99 @@ class FormationScene:
             self._build(snap.n)
         if snap.t < self.trail_t:  # a reset: the old trail belongs to another run
             self.trail_count, self.trail_t = 0, -np.inf
+            self.trail_version += 1
         if snap.t >= self.trail_t + TRAIL_SPACING:
             # Trails are kept in the formation frame's translation (relative to ρ_f), so they
             # show each UAV's path around its place in the formation, not a streak along x.
             self.trail = np.roll(self.trail, -1, axis=0)
-            self.trail[-1] = snap.position - snap.formation_position
+            self.trail[-1] = snap.position[self.trail_uavs] - snap.formation_position
             self.trail_count += 1
+            self.trail_version += 1
             self.trail_t = snap.t
         opts = self.options
+        batch = FrameBatch()  # one message per node: viser's setters cost ~0.1 ms each
+        batch.props(self.bodies, batched_positions=snap.position,
+                    batched_wxyzs=wxyz(snap.attitude))  # fmt: skip
+        if opts.ghosts:
+            batch.props(self.ghosts, batched_positions=snap.reference_position,
+                        batched_wxyzs=wxyz(snap.reference_attitude))  # fmt: skip
+        if opts.ghost_lines:
+            batch.props(
+                self.ghost_lines, points=np.stack([snap.position, snap.reference_position], 1)
+            )
+        batch.pose(self.frame_axes, snap.formation_position, wxyz(snap.formation_attitude))
+        if self.title_label is not None:
+            top = snap.reference_position[:, 2].min()
+            batch.pose(self.title_label, outside + np.array(
+                [snap.formation_position[0], snap.formation_position[1], top - TITLE_LIFT]
+            ))  # fmt: skip
+        none = np.zeros((0, 2, 3))
+        if snap.link_states is None:
+            shown = [
+                self._edges(batch, self.position_edges,
+                            edge_segments(snap.position, snap.position_edges)),
+                self._edges(batch, self.velocity_edges,
+                            edge_segments(snap.position, snap.velocity_edges, VELOCITY_EDGE_LIFT)),
+                self._edges(batch, self.links, none),
+            ]  # fmt: skip
+        else:  # links other than ideal: one segment per pair, coloured by its state
+            seg = edge_segments(snap.position, snap.link_pairs)
+            shown = [
+                self._edges(batch, self.position_edges, none),
+                self._edges(batch, self.velocity_edges, none),
+                self._edges(batch, self.links, seg),
+            ]
+            if shown[2][1]:
+                col = LINK_COLORS[np.clip(snap.link_states, 0, 2)]
+                batch.props(self.links, colors=np.repeat(col[:, None, :], 2, axis=1))
+        if opts.trails:
+            batch.pose(self.trail_frame, snap.formation_position)
+            if self.trail_sent != self.trail_version:
+                self._draw_trails(batch, snap.n)
+        if opts.thrust_arrows:
+            tip = snap.position + 0.6 * snap.thrust_vector
+            batch.props(self.thrust, points=np.stack([snap.position, tip], axis=1))
+        texts: list[tuple[viser.LabelHandle, str]] = []
+        if opts.labels:
+            lift = np.array([0.0, 0.0, -0.25 - 0.5 * opts.body_size])
+            # Compare mode reads out each UAV's departure from its ghost in the label.
+            readout = self.color is not None
+            departure = np.linalg.norm(snap.position - snap.reference_position, axis=1)
+            for i, label in zip(self.label_uavs, self.labels, strict=True):
+                batch.pose(label, outside + snap.position[i] + lift)
+                if readout:
+                    text = departure_text(i, float(departure[i]))
+                    if label.text != text:
+                        texts.append((label, text))
         with self.atomic():
-            self.bodies.batched_positions = snap.position
-            self.bodies.batched_wxyzs = wxyz(snap.attitude)
-            if opts.ghosts:
-                self.ghosts.batched_positions = snap.reference_position
-                self.ghosts.batched_wxyzs = wxyz(snap.reference_attitude)
-            if opts.ghost_lines:
-                self.ghost_lines.points = np.stack([snap.position, snap.reference_position], 1)
-            self.frame_axes.position = snap.formation_position
-            self.frame_axes.wxyz = wxyz(snap.formation_attitude)
-            if self.title_label is not None:
-                top = snap.reference_position[:, 2].min()
-                self.title_label.position = outside + np.array(
-                    [snap.formation_position[0], snap.formation_position[1], top - TITLE_LIFT]
-                )
-            if snap.link_states is None:
-                self._edges(self.position_edges, edge_segments(snap.position, snap.position_edges))
-                self._edges(
-                    self.velocity_edges,
-                    edge_segments(snap.position, snap.velocity_edges, VELOCITY_EDGE_LIFT),
-                )
-                self._edges(self.links, np.zeros((0, 2, 3)))
-            else:  # links other than ideal: one segment per pair, coloured by its state
-                self._edges(self.position_edges, np.zeros((0, 2, 3)))
-                self._edges(self.velocity_edges, np.zeros((0, 2, 3)))
-                seg = edge_segments(snap.position, snap.link_pairs)
-                self._edges(self.links, seg)
-                if len(seg):
-                    col = LINK_COLORS[np.clip(snap.link_states, 0, 2)]
-                    self.links.colors = np.repeat(col[:, None, :], 2, axis=1)
-            if opts.trails:
-                seg, age = trail_segments(self.trail, self.trail_count)
-                if len(seg):
-                    base = np.tile(self.uav_colors(snap.n).astype(float), (len(seg) // snap.n, 1))
-                    col = age[:, None] * base + (1 - age[:, None]) * BACKGROUND
-                    self.trails.points = seg + snap.formation_position
-                    self.trails.colors = np.repeat(col[:, None, :], 2, axis=1).astype(np.uint8)
-            if opts.thrust_arrows:
-                tip = snap.position + 0.6 * snap.thrust_vector
-                self.thrust.points = np.stack([snap.position, tip], axis=1)
-            if opts.labels:
-                lift = np.array([0.0, 0.0, -0.25 - 0.5 * opts.body_size])
-                # Compare mode reads out each UAV's departure from its ghost in the label.
-                readout = self.color is not None
-                departure = np.linalg.norm(snap.position - snap.reference_position, axis=1)
-                for i, label in zip(self.label_uavs, self.labels, strict=True):
-                    label.position = outside + snap.position[i] + lift
-                    if readout:
-                        text = departure_text(i, float(departure[i]))
-                        if label.text != text:
-                            label.text = text
+            batch.send()
+            for label, text in texts:
+                label.text = text
+            for handle, visible in shown:
+                if handle.visible != visible:
+                    handle.visible = visible
 
-    def _edges(self, handle: viser.LineSegmentsHandle, seg: np.ndarray) -> None:
+    def _draw_trails(self, batch: FrameBatch, n: int) -> None:
+        seg, _ = trail_segments(self.trail, self.trail_count)
+        self.trail_sent = self.trail_version
+        if not len(seg):
+            # A restart: no old run's trail (one degenerate segment, colours to match).
+            batch.props(self.trails, points=np.zeros((1, 2, 3)),
+                        colors=np.full((1, 2, 3), 255, dtype=np.uint8))  # fmt: skip
+            self._trail_colors = None
+            return
+        k = len(seg) // len(self.trail_uavs) + 1
+        if self._trail_colors is None or self._trail_colors[0] != k:
+            base = self.uav_colors(n)[self.trail_uavs]
+            self._trail_colors = (k, trail_colors(base, k))
+            batch.props(self.trails, colors=self._trail_colors[1])
+        batch.props(self.trails, points=seg)
+
+    def _edges(
+        self, batch: FrameBatch, handle: viser.LineSegmentsHandle, seg: np.ndarray
+    ) -> tuple[viser.LineSegmentsHandle, bool]:
+        """Queue the edges' segments; (the handle, whether it is to be shown)."""
         visible = self.options.edges and len(seg) > 0
         if visible:
-            handle.points = seg
-        if handle.visible != visible:
-            handle.visible = visible
+            batch.props(handle, points=seg)
+        return handle, visible

@@ -29,6 +29,8 @@ from .plots import PlotPanel
 from .scene import FormationScene, SceneRoot, ViewOptions
 from .session import Hooks, Session
 from .snapshot import Snapshot
+from .tab_reader import TabReader
+from .tab_visibility import TabVisibility
 from .tradeoff import FleetTradeoff, TradeoffService
 from .tradeoff_plot import TradeoffPanel
 
@@ -75,6 +77,8 @@ class SessionView:
         self.cameras = cameras
         self.compare = session.compare
         self._message_buffer = message_buffer
+        #: Frames and plots go out only once the tab has read the last ones.
+        self.reader = TabReader(message_buffer)
         self._detached = False
         self._render_lock = threading.RLock()
         self._last: tuple[Snapshot, ...] = ()
@@ -114,8 +118,9 @@ class SessionView:
         self._own_service = tradeoff is None
         self.tradeoff_service = tradeoff or TradeoffService()
         self.tradeoff_worker = FleetTradeoff(
-            self.tradeoff_service, session.fleet_count, self._on_curve, self._on_dots
-        )
+            self.tradeoff_service, session.fleet_count, self._on_curve, self._on_dots,
+            self._on_no_curve,
+        )  # fmt: skip
         for k in range(session.fleet_count):
             self.tradeoff_worker.request(k, session.fleet_scenario(k))
         self.gizmo = scene.add_transform_controls(
@@ -123,12 +128,31 @@ class SessionView:
         )
         self.gizmo.on_update(self._on_gizmo)
         session.hooks = Hooks(
-            on_frame=self._guard(self._on_frame),
-            on_plot=self._guard(self.plots.update),
+            on_frame=self._guard(self._marked(self._on_frame)),
+            on_plot=self._guard(self._marked(self.plots.update)),
             on_status=self._guard(self.panel.show_status),
             on_scenario=self._guard(self._on_scenario),
             on_rejected=self._guard(self.panel.on_rejected),
+            frame_wanted=self.wants_frame,
+            tab_hidden=lambda: self.hidden,
         )
+        # A tab of its own (not the shared scene): it says when it goes to the background.
+        self.hidden = False
+        if message_buffer is not None:
+            self.visibility = TabVisibility(gui, self._on_visibility)
+
+    def _on_visibility(self, hidden: bool) -> None:
+        self.hidden = hidden
+
+    def wants_frame(self) -> bool:
+        return not self._detached and self.reader.caught_up()
+
+    def _marked(self, hook: Callable[..., None]) -> Callable[..., None]:
+        def run(*args: Any) -> None:
+            hook(*args)
+            self.reader.mark()
+
+        return run
 
     # ---- lifetime ----------------------------------------------------------------------------
     def _guard(self, hook: Callable[..., None]) -> Callable[..., None]:
@@ -201,6 +225,11 @@ class SessionView:
         if not self._detached:
             with self._dead_writes_ok():
                 self.tradeoff.show_dots(dots)
+
+    def _on_no_curve(self, n: int) -> None:
+        if not self._detached:
+            with self._dead_writes_ok():
+                self.tradeoff.show_not_computed(n)
 
     def _on_lesson(self, step: Step) -> None:
         self.panel._set_guarded(self.panel.stop_at_end, True)
