@@ -390,8 +390,11 @@ class ControlPanel:
 
     def _choose_fleet(self, title: str) -> None:
         titles = [spec.title for spec in self.session.specs]
-        self.fleet = titles.index(title)
-        self.sync_from_draft(self.session.draft(self.fleet))
+        fleet = titles.index(title)
+        # The controls show the chosen fleet's gains before the choice takes effect: once
+        # ``fleet`` reads the new one, a slider moved edits it from the value it shows.
+        self.sync_from_draft(self.session.draft(fleet))
+        self.fleet = fleet
         self.show_certificate()
 
     def _guarantee_text(self) -> str:
