@@ -28,6 +28,19 @@ READABLE = 0.05
 PREFIXES = ((1.0, ""), (1e3, "m"), (1e6, "µ"), (1e9, "n"))
 
 
+#: A chart is a few hundred pixels wide: more samples than this per series are thinned out
+#: before sending (a 120 s window has 2400; every tab gets every chart several times a second).
+MAX_POINTS = 400
+
+
+def thinned(length: int) -> np.ndarray:
+    """Indices of at most MAX_POINTS evenly strided samples of ``length``, the last included."""
+    if length <= MAX_POINTS:
+        return np.arange(length)
+    stride = -(-length // (MAX_POINTS - 1))
+    return np.unique(np.r_[np.arange(0, length, stride), length - 1])
+
+
 def _hex(rgb: Sequence[int] | np.ndarray) -> str:
     return "#" + "".join(f"{int(c):02x}" for c in rgb)
 
@@ -183,11 +196,14 @@ class PlotPanel:
             self.handles[index].title = self._title(index)
 
     def _fill(self, index: int, t: np.ndarray, columns: list) -> tuple[np.ndarray, ...]:
-        """``columns`` fitted to the chart's series count (zeros where missing)."""
+        """``columns`` fitted to the chart's series count (zeros where missing), thinned to at
+        most MAX_POINTS samples (the latest always kept). Float64: viser's client reads uPlot
+        data as such."""
         count = len(self.layout[index]) - 1
-        zeros = np.zeros(len(t))
-        cols = [np.asarray(c, dtype=float) for c in columns[:count]]
-        return (t, *cols, *[zeros] * (count - len(cols)))
+        keep = thinned(len(t))
+        zeros = np.zeros(len(keep))
+        cols = [np.asarray(c, dtype=float)[keep] for c in columns[:count]]
+        return (np.asarray(t, dtype=float)[keep], *cols, *[zeros] * (count - len(cols)))
 
     def update(self, histories: Sequence[PlotHistory] | PlotHistory) -> None:
         if isinstance(histories, PlotHistory):

@@ -272,3 +272,17 @@ def test_the_tradeoff_curve_waits_for_the_compiled_maths_on_a_first_start(monkey
     finally:
         closed_loop.plain_until(None)
         service.close()
+
+
+def test_long_plot_windows_are_thinned_to_what_a_chart_can_show() -> None:
+    from formation_playground.app.plots import MAX_POINTS, thinned
+
+    for length in (0, 1, 2, MAX_POINTS, MAX_POINTS + 1, 2402):
+        keep = thinned(length)
+        assert len(keep) <= MAX_POINTS
+        assert len(keep) == min(length, MAX_POINTS) or length > MAX_POINTS
+        if length:
+            assert keep[0] == 0 and keep[-1] == length - 1  # the newest sample is always shown
+            steps = np.diff(keep)
+            assert np.all(steps > 0) and len(set(steps[:-1].tolist())) <= 1  # evenly strided
+    assert len(thinned(2402)) > MAX_POINTS // 2  # thinned, not starved
