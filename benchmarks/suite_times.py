@@ -5,7 +5,7 @@
 Runs the suite's tiers one after the other, as a developer would (a warm numba cache is
 assumed: run the tests once first), and prints each tier's wall time, test count and its
 slowest tests. Tiers:
-  fast  pytest -m "not slow and not browser"   (after each change; issue 10 asks <= 60 s)
+  fast  pytest -m "not slow and not browser" -n 2   (after each change; issue 10 asks <= 60 s)
   rest  pytest -m "slow or browser"            (load test, real-browser tests, long flights)
   all   both, i.e. what CI runs                (issue 10 asks <= 4 min of tests)
 """
@@ -22,11 +22,13 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 TIERS = {"fast": "not slow and not browser", "rest": "slow or browser"}
+#: Extra options per tier, as the README runs them (the fast tier on two processes).
+OPTIONS = {"fast": ["-n", "2"], "rest": []}
 
 
-def run(marker: str, top: int) -> tuple[float, str, list[str]]:
+def run(marker: str, top: int, options: list[str]) -> tuple[float, str, list[str]]:
     command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", marker,
-               f"--durations={top}", "--durations-min=0.5"]  # fmt: skip
+               f"--durations={top}", "--durations-min=0.5", *options]  # fmt: skip
     start = time.monotonic()
     done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, check=False)
     wall = time.monotonic() - start
@@ -48,7 +50,7 @@ def main() -> None:
           f"python {sys.version.split()[0]}")  # fmt: skip
     total = 0.0
     for tier in tiers:
-        wall, summary, slowest = run(TIERS[tier], args.top)
+        wall, summary, slowest = run(TIERS[tier], args.top, OPTIONS[tier])
         total += wall
         print(f'\n{tier:>5}: {wall:6.1f} s wall  ({summary})  -m "{TIERS[tier]}"')
         for line in slowest:

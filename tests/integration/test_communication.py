@@ -44,6 +44,7 @@ def test_ideal_links_through_the_messages_equal_the_exact_controller(name):
     assert np.abs(rec.thrust - exact.thrust).max() <= 1e-9
 
 
+@pytest.mark.slow  # nine flights at four rates: outside the fast tier
 def test_zero_order_and_taylor_holds_converge_to_ideal_at_order_one():
     """Error against ideal links as the rate doubles: both holds converge at order 1 (measured
     about 0.99 and 1.01). Taylor extrapolates values and first derivatives, but the second
@@ -113,6 +114,7 @@ def _observer_oracle(result, model, sender: int, lam: float) -> np.ndarray:
     return sol.y[:, -1]
 
 
+@pytest.mark.slow  # four flights up to 40 s at dt = 2 ms, twice: outside the fast tier
 @pytest.mark.parametrize("name", ["paper-social", "circle"])
 def test_observer_error_tends_to_zero_with_ideal_links_and_matches_scipy(name):
     """Position-only messages (Remark 16) over continuous links: the estimate of each
