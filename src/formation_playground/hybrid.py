@@ -25,8 +25,7 @@ from .compiler import jit
 from .links import POSITION, Inbox, Network, Received, broadcast, deliver
 from .loop import OK, divergence, evaluate_received
 from .model import Evaluation, Model, Recording, record
-from .rkmk4 import Stages, dexpinv, keep_rates, rk4_mean, stage_state, stages
-from .vec3 import exp_so3, mat_mul, matrix, scale, store_matrix, store_vector, vector
+from .rkmk4 import Stages, combine, keep_rates, stage_rotation, stage_state, stages
 
 # the kinds of a breakpoint (bits)
 BROADCAST, ARRIVAL, OUTPUT = 1, 2, 4
@@ -39,7 +38,6 @@ def step(
 ) -> None:  # fmt: skip
     """One RKMK4 step in place, the observer's state (inbox.observer) with RK4 alongside;
     ev and inbox.observer_rate must hold the evaluation at the state (stage 1)."""
-    n = len(pos)
     observer = inbox.observer
     keep_rates(0, vel, omg, ev, st)
     obs_k[0] = inbox.observer_rate
@@ -53,17 +51,8 @@ def step(
         evaluate_received(model, rx, t + h, st.pos, st.vel, st.att, st.omg, ev)
         keep_rates(s, st.vel, st.omg, ev, st)
         obs_k[s] = inbox.observer_rate
-        for i in range(n):
-            store_vector(
-                st.d[s], i, dexpinv(scale(h, vector(st.d[s - 1], i)), vector(st.k_omg[s], i))
-            )
-    for i in range(n):
-        for a in range(3):
-            pos[i, a] += dt * rk4_mean(st.k_vel, i, a)
-            vel[i, a] += dt * rk4_mean(st.k_acc, i, a)
-            omg[i, a] += dt * rk4_mean(st.k_dom, i, a)
-        theta = (dt * rk4_mean(st.d, i, 0), dt * rk4_mean(st.d, i, 1), dt * rk4_mean(st.d, i, 2))
-        store_matrix(att, i, mat_mul(matrix(att, i), exp_so3(theta)))
+        stage_rotation(s, h, st)
+    combine(dt, pos, vel, att, omg, st)
     for link in range(len(observer)):
         for a in range(6):
             observer[link, a] += dt * (

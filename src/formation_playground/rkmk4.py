@@ -78,26 +78,35 @@ def rk4_mean(k, i: int, a: int) -> float:
 
 
 @jit
-def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: Evaluation) -> None:
-    """One step in place; ev must hold the evaluation at the state (stage 1)."""
-    n = len(pos)
-    keep_rates(0, vel, omg, ev, st)
-    st.d[0] = omg
-    for s, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
-        stage_state(h, s - 1, pos, vel, att, omg, st)
-        evaluate_into(model, t + h, st.pos, st.vel, st.att, st.omg, ev)
-        keep_rates(s, st.vel, st.omg, ev, st)
-        for i in range(n):
-            store_vector(
-                st.d[s], i, dexpinv(scale(h, vector(st.d[s - 1], i)), vector(st.k_omg[s], i))
-            )
-    for i in range(n):
+def stage_rotation(s: int, h: float, st: Stages) -> None:
+    """d_s = dexp^-1_{h d_(s-1)}(omega of stage s): the Lie-algebra rate of stage s."""
+    for i in range(len(st.d[s])):
+        store_vector(st.d[s], i, dexpinv(scale(h, vector(st.d[s - 1], i)), vector(st.k_omg[s], i)))
+
+
+@jit
+def combine(dt: float, pos, vel, att, omg, st: Stages) -> None:
+    """The step from the four stages: RK4 weights on the vector parts, R <- R exp(dt d)."""
+    for i in range(len(pos)):
         for a in range(3):
             pos[i, a] += dt * rk4_mean(st.k_vel, i, a)
             vel[i, a] += dt * rk4_mean(st.k_acc, i, a)
             omg[i, a] += dt * rk4_mean(st.k_dom, i, a)
         theta = (dt * rk4_mean(st.d, i, 0), dt * rk4_mean(st.d, i, 1), dt * rk4_mean(st.d, i, 2))
         store_matrix(att, i, mat_mul(matrix(att, i), exp_so3(theta)))
+
+
+@jit
+def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: Evaluation) -> None:
+    """One step in place; ev must hold the evaluation at the state (stage 1)."""
+    keep_rates(0, vel, omg, ev, st)
+    st.d[0] = omg
+    for s, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
+        stage_state(h, s - 1, pos, vel, att, omg, st)
+        evaluate_into(model, t + h, st.pos, st.vel, st.att, st.omg, ev)
+        keep_rates(s, st.vel, st.omg, ev, st)
+        stage_rotation(s, h, st)
+    combine(dt, pos, vel, att, omg, st)
 
 
 @jit
