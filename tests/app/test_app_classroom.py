@@ -27,6 +27,7 @@ from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.scene_batch import FrameBatch
 from formation_playground.app.server import Playground
 from formation_playground.app.tab_reader import TabReader
+from formation_playground.warm_up import warm_up_stepping
 
 
 def test_the_governor_lowers_every_tab_evenly_and_recovers() -> None:
@@ -107,6 +108,10 @@ def test_one_message_per_node_carries_every_property_of_the_frame() -> None:
 
 
 def _tabs(url: str, tabs: int, seconds: float, settle: float) -> list:
+    # The sessions' first step would compile the stepping path (half a minute from an empty
+    # cache, as in CI's first test module): compile or load it now, so that the measured
+    # window sees the simulations as a user of a warmed-up server does.
+    warm_up_stepping()
     return asyncio.run(run_tabs(url, tabs, seconds, settle, origin=None, stagger=0.05))
 
 

@@ -95,6 +95,9 @@ def _interrupt_after_progress(argv: list[str], env: dict[str, str]) -> tuple[int
     proc = subprocess.Popen(
         [sys.executable, "-m", "formation_playground.cli", *argv],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, **env},
+        # as from a terminal: a suite started in the background (`.ci/run &`) has SIGINT
+        # ignored, and a child inherits that, so Ctrl-C would never reach the run
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     err = bytearray()
     running = threading.Event()
