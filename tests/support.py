@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -113,6 +115,20 @@ CHROMIUM_ARGS = [
     "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]  # fmt: skip
+
+
+@contextlib.contextmanager
+def chromium(profile: Path, timeout: float, **options: Any) -> Iterator[tuple[Any, Any]]:
+    """Debian's chromium, headless, on a fresh ``profile`` directory (Playwright's persistent
+    context, never a downloaded browser): (context, its first page), ``timeout`` s per action."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            str(profile), executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS, **options
+        )
+        ctx.set_default_timeout(timeout * 1000)
+        yield ctx, ctx.pages[0] if ctx.pages else ctx.new_page()
 
 
 def open_tab(pg: object, timeout: float = 150.0) -> tuple[object, object]:

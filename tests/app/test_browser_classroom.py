@@ -25,16 +25,10 @@ SET_VISIBILITY = """(state) => {
 @pytest.mark.browser
 def test_a_background_tab_gets_no_frames_until_it_comes_back(tmp_path: Path) -> None:
     support.require_chromium()
-    from playwright.sync_api import sync_playwright
 
     pg = Playground(load_preset("paper-social"), port=0)
     try:
-        with sync_playwright() as p:
-            ctx = p.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,
-            )  # fmt: skip
-            ctx.set_default_timeout(TIMEOUT * 1000)
-            page = ctx.pages[0] if ctx.pages else ctx.new_page()
+        with support.chromium(tmp_path / "profile", TIMEOUT) as (ctx, page):
             page.goto(pg.url)
             page.get_by_role("button", name="Reset").wait_for()
             view = support.wait_until(lambda: next(iter(pg.views.values()), None),

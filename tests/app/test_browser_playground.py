@@ -56,17 +56,12 @@ def artifact_dir(tmp_path: Path) -> Path:
 
 def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> None:
     support.require_chromium()
-    from playwright.sync_api import sync_playwright
 
     pg = Playground(load_preset("paper-social"), port=0)
     try:
-        with sync_playwright() as p:
-            ctx = p.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,
-                viewport={"width": 1400, "height": 900},
-            )  # fmt: skip
-            ctx.set_default_timeout(TIMEOUT * 1000)
-            page = ctx.pages[0] if ctx.pages else ctx.new_page()
+        with support.chromium(
+            tmp_path / "profile", TIMEOUT, viewport={"width": 1400, "height": 900}
+        ) as (ctx, page):
             page.goto(pg.url)
             page.wait_for_selector("canvas")
             page.get_by_role("button", name="Reset").wait_for()

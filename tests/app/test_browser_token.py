@@ -21,18 +21,12 @@ TIMEOUT = 90.0
 @pytest.mark.browser
 def test_the_token_url_works_in_a_real_browser_and_the_bare_url_does_not(tmp_path: Path) -> None:
     support.require_chromium()
-    from playwright.sync_api import sync_playwright
 
     pg = Playground(load_preset("paper-social"), host="0.0.0.0", port=0)
     token = pg.guard.token
     assert token
     try:
-        with sync_playwright() as p:
-            ctx = p.chromium.launch_persistent_context(
-                str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,
-            )  # fmt: skip
-            ctx.set_default_timeout(TIMEOUT * 1000)
-            page = ctx.pages[0] if ctx.pages else ctx.new_page()
+        with support.chromium(tmp_path / "profile", TIMEOUT) as (ctx, page):
             bare = f"http://127.0.0.1:{pg.port}/"
             response = page.goto(bare)
             assert response is not None and response.status == 403
