@@ -74,7 +74,10 @@ def mutated_text(draw: st.DrawFn) -> str:
         elif op == "edges":
             pair = st.lists(st.integers(-3, 40), min_size=0, max_size=3)
             field = draw(st.sampled_from(["position_edges", "velocity_edges"]))
-            data[field] = draw(st.one_of(st.lists(pair, max_size=6), st.sampled_from(OTHER_TYPES)))
+            # A copy: a later mutation of this example must not change OTHER_TYPES itself (the
+            # next examples would draw from other paths, and hypothesis calls that flaky).
+            edges = draw(st.one_of(st.lists(pair, max_size=6), st.sampled_from(OTHER_TYPES)))
+            data[field] = copy.deepcopy(edges)
         elif op == "key" and isinstance(data, dict) and data:
             name = draw(st.sampled_from(sorted(data)))
             duplicate_key = (name, draw(st.sampled_from(NUMBERS + OTHER_TYPES)))
