@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .snapshot import Snapshot, formation_disagreement
+from formation_playground import Recording
+
+from .snapshot import attitude_error_angle, formation_disagreement
 
 #: Above this many UAVs the per-UAV plots show the max and mean instead of one line per UAV.
 MAX_PER_UAV_SERIES = 10
@@ -23,14 +25,17 @@ class PlotHistory:
         self._thrust = np.zeros((capacity, n))
         self._angle = np.zeros((capacity, n))
 
-    def add(self, snap: Snapshot) -> None:
-        k = self.count % self.capacity
-        self._t[k] = snap.t
-        self._disagreement[k] = formation_disagreement(snap.p_e)
-        self._tracking[k] = np.linalg.norm(snap.p_e, axis=1)
-        self._thrust[k] = snap.thrust
-        self._angle[k] = np.degrees(snap.attitude_error)
-        self.count += 1
+    def add(self, samples: Recording) -> None:
+        """Append the rows of ``samples`` (Simulation.step_sampled's), the oldest first."""
+        for k_row in range(len(samples.t)):
+            k = self.count % self.capacity
+            p_e = samples.p_e[k_row]
+            self._t[k] = samples.t[k_row]
+            self._disagreement[k] = formation_disagreement(p_e)
+            self._tracking[k] = np.linalg.norm(p_e, axis=1)
+            self._thrust[k] = samples.thrust[k_row]
+            self._angle[k] = np.degrees(attitude_error_angle(samples.attitude_error[k_row]))
+            self.count += 1
 
     def clear(self) -> None:
         self.count = 0

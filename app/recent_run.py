@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from formation_playground import Scenario, State
+from formation_playground import Recording, Scenario
 from formation_playground.simulation import ARRAYS, Recorder
 
 #: Memory budget per session for the ring (bytes); bounds the sample count for large n.
@@ -42,10 +42,10 @@ class RecentRun:
         out._rows = deque(self._rows, maxlen=self._rows.maxlen)
         return out
 
-    def add(self, state: State, evaluation: object) -> None:
-        one = Recorder()
-        one.add(state, evaluation)  # type: ignore[arg-type]
-        self._rows.append({name: one.rows[name][0] for name in ARRAYS})
+    def add(self, samples: Recording) -> None:
+        """Append the rows of ``samples`` (Simulation.step_sampled's), the oldest first."""
+        for k in range(len(samples.t)):
+            self._rows.append({name: np.array(getattr(samples, name)[k]) for name in ARRAYS})
 
     def npz_bytes(self, scenario: Scenario) -> bytes:
         """The samples as a Result npz (what ``Result.save`` writes)."""

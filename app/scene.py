@@ -386,16 +386,19 @@ class FormationScene:
             self.trail_t = snap.t
         opts = self.options
         batch = FrameBatch()  # one message per node: viser's setters cost ~0.1 ms each
-        batch.props(self.bodies, batched_positions=snap.position,
-                    batched_wxyzs=wxyz(snap.attitude))  # fmt: skip
+        # Every quaternion of the frame in one call (bodies, ghosts, the formation frame).
+        n = snap.n
+        q = wxyz(np.concatenate([snap.attitude, snap.reference_attitude,
+                                 snap.formation_attitude[None]]))  # fmt: skip
+        batch.props(self.bodies, batched_positions=snap.position, batched_wxyzs=q[:n])
         if opts.ghosts:
             batch.props(self.ghosts, batched_positions=snap.reference_position,
-                        batched_wxyzs=wxyz(snap.reference_attitude))  # fmt: skip
+                        batched_wxyzs=q[n : 2 * n])  # fmt: skip
         if opts.ghost_lines:
             batch.props(
                 self.ghost_lines, points=np.stack([snap.position, snap.reference_position], 1)
             )
-        batch.pose(self.frame_axes, snap.formation_position, wxyz(snap.formation_attitude))
+        batch.pose(self.frame_axes, snap.formation_position, q[2 * n])
         if self.title_label is not None:
             top = snap.reference_position[:, 2].min()
             batch.pose(self.title_label, outside + np.array(

@@ -23,6 +23,7 @@ from .security import (
 )
 from .session import Session
 from .session_view import SessionView
+from .sim_scheduler import SimScheduler
 from .tradeoff import TradeoffService, has_curve
 
 LOADING_NOTE = "**formation-playground**: loading the simulation…"
@@ -93,6 +94,9 @@ class Playground:
         self._lock = threading.Lock()
         #: One frame rate for every tab, lowered evenly under load (frame_governor.py).
         self.governor = FrameGovernor(loop=_event_loop(self.server))
+        #: One thread runs every session's turns (sim_scheduler.py: a thread per session made
+        #: forty tabs forty threads queueing for the GIL).
+        self.scheduler = SimScheduler()
         self.guard.status_page = self.status_text
         self._watchers: set[int] = set()  # --shared: the tabs watching
         #: One trade-off computation for every tab (they share the scenario). It starts now,
@@ -158,7 +162,7 @@ class Playground:
     def _session(self, name: str) -> Session:
         session = Session(
             self.scenario, fleets=self.fleets, dt=self.dt, name=name,
-            stop_at_end=self.fleets is not None, pacer=self.governor,
+            stop_at_end=self.fleets is not None, pacer=self.governor, scheduler=self.scheduler,
         )  # fmt: skip
         self.governor.add(session)
         return session
@@ -277,6 +281,7 @@ class Playground:
             view.close()
         if self.shared_view is not None:
             self.shared_view.close()
+        self.scheduler.close()
         self.tradeoff.close()
         self.server.stop()
 

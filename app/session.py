@@ -1,13 +1,15 @@
 """One playground session: one or more fleets stepped on one clock, paced to wall time.
 
-The sim thread owns the fleets (one Simulation each). Everything else (GUI callbacks, the
-validation workers) talks to it through :meth:`Session.request`-style methods that only put
-commands on a queue; the thread applies them before its next step. It calls the render hooks
-at rates independent of dt: ``on_frame`` (scene, 30 Hz wall), ``on_plot`` (10 Hz) and
-``on_status`` (4 Hz) on its own; a playground's governor lowers them for every tab alike
-under load (frame_governor.py). The simulation is stepped in chunks just before each of
-them. Compare mode is the same loop with several fleets: every tick steps each fleet by the
-same dt, so they share one clock and one Pause/Reset.
+The session's turns (:meth:`Session.tick`) own the fleets (one Simulation each); they run on
+a scheduler's thread (sim_scheduler.py), one the session has to itself or one that a
+playground's sessions share. Everything else (GUI callbacks, the validation workers) talks to
+the session through methods that only put commands on a queue, which makes its next turn due
+at once; the turn applies them before it steps. It calls the render hooks at rates
+independent of dt: ``on_frame`` (scene, 30 Hz wall), ``on_plot`` (10 Hz) and ``on_status``
+(4 Hz); a playground's governor lowers them for every tab alike under load
+(frame_governor.py). The simulation is stepped in chunks just before each of them. Compare
+mode is the same loop with several fleets: every tick steps each fleet by the same dt, so they
+share one clock and one Pause/Reset.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from formation_playground import (
     Certificate,
     DivergenceError,
     GainChange,
+    Recording,
     Scenario,
     Simulation,
     simulate,
@@ -40,6 +43,7 @@ from .frame_governor import FixedPace, FrameGovernor
 from .history import PlotHistory
 from .provenance import mark_edited, mark_scenario_edited
 from .recent_run import RecentRun
+from .sim_scheduler import SimScheduler
 from .validation import Accepted, ScenarioWorker, validate
 
 SPEEDS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
@@ -51,6 +55,8 @@ MAX_WINDOW, MIN_WINDOW = 120.0, 20.0
 RTF_WINDOW = 2.0
 #: Backlog of sim time (in wall seconds of it) kept before the pacer gives up catching up.
 MAX_BACKLOG = 0.25
+#: UAV-steps per compiled call while catching up (about 12 ms at 2.5 us per UAV-step).
+STEP_WORK = 5000
 
 
 def window_samples(duration: float) -> int:
@@ -138,7 +144,10 @@ class Session:
         running: bool = True,
         stop_at_end: bool = False,
         name: str = "session",
+        scheduler: SimScheduler | None = None,
     ) -> None:
+        """``scheduler``: the thread that runs this session's turns, shared with other sessions
+        (None: a thread of its own, named ``<name>-sim``)."""
         self.hooks = hooks or Hooks()
         self.name = name
         self.dt = dt
@@ -152,7 +161,8 @@ class Session:
         self._fleets = [
             Fleet.start(spec, _fleet_scenario(scenario, spec), dt, window) for spec in self.specs
         ]
-        self._commands: queue.Queue[tuple] = queue.Queue()
+        self._scheduler = scheduler or SimScheduler(name=f"{name}-sim")
+        self._commands = _Commands(lambda: self._scheduler.wake(self))
         self._pacing = _Pacing(running=running, stop_at_end=stop_at_end)
         self._error: str | None = None
         self._stop = threading.Event()
@@ -170,24 +180,26 @@ class Session:
             )
             for k in range(len(self._fleets))
         ]
-        self._thread = threading.Thread(target=self._loop, name=f"{name}-sim", daemon=True)
+        self._own_scheduler = scheduler is None
+        self._started = False  # the first turn shows the initial state
+        self._last = self._next_frame = self._next_plot = self._next_status = 0.0
 
     # ---- lifecycle ---------------------------------------------------------------------------
     def start(self) -> Session:
-        self._thread.start()
+        self._scheduler.add(self)
         return self
 
     def close(self) -> None:
         self._stop.set()
-        self._commands.put(("wake",))
+        self._scheduler.remove(self)  # waits for a turn in progress
+        if self._own_scheduler:
+            self._scheduler.close()
         for worker in self._workers:
             worker.close()
-        if self._thread.is_alive():
-            self._thread.join(timeout=5)
 
     @property
     def alive(self) -> bool:
-        return self._thread.is_alive()
+        return not self._stop.is_set() and self._scheduler.has(self)
 
     # ---- reading (any thread) ------------------------------------------------------------------
     @property
@@ -394,51 +406,51 @@ class Session:
         except Exception as exc:
             print(f"formation-playground: on_rejected failed: {exc!r}")
 
-    # ---- the sim thread ------------------------------------------------------------------------
-    def _loop(self) -> None:
+    # ---- the turns (on the scheduler's thread) --------------------------------------------------
+    def tick(self) -> float:
+        """One turn: apply the commands, step up to now, publish what is due. Returns when
+        (time.monotonic()) the next turn is due: the next frame, or at once for a command."""
         now = time.monotonic()
-        last = now
-        next_frame = next_plot = next_status = now
-        try:  # show the initial state before the first (possibly slow, JIT-compiling) step
-            self._publish_frame()
-            self._publish_status()
-        except Exception:
-            traceback.print_exc()
-        while not self._stop.is_set():
+        if not self._started:  # the initial state, before the first (maybe slow) step
+            self._started = True
+            self._last = self._next_frame = self._next_plot = self._next_status = now
             try:
-                self._drain_commands()
-                pace = self.pacer.pace
-                now = time.monotonic()
-                self._advance(now - last, deadline=now + pace.frame)
-                last = now
-                now = time.monotonic()
-                # The simulation is stepped in chunks just before each frame, plot or status
-                # (sim time in between is never shown): one wake-up per frame, not per dt.
-                frame_due, plot_due = now >= next_frame, now >= next_plot
-                if frame_due:
-                    next_frame = max(next_frame + pace.frame, now)
-                if plot_due:
-                    next_plot = max(next_plot + pace.plot, now)
-                # Asked once for both: a frame queued now is unread an instant later.
-                if (frame_due or plot_due) and self._wanted():
-                    if frame_due:
-                        self._publish_frame()
-                    if plot_due:
-                        self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
-                if now >= next_status:
-                    next_status = max(next_status + pace.status, now)
-                    self._publish_status()
-                # Plots and the status line go out at the first frame tick after they are due:
-                # one wake-up per frame, whatever their rates (each wake-up of each of many
-                # sessions' threads is a hand-off of the GIL).
-                wait = next_frame - time.monotonic()
-                self._wait_for_command(max(0.0, wait))
-            except Exception as exc:  # no input may kill the loop: pause and show it
-                traceback.print_exc()
-                self._pacing.running = False
-                self._error = f"{type(exc).__name__}: {exc}"
+                self._publish_frame()
                 self._publish_status()
-                self._wait_for_command(0.1)
+            except Exception:
+                traceback.print_exc()
+        try:
+            self._drain_commands()
+            pace = self.pacer.pace
+            now = time.monotonic()
+            self._advance(now - self._last, deadline=now + pace.frame)
+            self._last = now
+            now = time.monotonic()
+            # The simulation is stepped in chunks just before each frame, plot or status
+            # (sim time in between is never shown): one turn per frame, not per dt.
+            frame_due, plot_due = now >= self._next_frame, now >= self._next_plot
+            if frame_due:
+                self._next_frame = max(self._next_frame + pace.frame, now)
+            if plot_due:
+                self._next_plot = max(self._next_plot + pace.plot, now)
+            # Asked once for both: a frame queued now is unread an instant later.
+            if (frame_due or plot_due) and self._wanted():
+                if frame_due:
+                    self._publish_frame()
+                if plot_due:
+                    self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
+            if now >= self._next_status:
+                self._next_status = max(self._next_status + pace.status, now)
+                self._publish_status()
+            # Plots and the status line go out at the first frame turn after they are due:
+            # one turn per frame, whatever their rates.
+            return self._next_frame
+        except Exception as exc:  # no input may stop the session: pause and show it
+            traceback.print_exc()
+            self._pacing.running = False
+            self._error = f"{type(exc).__name__}: {exc}"
+            self._publish_status()
+            return time.monotonic() + 0.1
 
     def _wanted(self) -> bool:
         if self.hooks.tab_hidden():
@@ -466,16 +478,6 @@ class Session:
     def _halted(self) -> bool:
         """A fleet diverged or the run reached its end: the clock stands still."""
         return self._pacing.finished or any(f.diverged for f in self._fleets)
-
-    def _wait_for_command(self, timeout: float) -> None:
-        try:
-            item = self._commands.get(timeout=timeout)
-        except queue.Empty:
-            return
-        try:
-            self._apply(item)
-        finally:
-            self._commands.task_done()
 
     def _drain_commands(self) -> None:
         while True:
@@ -626,9 +628,11 @@ class Session:
         if pacing.debt > cap:
             self._backlog_peak = max(self._backlog_peak, (pacing.debt - cap) / pacing.speed)
         pacing.debt = min(pacing.debt, cap)
-        per_sample = max(1, round(SAMPLE_INTERVAL / self.dt))
+        # Steps per call: all that is owed for a small fleet, about STEP_WORK UAV-steps for a
+        # large one, so that the deadline is checked between calls.
+        most = max(1, STEP_WORK // max(1, self._fleets[0].sim.model.n))
         while pacing.debt >= self.dt and time.monotonic() < deadline:
-            owed = min(per_sample, int(pacing.debt / self.dt + 1e-9))
+            owed = min(most, int(pacing.debt / self.dt + 1e-9))
             if not self._step(owed):
                 return
             pacing.debt -= owed * self.dt
@@ -638,12 +642,13 @@ class Session:
     def _step(self, count: int) -> bool:
         """``count`` clock ticks: every fleet steps dt each. False when the clock stopped.
 
-        The ticks go to the core in chunks (one compiled call each) that end on the plot
-        sampling instants, the end of the run, and after every tick while a UAV is held."""
+        Each fleet's ticks are one compiled call that also takes the plot samples on the way
+        (Simulation.step_sampled); they go one at a time while a UAV is held (it is put back
+        after each), and stop at the end of the run."""
         per_sample = max(1, round(SAMPLE_INTERVAL / self.dt))
         left = count
         while left > 0:
-            chunk = min(left, per_sample - self.steps_taken % per_sample)
+            chunk = left
             if any(f.held is not None for f in self._fleets):
                 chunk = 1
             if self._pacing.stop_at_end:
@@ -653,8 +658,9 @@ class Session:
             start = time.perf_counter()
             for f in self._fleets:
                 try:
-                    f.sim.step(chunk)
+                    samples = f.sim.step_sampled(chunk, per_sample, self.steps_taken)
                 except DivergenceError as exc:
+                    self._keep(f, exc.samples)  # type: ignore[attr-defined]
                     prefix = f"{f.spec.title}: " if f.spec.title else ""
                     f.diverged = (
                         f"{prefix}{_who(exc.uav)}diverged at t = {exc.t:.3f} s: {exc.reason}"
@@ -662,20 +668,22 @@ class Session:
                     self._publish_status()
                     self._publish_frame()
                     return False
+                self._keep(f, samples)
                 if f.held is not None:
                     self._hold_now(f)
             self._pacing.step_costs.append((time.perf_counter() - start) / chunk)
             self.steps_taken += chunk
-            if self.steps_taken % per_sample == 0:
-                for f in self._fleets:
-                    ev = f.sim.evaluation
-                    f.history.add(snapshots.build(f.sim.scenario, f.sim.state, ev))
-                    f.recent.add(f.sim.state, ev)
             if self._pacing.stop_at_end and self._fleets[0].sim.t >= self._end_time() - 1e-9:
                 self._pacing.finished = True
                 self._publish_status()
                 return False
         return True
+
+    @staticmethod
+    def _keep(f: Fleet, samples: Recording) -> None:
+        """A fleet's plot and export samples."""
+        f.history.add(samples)
+        f.recent.add(samples)
 
     def _end_time(self) -> float:
         return self._fleets[0].scenario.duration
@@ -766,3 +774,15 @@ def _fleet_scenario(scenario: Scenario, spec: FleetSpec) -> Scenario:
     if draft == base:
         return scenario
     return validate(mark_edited(draft))
+
+
+class _Commands(queue.Queue):
+    """A session's command queue: putting a command makes the session's next turn due now."""
+
+    def __init__(self, wake: Callable[[], None]) -> None:
+        super().__init__()
+        self._wake = wake
+
+    def put(self, item: tuple, block: bool = True, timeout: float | None = None) -> None:
+        super().put(item, block, timeout)
+        self._wake()

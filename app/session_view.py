@@ -75,6 +75,7 @@ class SessionView:
     ) -> None:
         self.session = session
         self.cameras = cameras
+        self.atomic = atomic or contextlib.nullcontext
         self.compare = session.compare
         self._message_buffer = message_buffer
         #: Frames and plots go out only once the tab has read the last ones.
@@ -190,15 +191,18 @@ class SessionView:
     # ---- hooks from the session --------------------------------------------------------------
     def _on_frame(self, snaps: tuple[Snapshot, ...]) -> None:
         selected = self.panel.selected_uav()
-        self.root.track(snaps[0])
-        for scene, snap in zip(self.scenes, snaps, strict=True):
-            scene.set_selected(selected)
-            scene.render(snap, self.root.shift)
-        if self.gizmo.visible and not self._dragging:
-            if selected < snaps[0].n:
-                self.gizmo.position = snaps[0].position[selected] + self.scenes[0].offset
-        shown = snaps[min(self.panel.fleet, len(snaps) - 1)]
-        self.panel.show_links(shown.link_states, shown.graph_connected)
+        # One atomic group: the frame goes to the tab as one window, with one wake-up of
+        # viser's event loop (each wake-up costs it a loop turn, and forty tabs make many).
+        with self.atomic():
+            self.root.track(snaps[0])
+            for scene, snap in zip(self.scenes, snaps, strict=True):
+                scene.set_selected(selected)
+                scene.render(snap, self.root.shift)
+            if self.gizmo.visible and not self._dragging:
+                if selected < snaps[0].n:
+                    self.gizmo.position = snaps[0].position[selected] + self.scenes[0].offset
+            shown = snaps[min(self.panel.fleet, len(snaps) - 1)]
+            self.panel.show_links(shown.link_states, shown.graph_connected)
         self._last = snaps
         if snaps[0].t == 0.0:
             self._initial = snaps
@@ -250,13 +254,14 @@ class SessionView:
 
     def _on_gizmo(self, event: Any) -> None:
         phase = getattr(event, "phase", "update")
-        if phase == "start":
+        if phase == "start":  # the updates that follow carry the positions
             self._dragging = True
-        position = np.asarray(event.target.position, dtype=float) - self.scenes[0].offset
+            return
         if phase == "end":
             self._dragging = False
             self.session.release()
             return
+        position = np.asarray(event.target.position, dtype=float) - self.scenes[0].offset
         self.session.hold(self.panel.selected_uav(), position)
 
     # ---- cameras -----------------------------------------------------------------------------

@@ -25,7 +25,7 @@ def _thread_seconds(tid: int) -> float:
 
 
 def group_of(name: str) -> str:
-    if name.endswith("-sim"):
+    if name.endswith("-sim"):  # a session of its own, or the playground's sessions-sim
         return "simulation threads"
     if "-worker" in name:
         return "validation workers"

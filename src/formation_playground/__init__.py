@@ -11,6 +11,7 @@ from .closed_loop import DivergenceError
 from .gains import GainChange
 from .guarantee import Certificate, certify
 from .metrics import Metrics
+from .model import Recording
 from .presets import load_preset
 from .presets import names as preset_names
 from .scenario import Scenario, ScenarioError
@@ -22,6 +23,7 @@ __all__ = [
     "DivergenceError",
     "GainChange",
     "Metrics",
+    "Recording",
     "Result",
     "Scenario",
     "ScenarioError",

@@ -204,22 +204,51 @@ def rkmk4_step(model: Model, state: State, dt: float) -> State:
     return State(state.t + dt, pos, vel, att, omg)
 
 
-def step(model: Model, state: State, dt: float, steps: int) -> State:
+def step(
+    model: Model, state: State, dt: float, steps: int, scratch: Evaluation | None = None
+) -> State:
     """``steps`` RKMK4 steps with their checks; raises DivergenceError with the last good state
-    attached as ``exc.state``."""
+    attached as ``exc.state``. ``scratch``: an ``evaluation(model.n)`` to work in (a caller
+    that steps often keeps one: allocating its arrays costs as much as a step at n = 5)."""
+    return step_sampled(model, state, dt, steps, 0, 0, scratch)[0]
+
+
+#: What rkmk4.advance records into when nothing is sampled (its shape does not matter).
+_NO_SAMPLES = recording(0, 0)
+
+
+def step_sampled(
+    model: Model,
+    state: State,
+    dt: float,
+    steps: int,
+    phase: int,
+    every: int,
+    scratch: Evaluation | None = None,
+) -> tuple[State, Recording]:
+    """``steps`` RKMK4 steps as :func:`step`, in one compiled call, and the samples taken on
+    the way: the state after step j (1 <= j <= steps) with its evaluation whenever
+    (phase + j) % every == 0 (``every`` = 0: none). A DivergenceError carries the samples
+    taken before it as ``exc.samples``."""
     pos, vel, att, omg = _arrays(state)
+    work = scratch if scratch is not None else evaluation(model.n)
+    due = 0 if every <= 0 else (phase % every + steps) // every
+    rec = recording(due, model.n) if due else _NO_SAMPLES
     with np.errstate(all="ignore"):
-        code, t, t_fail, uav, value = kernels().rkmk4_advance(
-            model, float(state.t), float(dt), int(steps), pos, vel, att, omg, evaluation(model.n)
-        )
+        code, t, t_fail, uav, value, rows = kernels().rkmk4_advance(
+            model, float(state.t), float(dt), int(steps), pos, vel, att, omg, work, rec,
+            int(phase), int(every),
+        )  # fmt: skip
     good = State(t, pos, vel, att, omg)
+    samples = Recording(*(a[:rows] for a in rec))
     if code:
         try:
             raise_divergence(code, t_fail, uav, value)
         except DivergenceError as exc:
             exc.state = good  # type: ignore[attr-defined]
+            exc.samples = samples  # type: ignore[attr-defined]
             raise
-    return good
+    return good, samples
 
 
 TABLEAU = dop853.Tableau(*(np.ascontiguousarray(getattr(dop853_tableau, name), dtype=float)

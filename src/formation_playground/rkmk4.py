@@ -111,26 +111,38 @@ def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: 
 
 @jit
 def advance(
-    model: Model, t: float, dt: float, steps: int, pos, vel, att, omg, ev: Evaluation
-) -> tuple[int, float, float, int, float]:
+    model: Model, t: float, dt: float, steps: int, pos, vel, att, omg, ev: Evaluation,
+    rec: Recording, phase: int, every: int,
+) -> tuple[int, float, float, int, float, int]:  # fmt: skip
     """``steps`` steps in place with Simulation.step's checks: each state and its evaluation
-    before a step, each new state after it. Returns (code, t of the state kept, t of the
-    failure, uav, f_d3); on failure the arrays hold the last good state."""
+    before a step, each new state after it. With ``every`` > 0 the state after step j
+    (1 <= j <= steps) is recorded with its evaluation in the next row of ``rec`` when
+    (phase + j) % every == 0 (the playground's plot samples, in the same call). Returns
+    (code, t of the state kept, t of the failure, uav, f_d3, rows recorded); on failure the
+    arrays hold the last good state."""
     st = stages(len(pos))
     new = (pos.copy(), vel.copy(), att.copy(), omg.copy())
-    for _ in range(steps):
+    rows = 0
+    for j in range(steps):
         evaluate_into(model, t, pos, vel, att, omg, ev)
         code, uav, value = divergence(pos, vel, att, omg, ev)
         if code != OK:
-            return code, t, t, uav, value
+            return code, t, t, uav, value, rows
+        if j > 0 and every > 0 and (phase + j) % every == 0:
+            record(rec, rows, t, pos, vel, att, omg, ev)
+            rows += 1
         new[0][:], new[1][:], new[2][:], new[3][:] = pos, vel, att, omg
         step(model, t, dt, new[0], new[1], new[2], new[3], st, ev)
         code, uav, value = divergence(new[0], new[1], new[2], new[3], None)
         if code != OK:
-            return code, t, t + dt, uav, value
+            return code, t, t + dt, uav, value, rows
         pos[:], vel[:], att[:], omg[:] = new[0], new[1], new[2], new[3]
         t = t + dt
-    return OK, t, t, -1, 0.0
+    if steps > 0 and every > 0 and (phase + steps) % every == 0:
+        evaluate_into(model, t, pos, vel, att, omg, ev)
+        record(rec, rows, t, pos, vel, att, omg, ev)
+        rows += 1
+    return OK, t, t, -1, 0.0, rows
 
 
 @jit

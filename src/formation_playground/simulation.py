@@ -19,7 +19,9 @@ from .gains import GainChange
 from .guarantee import certify, disconnections
 from .jets import Array
 from .links import Inbox, Network
-from .model import Evaluation, Model
+from .model import Evaluation, Model, Recording
+from .model import evaluation as evaluation_arrays
+from .model import recording as recording_arrays
 from .scenario import Scenario
 from .state import State
 
@@ -153,6 +155,12 @@ class Recorder:
 
     def arrays(self) -> dict[str, Array]:
         return {name: np.stack(rows) for name, rows in self.rows.items()}
+
+    def recording(self, n: int) -> Recording:
+        """The samples as a Recording (no samples: rows of zero length for ``n`` UAVs)."""
+        if not len(self):
+            return recording_arrays(0, n)
+        return Recording(**self.arrays())
 
     def result(self, scenario: Scenario, stats: dict[str, float] | None = None) -> Result:
         """The Result of the recorded samples, with metrics computed over them."""
@@ -335,6 +343,7 @@ class Simulation:
         self._model = scenario.model()
         self._state = scenario.initial_state(self._model)
         self._evaluation: Evaluation | None = None
+        self._scratch: Evaluation | None = None  # the stepping's work arrays, kept between calls
         self._links: tuple[Network, Inbox] | None = None
         self._start_links()
 
@@ -400,7 +409,9 @@ class Simulation:
         good state if the run leaves the controller's domain."""
         try:
             if self._links is None:
-                self._state = closed_loop.step(self._model, self._state, self.dt, steps)
+                self._state = closed_loop.step(
+                    self._model, self._state, self.dt, steps, self._work()
+                )
             else:
                 net, box = self._links
                 self._state = closed_loop.advance_hybrid(
@@ -412,6 +423,49 @@ class Simulation:
         finally:
             self._evaluation = None
         return self._state
+
+    def step_sampled(self, steps: int, every: int, phase: int = 0) -> Recording:
+        """``steps`` steps as :meth:`step`, and the samples taken on the way: the state after
+        step j (1 <= j <= steps) with its evaluation whenever (phase + j) % every == 0, as
+        the rows of a Recording (its fields are named as ``ARRAYS``). With ideal links it is
+        one compiled call (the playground samples its plots so). A DivergenceError keeps the
+        last good state, as :meth:`step`, and carries the samples before it as
+        ``exc.samples``."""
+        if self._links is not None:
+            return self._step_sampled_by_parts(steps, every, phase)
+        try:
+            self._state, samples = closed_loop.step_sampled(
+                self._model, self._state, self.dt, steps, phase, every, self._work()
+            )
+        except DivergenceError as exc:
+            self._state = exc.state  # type: ignore[attr-defined]
+            raise
+        finally:
+            self._evaluation = None
+        return samples
+
+    def _step_sampled_by_parts(self, steps: int, every: int, phase: int) -> Recording:
+        """step_sampled with links: steps up to each sample instant, then the sample."""
+        rows, done = Recorder(), 0
+        try:
+            while done < steps:
+                chunk = steps - done if every <= 0 else every - (phase + done) % every
+                self.step(min(chunk, steps - done))
+                done += min(chunk, steps - done)
+                if every > 0 and (phase + done) % every == 0:
+                    rows.add(self._state, self.evaluation)
+        except DivergenceError as exc:
+            exc.samples = rows.recording(self._model.n)  # type: ignore[attr-defined]
+            raise
+        return rows.recording(self._model.n)
+
+    def _work(self) -> Evaluation:
+        """The stepping's work arrays, kept between calls (allocating them costs as much as a
+        step at n = 5)."""
+        n = self._model.n
+        if self._scratch is None or len(self._scratch.control.thrust) != n:
+            self._scratch = evaluation_arrays(n)
+        return self._scratch
 
     # ---- changing ----------------------------------------------------------------------------
     def update(self, scenario: Scenario) -> None:

@@ -103,6 +103,7 @@ def test_the_tradeoff_curve_is_computed_and_its_dot_follows_alpha(compare: Playg
     client.set_value(view.panel.alpha_all, 1.0)
     client.set_value(view.panel.beta_all, 1.0)
     wait_until(lambda: worker.dots[1] is not None and worker.dots[1].beta == 1.0, "dot moved")
+    assert worker.dots[1].social is not None, worker.dots[1]  # status ok
     assert worker.dots[1].social < before.social
     assert worker.curve is curve  # a gain change moves the dot, not the curve
     wait_until(lambda: view.tradeoff.redraws > redraws, "the picture redrawn")

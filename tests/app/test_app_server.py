@@ -215,6 +215,7 @@ def test_dragging_the_gizmo_holds_the_selected_uav(playground: Playground) -> No
     wait_until(lambda: view.gizmo.visible, "the gizmo to show")
     owner = view.scene.scene._owner_id
     client.send("TransformControlsDragStartMessage", name="/world/drag", owner=owner)
+    wait_until(lambda: view._dragging, "the drag to start")  # handled on viser's thread pool
     target = (3.0, 9.0, -1.0)
     client.send("TransformControlsUpdateMessage", name="/world/drag", wxyz=(1.0, 0.0, 0.0, 0.0),
                 position=target, owner=owner)  # fmt: skip

@@ -87,15 +87,19 @@ def test_attitude_error_angle_and_disagreement() -> None:
 
 def test_plot_history_is_a_sliding_window() -> None:
     from formation_playground import Simulation
-    from formation_playground.app.snapshot import build
 
     sim = Simulation(load_preset("paper-social"), dt=0.02)
     h = PlotHistory(5, capacity=4)
-    for _ in range(6):
-        sim.step(1)
-        h.add(build(sim.scenario, sim.state, sim.evaluation))
+    h.add(sim.step_sampled(4, 1))
+    h.add(sim.step_sampled(2, 1))
     assert len(h.t) == 4 and np.all(np.diff(h.t) > 0)
     assert h.t[-1] == pytest.approx(sim.t)
+    # the newest sample, from the public state and evaluation: |p_e,i|, f_i, angle(R~_i)
+    c = sim.evaluation.control
+    assert np.allclose(h.tracking[-1], np.sqrt((c.p_e**2).sum(axis=1)), rtol=0, atol=1e-12)
+    assert np.allclose(h.thrust[-1], c.thrust, rtol=0, atol=1e-12)
+    cos = (np.trace(c.attitude_error, axis1=1, axis2=2) - 1) / 2
+    assert np.allclose(h.attitude_angle[-1], np.degrees(np.arccos(np.clip(cos, -1, 1))), atol=1e-9)
     names, cols = per_uav_series(h.thrust, 5)
     assert names[0] == "UAV 1" and len(cols) == 5
     names, cols = per_uav_series(np.ones((3, 50)), 50)
