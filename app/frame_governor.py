@@ -1,16 +1,18 @@
 """How often every tab is drawn: one frame rate for the whole server, lowered evenly under load.
 
-Every session of a playground steps its simulation and draws its tab on its own thread, and
-they share one Python interpreter (one GIL) and viser's one event loop. When they ask for more
-than the machine has, something has to give; the order here is: the simulations keep real
-time first, then every tab's frame rate falls by the same amount (never a slideshow for some
-and 30 frames/s for others), then plots and the status line, which run at a fraction of it.
+Every session of a playground steps its simulation and draws its tab in turns on one
+scheduler thread (sim_scheduler.py), and they share one Python interpreter (one GIL) and
+viser's one event loop. When they ask for more than the machine has, something has to give;
+the order here is: the simulations keep real time first, then every tab's frame rate falls by
+the same amount (never a slideshow for some and 30 frames/s for others), then plots and the
+status line, which run at a fraction of it.
 
 :class:`FrameGovernor` watches the sessions it is given: each records the largest backlog of
-simulation time it could not step in time (``Session.backlog_peak``), and a probe measures how
-late viser's event loop runs a callback. Every ``PERIOD`` s it lowers the frame rate by
-``DECREASE`` (multiplicative) while any simulation fell behind or the loop lagged, and raises
-it by ``INCREASE`` frames/s once all is well (additive), between ``MIN_HZ`` and ``MAX_HZ``.
+simulation time it could not step in time (``Session.backlog_peak``); a probe measures how
+late viser's event loop runs a callback, and the scheduler how late the turns run. Every
+``PERIOD`` s it lowers the frame rate by ``DECREASE`` (multiplicative) while any simulation
+fell behind, the loop lagged or the turns ran late, and raises it by ``INCREASE`` frames/s
+once all is well (additive), between ``MIN_HZ`` and ``MAX_HZ``.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import asyncio
 import threading
 import time
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,6 +42,9 @@ BEHIND = 0.05
 SKIPPED = 0.5
 #: Viser's event loop is late when a callback waits this long (s) before it runs.
 LOOP_LATE = 0.1
+#: The sessions' turns are late (their thread has more work than time) when they run, on
+#: average, this share of a frame period after they were due.
+TURNS_LATE = 0.25
 
 
 @dataclass(frozen=True)
@@ -66,10 +72,18 @@ class FixedPace:
 class FrameGovernor:
     """One per server; sessions read :attr:`pace` before every frame."""
 
-    def __init__(self, loop: asyncio.AbstractEventLoop | None = None) -> None:
+    def __init__(
+        self,
+        loop: asyncio.AbstractEventLoop | None = None,
+        lateness: Callable[[], float] | None = None,
+    ) -> None:
+        """``loop``: viser's event loop (probed); ``lateness``: the sessions' scheduler's
+        ``take_lateness``."""
         self.frame_hz = MAX_HZ
         self.pace = pace_at(self.frame_hz)
         self.loop_lag = 0.0  # the last probe's delay (s)
+        self.turns_late = 0.0  # the turns' mean lateness at the last control step (s)
+        self._lateness = lateness
         self.behind = 0  # sessions behind real time at the last control step
         self.skipped = 0.0  # share of due frames skipped as unread at the last step
         self._loop = loop
@@ -108,12 +122,17 @@ class FrameGovernor:
         ran.wait(timeout=1.0)
         return time.monotonic() - queued
 
-    def step(self, behind: int, loop_lag: float, skipped: float = 0.0) -> float:
+    def step(
+        self, behind: int, loop_lag: float, skipped: float = 0.0, turns_late: float = 0.0
+    ) -> float:
         """One control step (pure but for the state it updates); the new frame rate.
         ``behind``: simulations that fell behind real time; ``loop_lag``: the event loop's
-        delay (s); ``skipped``: the share of due frames skipped as unread."""
+        delay (s); ``skipped``: the share of due frames skipped as unread; ``turns_late``:
+        the sessions' turns' mean lateness (s)."""
         self.behind, self.loop_lag, self.skipped = behind, loop_lag, skipped
-        if behind or loop_lag > LOOP_LATE or skipped > SKIPPED:
+        self.turns_late = turns_late
+        late = turns_late > TURNS_LATE * self.pace.frame
+        if behind or loop_lag > LOOP_LATE or skipped > SKIPPED or late:
             self.frame_hz = max(MIN_HZ, self.frame_hz * DECREASE)
         else:
             self.frame_hz = min(MAX_HZ, self.frame_hz + INCREASE)
@@ -136,4 +155,5 @@ class FrameGovernor:
         while not self._stop.wait(PERIOD):
             lag = self._probe_loop()
             behind, skipped = self._measure()
-            self.step(behind, lag, skipped)
+            late = self._lateness() if self._lateness is not None else 0.0
+            self.step(behind, lag, skipped, late)

@@ -27,15 +27,19 @@ class PlotHistory:
 
     def add(self, samples: Recording) -> None:
         """Append the rows of ``samples`` (Simulation.step_sampled's), the oldest first."""
-        for k_row in range(len(samples.t)):
-            k = self.count % self.capacity
-            p_e = samples.p_e[k_row]
-            self._t[k] = samples.t[k_row]
-            self._disagreement[k] = formation_disagreement(p_e)
-            self._tracking[k] = np.linalg.norm(p_e, axis=1)
-            self._thrust[k] = samples.thrust[k_row]
-            self._angle[k] = np.degrees(attitude_error_angle(samples.attitude_error[k_row]))
-            self.count += 1
+        rows = len(samples.t)
+        if rows == 0:
+            return
+        last = slice(max(0, rows - self.capacity), rows)  # more than fit: the newest
+        self.count += rows - (last.stop - last.start)
+        k = (self.count + np.arange(last.stop - last.start)) % self.capacity
+        p_e = samples.p_e[last]
+        self._t[k] = samples.t[last]
+        self._disagreement[k] = [formation_disagreement(p) for p in p_e]
+        self._tracking[k] = np.linalg.norm(p_e, axis=2)
+        self._thrust[k] = samples.thrust[last]
+        self._angle[k] = np.degrees(attitude_error_angle(samples.attitude_error[last]))
+        self.count += len(k)
 
     def clear(self) -> None:
         self.count = 0

@@ -206,6 +206,11 @@ class PlotPanel:
         return (np.asarray(t, dtype=float)[keep], *cols, *[zeros] * (count - len(cols)))
 
     def update(self, histories: Sequence[PlotHistory] | PlotHistory) -> None:
+        # One message group: the three charts go out together, with one wake-up of the loop.
+        with self.atomic():
+            self._update(histories)
+
+    def _update(self, histories: Sequence[PlotHistory] | PlotHistory) -> None:
         if isinstance(histories, PlotHistory):
             histories = (histories,)
         self.n = histories[0].n

@@ -30,6 +30,7 @@ BODY_SIZE = 1.07
 MAX_LABELS = 12
 TRAIL_POINTS = 50  # samples per trail
 TRAIL_SPACING = 0.1  # sim seconds between trail samples
+TRAIL_REDRAW = 2  # samples between redraws of the trails (they trail by at most 0.2 s)
 #: At most this many UAVs draw a trail (evenly spread over the fleet, the selected one among
 #: them): 1000 trails are an unreadable blob and 49 000 segments a frame.
 MAX_TRAILS = 200
@@ -350,6 +351,7 @@ class FormationScene:
             self.trail = np.zeros((TRAIL_POINTS, len(self.trail_uavs), 3))
             self.trail_count, self.trail_t, self._trail_colors = 0, -np.inf, None
             self.trail_version += 1
+            self.trail_sent = -1
 
     def set_options(self, options: ViewOptions) -> None:
         size_changed = options.body_size != self.options.body_size
@@ -376,6 +378,7 @@ class FormationScene:
         if snap.t < self.trail_t:  # a reset: the old trail belongs to another run
             self.trail_count, self.trail_t = 0, -np.inf
             self.trail_version += 1
+            self.trail_sent = -1  # at once
         if snap.t >= self.trail_t + TRAIL_SPACING:
             # Trails are kept in the formation frame's translation (relative to ρ_f), so they
             # show each UAV's path around its place in the formation, not a streak along x.
@@ -425,7 +428,9 @@ class FormationScene:
                 batch.props(self.links, colors=np.repeat(col[:, None, :], 2, axis=1))
         if opts.trails:
             batch.pose(self.trail_frame, snap.formation_position)
-            if self.trail_sent != self.trail_version:
+            # A new sample goes out with every TRAIL_REDRAW-th one (trails are the largest
+            # part of a frame); a restart at once.
+            if self.trail_sent < 0 or self.trail_version - self.trail_sent >= TRAIL_REDRAW:
                 self._draw_trails(batch, snap.n)
         if opts.thrust_arrows:
             tip = snap.position + 0.6 * snap.thrust_vector

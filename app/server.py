@@ -9,7 +9,7 @@ import viser
 
 from formation_playground import Scenario, Simulation
 
-from . import inputs
+from . import inputs, viser_casts
 from .fleet import COMPARE_FLEETS, LINKS_COMPARE_FLEETS, FleetSpec
 from .frame_governor import FrameGovernor
 from .security import (
@@ -81,6 +81,7 @@ class Playground:
         )
         self.requested_port = port
         inputs.install()  # every GUI value is checked on the server before it is applied
+        viser_casts.install()  # viser's property casts, without rebuilding type hints
         check_bindable(host, port)  # an address that cannot be bound fails now, not never
         wants_token = is_exposed(host) if require_token is None else require_token
         self.guard = WebSocketGuard(host, token=new_token() if wants_token else None)
@@ -92,11 +93,13 @@ class Playground:
         self.share_refusal = disable_share_url(self.server)
         self.server.scene.set_up_direction("-z")
         self._lock = threading.Lock()
-        #: One frame rate for every tab, lowered evenly under load (frame_governor.py).
-        self.governor = FrameGovernor(loop=_event_loop(self.server))
         #: One thread runs every session's turns (sim_scheduler.py: a thread per session made
         #: forty tabs forty threads queueing for the GIL).
         self.scheduler = SimScheduler()
+        #: One frame rate for every tab, lowered evenly under load (frame_governor.py).
+        self.governor = FrameGovernor(
+            loop=_event_loop(self.server), lateness=self.scheduler.take_lateness
+        )
         self.guard.status_page = self.status_text
         self._watchers: set[int] = set()  # --shared: the tabs watching
         #: One trade-off computation for every tab (they share the scenario). It starts now,
@@ -200,7 +203,8 @@ class Playground:
             f"{self.refused_busy} tabs told busy); frame rate {g.frame_hz:.1f}/s per tab, "
             f"{len(measured)} running simulations at "
             + (f"{min(measured):.2f}–{max(measured):.2f}× real time" if measured else "–")
-            + f"; event loop lag {1e3 * g.loop_lag:.0f} ms",
+            + f"; event loop lag {1e3 * g.loop_lag:.0f} ms, turns late by"
+            f" {1e3 * g.turns_late:.0f} ms",
         ]
         for v in views:
             st = v.session.status

@@ -40,6 +40,7 @@ class SimScheduler:
         self._order = itertools.count()
         self._current: Ticking | None = None  # the session whose turn is running
         self._woken = False  # the current session was woken during its turn
+        self._late, self._turns = 0.0, 0  # summed lateness (s) and turns since take_lateness
         self._closed = False
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
@@ -84,6 +85,14 @@ class SimScheduler:
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout=5)
 
+    def take_lateness(self) -> float:
+        """How late (s) the turns ran after their due time, on average, since the last call:
+        above a small fraction of a frame the thread has more work than time."""
+        with self._cond:
+            late, turns = self._late, self._turns
+            self._late, self._turns = 0.0, 0
+        return late / turns if turns else 0.0
+
     @property
     def thread(self) -> threading.Thread:
         return self._thread
@@ -110,7 +119,9 @@ class SimScheduler:
             if wait > 0:
                 self._cond.wait(wait)
                 continue
-            _, _, session = heapq.heappop(self._heap)
+            due, _, session = heapq.heappop(self._heap)
+            self._late += time.monotonic() - due
+            self._turns += 1
             self._current = session
             return session
         return None

@@ -41,6 +41,11 @@ def test_the_governor_lowers_every_tab_evenly_and_recovers() -> None:
         assert g.step(behind=0, loop_lag=0.0, skipped=(1 + fg.SKIPPED) / 2) == pytest.approx(
             fg.MAX_HZ * fg.DECREASE**3
         )
+        # turns late by a third of a frame (more than TURNS_LATE of it): lower; by a tenth: not
+        hz = g.frame_hz
+        assert g.step(0, 0.0, turns_late=g.pace.frame / 3) == pytest.approx(hz * fg.DECREASE)
+        hz = g.frame_hz
+        assert g.step(0, 0.0, turns_late=g.pace.frame / 10) == pytest.approx(hz + fg.INCREASE)
         for _ in range(100):
             g.step(behind=3, loop_lag=0.0)
         assert g.frame_hz == fg.MIN_HZ  # never a standstill

@@ -93,15 +93,16 @@ def test_a_thousand_uav_frame_draws_sampled_trails_three_labels_and_one_edge_set
         fleet.render(snapshot.build(scenario, sim.state, sim.evaluation))
         fleet.set_selected(500)  # UAV 501: its own label, and a trail from now on
         assert 500 in fleet.trail_uavs
-        for _ in range(4):
+        for _ in range(5):
             snap = snapshot.build(scenario, sim.state, sim.evaluation)
             fleet.render(snap)
             fleet.render(snap)  # the same instant again: the trail is not sent again
             sim.step(int(scene.TRAIL_SPACING / 0.02) + 1)  # a little more than the spacing
-        assert drawn == [1, 1, 2, 3, 4]  # the new selection restarted the trail once
+        # the new selection restarted the trail once (drawn at once); then every second sample
+        assert scene.TRAIL_REDRAW == 2 and drawn == [1, 1, 3, 5]
         assert [label.text for label in fleet.labels] == ["UAV 1", "UAV 501", "UAV 1000"]
         segments = np.asarray(fleet.trails.points)
-        assert segments.shape == (3 * scene.MAX_TRAILS, 2, 3)
+        assert segments.shape == (4 * scene.MAX_TRAILS, 2, 3)
         # The trail is kept relative to the formation frame's origin, which its frame carries.
         assert np.allclose(fleet.trail_frame.position, snap.formation_position)
         edges = np.asarray(fleet.position_edges.points)

@@ -93,6 +93,10 @@ def test_plot_history_is_a_sliding_window() -> None:
     h.add(sim.step_sampled(4, 1))
     h.add(sim.step_sampled(2, 1))
     assert len(h.t) == 4 and np.all(np.diff(h.t) > 0)
+    whole = PlotHistory(5, capacity=4)  # the same six samples at once: the newest four
+    whole.add(Simulation(load_preset("paper-social"), dt=0.02).step_sampled(6, 1))
+    for name in ("t", "disagreement", "tracking", "thrust", "attitude_angle"):
+        np.testing.assert_allclose(getattr(whole, name), getattr(h, name), rtol=0, atol=1e-12)
     assert h.t[-1] == pytest.approx(sim.t)
     # the newest sample, from the public state and evaluation: |p_e,i|, f_i, angle(R~_i)
     c = sim.evaluation.control

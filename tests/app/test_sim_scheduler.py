@@ -5,9 +5,8 @@ from __future__ import annotations
 import threading
 import time
 
-from support import wait_until
-
 from formation_playground.app.sim_scheduler import SimScheduler
+from support import wait_until
 
 
 class Recorder:
@@ -118,3 +117,25 @@ def test_a_failing_turn_does_not_stop_the_others(capsys) -> None:
     wait_until(lambda: good.turns > 5, "the good session's turns", timeout=2.0)
     s.close()
     assert "boom" in capsys.readouterr().err
+
+
+def test_lateness_says_how_late_the_turns_ran() -> None:
+    log: list = []
+    s = SimScheduler()
+    class Busy(Recorder):
+        def tick(self) -> float:
+            super().tick()
+            time.sleep(0.02)  # a turn of 20 ms ...
+            return time.monotonic()  # ... due again at once: the other waits behind it
+
+    s.add(Busy("a", log, 0.0))
+    s.add(Busy("b", log, 0.0))
+    time.sleep(0.3)
+    late = s.take_lateness()
+    s.close()
+    assert 0.01 < late < 0.05  # each waits about one turn of the other (20 ms)
+    idle = SimScheduler()
+    idle.add(Recorder("r", log, 0.05))
+    time.sleep(0.3)
+    assert idle.take_lateness() < 0.005
+    idle.close()
