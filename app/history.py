@@ -6,7 +6,7 @@ import numpy as np
 
 from formation_playground import Recording
 
-from .snapshot import attitude_error_angle, formation_disagreement
+from .snapshot import attitude_error_angle, formation_disagreements
 
 #: Above this many UAVs the per-UAV plots show the max and mean instead of one line per UAV.
 MAX_PER_UAV_SERIES = 10
@@ -35,7 +35,7 @@ class PlotHistory:
         k = (self.count + np.arange(last.stop - last.start)) % self.capacity
         p_e = samples.p_e[last]
         self._t[k] = samples.t[last]
-        self._disagreement[k] = [formation_disagreement(p) for p in p_e]
+        self._disagreement[k] = formation_disagreements(p_e)
         self._tracking[k] = np.linalg.norm(p_e, axis=2)
         self._thrust[k] = samples.thrust[last]
         self._angle[k] = np.degrees(attitude_error_angle(samples.attitude_error[last]))

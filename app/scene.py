@@ -240,14 +240,17 @@ class FormationScene:
         self.labels: list[viser.LabelHandle] = []
         self.frame = scene.add_frame(root, show_axes=False, position=self.offset)
         small = color is not None  # compare mode: keep the frame axes from hiding UAVs
+        # ρ_f: the formation frame's axes (its rotation only) and the trails (kept relative to
+        # ρ_f) hang under it, so one small update a frame moves both.
+        self.origin = scene.add_frame(f"{root}/origin", show_axes=False)
         self.frame_axes = scene.add_frame(
-            f"{root}/formation_frame",
+            f"{root}/origin/formation_frame",
             axes_length=0.35 if small else 0.8,
             axes_radius=0.012 if small else 0.03,
         )
         self.edge_px = 2.5 if small else None  # graph edges in screen px in compare mode
         self.frame_label = scene.add_label(
-            f"{root}/formation_frame/label", "F", position=(0, 0, -0.3)
+            f"{root}/origin/formation_frame/label", "F", position=(0, 0, -0.3)
         )
         # Labels are HTML overlays: under the moving /world frame they lag its motion by a
         # frame or more and drift off their UAVs. They hang under a fixed root instead and
@@ -299,12 +302,11 @@ class FormationScene:
             f"{r}/graph/links", dummy, LINK_COLORS[0], thickness=thick_a,
             thickness_units=units, visible=False,
         )  # fmt: skip
-        # Trails are stored relative to ρ_f and hang under a frame that sits at ρ_f: a frame
-        # then moves them with one small update, and the segments go out only when a trail
-        # sample is added (every TRAIL_SPACING of sim time), not with every frame.
-        self.trail_frame = s.add_frame(f"{r}/trail_frame", show_axes=False)
+        # Trails are stored relative to ρ_f and hang under the frame at ρ_f: it moves them,
+        # and the segments go out only when trail samples were added (every TRAIL_SPACING of
+        # sim time), not with every frame.
         self.trails = s.add_line_segments(
-            f"{r}/trail_frame/trails", dummy, (200, 200, 200), thickness=0.02,
+            f"{r}/origin/trails", dummy, (200, 200, 200), thickness=0.02,
             visible=self.options.trails,
         )  # fmt: skip
         line = (60, 60, 60) if self.color is None else self.color
@@ -401,7 +403,8 @@ class FormationScene:
             batch.props(
                 self.ghost_lines, points=np.stack([snap.position, snap.reference_position], 1)
             )
-        batch.pose(self.frame_axes, snap.formation_position, q[2 * n])
+        batch.pose(self.origin, snap.formation_position)
+        batch.pose(self.frame_axes, wxyz=q[2 * n])
         if self.title_label is not None:
             top = snap.reference_position[:, 2].min()
             batch.pose(self.title_label, outside + np.array(
@@ -427,7 +430,6 @@ class FormationScene:
                 col = LINK_COLORS[np.clip(snap.link_states, 0, 2)]
                 batch.props(self.links, colors=np.repeat(col[:, None, :], 2, axis=1))
         if opts.trails:
-            batch.pose(self.trail_frame, snap.formation_position)
             # A new sample goes out with every TRAIL_REDRAW-th one (trails are the largest
             # part of a frame); a restart at once.
             if self.trail_sent < 0 or self.trail_version - self.trail_sent >= TRAIL_REDRAW:

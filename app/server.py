@@ -33,6 +33,8 @@ LOADING_NOTE = "**formation-playground**: loading the simulation…"
 MAX_SESSIONS = 50
 #: Seconds between two log lines on the open sessions and their rates (while there are any).
 LOG_PERIOD = 60.0
+#: Seconds between two log lines on tabs told the server is busy.
+BUSY_LOG_PERIOD = 10.0
 
 
 def busy_note(sessions: int, cap: int) -> str:
@@ -73,6 +75,7 @@ class Playground:
             raise ValueError(f"max_sessions = {max_sessions}: must be at least 1")
         self.max_sessions = max_sessions
         self.refused_busy = 0  # tabs told the server is busy
+        self._busy_logged = -float("inf")  # when that was last logged
         self._building: set[int] = set()  # tabs whose session is being built
         #: Compare mode: the lesson's fleets (non-social and social) on one clock; "links":
         #: ideal links against positions only with the observer (Remark 16).
@@ -186,7 +189,14 @@ class Playground:
             self.refused_busy += 1
         client.gui.configure_theme(show_share_button=False)
         client.gui.add_markdown(busy_note(taken, self.max_sessions))
-        print(f"formation-playground: {busy_note(taken, self.max_sessions)}", flush=True)
+        now = time.monotonic()
+        if now - self._busy_logged >= BUSY_LOG_PERIOD:  # a class reloading: one line, not 50
+            self._busy_logged = now
+            print(
+                f"formation-playground: {busy_note(taken, self.max_sessions)} "
+                f"({self.refused_busy} tabs told so since the start)",
+                flush=True,
+            )
         return False
 
     def status_text(self) -> str:

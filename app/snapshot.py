@@ -25,16 +25,22 @@ def formation_disagreement(p_e: Array) -> float:
     """max_ij |p_e,i - p_e,j|: zero exactly when the UAVs are in formation (whatever the
     common offset from the references). All pairs for small n; for large n only the vertices of
     the convex hull, O(n log n)."""
-    n = len(p_e)
+    return float(formation_disagreements(np.asarray(p_e)[None])[0])
+
+
+def formation_disagreements(p_e: Array) -> Array:
+    """:func:`formation_disagreement` of each sample of ``p_e`` (T, n, 3) (the pairs of all
+    samples in one array operation for small n)."""
+    samples, n = p_e.shape[:2]
     if n < 2:
-        return 0.0
+        return np.zeros(samples)
     if n <= 300:
-        d = p_e[:, None, :] - p_e[None, :, :]
-        return float(np.sqrt((d * d).sum(-1)).max())
+        d = p_e[:, :, None, :] - p_e[:, None, :, :]
+        return np.sqrt((d * d).sum(-1).max(axis=(1, 2)))
     # exact: the diameter is between two vertices of the convex hull (metrics.diameter)
     from formation_playground.metrics import diameter
 
-    return diameter(p_e)
+    return np.array([diameter(p) for p in p_e])
 
 
 @dataclass(frozen=True)

@@ -104,7 +104,7 @@ def test_a_thousand_uav_frame_draws_sampled_trails_three_labels_and_one_edge_set
         segments = np.asarray(fleet.trails.points)
         assert segments.shape == (4 * scene.MAX_TRAILS, 2, 3)
         # The trail is kept relative to the formation frame's origin, which its frame carries.
-        assert np.allclose(fleet.trail_frame.position, snap.formation_position)
+        assert np.allclose(fleet.origin.position, snap.formation_position)
         edges = np.asarray(fleet.position_edges.points)
         assert edges.shape == (1000, 2, 3)  # the ring: one batched line set
         assert np.allclose(edges[999], snap.position[[999, 0]], atol=1e-5)

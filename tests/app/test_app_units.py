@@ -11,7 +11,11 @@ from formation_playground import Scenario, certify, load_preset
 from formation_playground.app import edits, guarantee_panel, quadrotor
 from formation_playground.app.history import PlotHistory, per_uav_series
 from formation_playground.app.security import exposure_warning
-from formation_playground.app.snapshot import attitude_error_angle, formation_disagreement
+from formation_playground.app.snapshot import (
+    attitude_error_angle,
+    formation_disagreement,
+    formation_disagreements,
+)
 from formation_playground.app.validation import validate
 
 
@@ -83,6 +87,12 @@ def test_attitude_error_angle_and_disagreement() -> None:
     big = np.random.default_rng(0).normal(size=(400, 3))
     d = big[:, None] - big[None]
     assert formation_disagreement(big) == pytest.approx(np.sqrt((d * d).sum(-1)).max())
+    # per sample, small and large fleets: the same as each sample alone, by brute force
+    rng = np.random.default_rng(1)
+    for n in (1, 2, 5, 301):
+        samples = rng.normal(size=(3, n, 3))
+        brute = [np.sqrt(((q[:, None] - q[None]) ** 2).sum(-1)).max() for q in samples]
+        assert formation_disagreements(samples) == pytest.approx(brute)
 
 
 def test_plot_history_is_a_sliding_window() -> None:

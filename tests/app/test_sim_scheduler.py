@@ -122,6 +122,7 @@ def test_a_failing_turn_does_not_stop_the_others(capsys) -> None:
 def test_lateness_says_how_late_the_turns_ran() -> None:
     log: list = []
     s = SimScheduler()
+
     class Busy(Recorder):
         def tick(self) -> float:
             super().tick()
