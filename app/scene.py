@@ -49,6 +49,10 @@ VELOCITY_EDGE_COLOR = (240, 140, 0)
 LINK_COLORS = np.array([(40, 170, 70), (235, 160, 20), (140, 0, 0)], dtype=np.uint8)
 #: Velocity edges are drawn this far above position edges (m, along -z) so both stay visible.
 VELOCITY_EDGE_LIFT = 0.12
+#: A label moves when its UAV moved more than this (m) on screen since the label was last
+#: placed: well under a pixel at the playground's camera distances, and in a settled
+#: formation (the camera following ρ_f) most frames then move no label at all.
+LABEL_TOLERANCE = 0.005
 #: Width of the line from each UAV to its ghost, in screen pixels.
 GHOST_LINE_PX = 3.0
 #: A fleet's title floats this far above (m, along -z) its highest reference.
@@ -444,7 +448,7 @@ class FormationScene:
             readout = self.color is not None
             departure = np.linalg.norm(snap.position - snap.reference_position, axis=1)
             for i, label in zip(self.label_uavs, self.labels, strict=True):
-                batch.pose(label, outside + snap.position[i] + lift)
+                batch.pose(label, outside + snap.position[i] + lift, tolerance=LABEL_TOLERANCE)
                 if readout:
                     text = departure_text(i, float(departure[i]))
                     if label.text != text:

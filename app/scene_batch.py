@@ -77,9 +77,14 @@ class FrameBatch:
             updates[name] = cast
 
     def pose(
-        self, handle: Any, position: np.ndarray | None = None, wxyz: np.ndarray | None = None
+        self,
+        handle: Any,
+        position: np.ndarray | None = None,
+        wxyz: np.ndarray | None = None,
+        tolerance: float = 0.0,
     ) -> None:
-        """A new position and/or orientation of a frame or label (sent when it changed)."""
+        """A new position and/or orientation of a frame or label, sent when it changed: when
+        the position moved more than ``tolerance`` (m, per axis) from the one last sent."""
         impl = getattr(handle, "_impl", None)
         if impl is None:  # not a viser handle (a test double): plain attribute writes
             for name, value in (("position", position), ("wxyz", wxyz)):
@@ -90,7 +95,11 @@ class FrameBatch:
             return
         if position is not None:
             p = np.asarray(position, dtype=float)
-            if not np.array_equal(p, impl.position):
+            if tolerance:
+                changed = bool(np.abs(p - impl.position).max() > tolerance)
+            else:
+                changed = not np.array_equal(p, impl.position)
+            if changed:
                 impl.position[:] = p
                 message = _messages.SetPositionMessage(impl.name, tuple(p.tolist()))
                 self._poses.append((impl.api, message))

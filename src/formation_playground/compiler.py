@@ -68,6 +68,11 @@ def _stamp(self: Any) -> object:
 caching._SourceFileBackedLocatorMixin.get_source_stamp = _stamp  # type: ignore[method-assign]
 
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+# The stepping call (rkmk4.advance) keeps the GIL: the playground makes hundreds of these short
+# calls a second from one thread, and each release let viser's event loop take the GIL, the
+# call then waiting for it to come back (40 tabs: about 13.5 frames/s with the release, 14.7
+# without, benchmarks/classroom_load.py). Whole runs (a sweep, the trade-off curve) release it.
+jit_holding_gil = numba.njit(cache=True, error_model="numpy")
 # Small functions that take tuples of arrays are inlined where they are called: passing a tuple
 # of arrays to a compiled call costs a reference-count update per array.
 inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiler import jit
+from .compiler import jit, jit_holding_gil
 from .jets import Array
 from .loop import OK, divergence, evaluate_into
 from .model import Evaluation, Model, Recording, record
@@ -109,7 +109,7 @@ def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: 
     combine(dt, pos, vel, att, omg, st)
 
 
-@jit
+@jit_holding_gil
 def advance(
     model: Model, t: float, dt: float, steps: int, pos, vel, att, omg, ev: Evaluation,
     rec: Recording, phase: int, every: int,

@@ -108,6 +108,12 @@ def test_one_message_per_node_carries_every_property_of_the_frame() -> None:
         assert [m.position for m in moves] == [(1.0, 2.0, 3.0)]
         batch.props(lines, points=lines.points.copy())  # the same values: nothing to send
         assert batch.send() == 0
+        # a tolerance: moves within it since the last sent position are not sent; they add up
+        batch.pose(frame, position=np.array([1.004, 2.0, 3.0]), tolerance=0.005)
+        batch.pose(frame, position=np.array([1.0, 1.996, 3.0]), tolerance=0.005)
+        assert batch.send() == 0 and np.allclose(frame.position, [1.0, 2.0, 3.0])
+        batch.pose(frame, position=np.array([1.0, 2.0, 3.006]), tolerance=0.005)
+        assert batch.send() == 1 and np.allclose(frame.position, [1.0, 2.0, 3.006])
     finally:
         server.stop()
 
