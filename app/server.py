@@ -28,7 +28,7 @@ from .tradeoff import TradeoffService, has_curve
 
 LOADING_NOTE = "**formation-playground**: loading the simulation…"
 #: Sessions (tabs with their own simulation; tabs watching in --shared mode) served at once.
-#: Measured on a 2-core machine (benchmarks/classroom_load.py): 40 tabs hold 15 frames/s
+#: Measured on a 2-core machine (benchmarks/classroom_load.py): 40 tabs hold 14–15 frames/s
 #: and real time; past the cap a new tab is told the server is busy instead of slowing all.
 MAX_SESSIONS = 50
 #: Seconds between two log lines on the open sessions and their rates (while there are any).
