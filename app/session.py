@@ -161,7 +161,7 @@ class Session:
         self._fleets = [
             Fleet.start(spec, _fleet_scenario(scenario, spec), dt, window) for spec in self.specs
         ]
-        self._scheduler = scheduler or SimScheduler(name=f"{name}-sim")
+        self._scheduler = scheduler if scheduler is not None else SimScheduler(name=f"{name}-sim")
         self._commands = _Commands(lambda: self._scheduler.wake(self))
         self._pacing = _Pacing(running=running, stop_at_end=stop_at_end)
         self._error: str | None = None

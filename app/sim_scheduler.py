@@ -73,6 +73,11 @@ class SimScheduler:
             while self._current is session:
                 self._cond.wait()
 
+    def __len__(self) -> int:
+        """Sessions whose turns it runs."""
+        with self._cond:
+            return len(self._due)
+
     def has(self, session: Ticking) -> bool:
         with self._cond:
             return session in self._due and self._thread.is_alive()
@@ -104,14 +109,12 @@ class SimScheduler:
         heapq.heappush(self._heap, (due, next(self._order), session))
 
     def _next(self) -> Ticking | None:
-        """(With the lock.) Wait until a session is due and take it; None once closed."""
+        """(With the lock.) Wait until a session is due and take it; None once closed. No
+        local here or in :meth:`_run` holds a session while the thread waits: a closed tab's
+        session must be freed (tests/app/test_app_load.py)."""
         while not self._closed:
-            while self._heap:
-                due, _, session = self._heap[0]
-                if self._due.get(session) != due:
-                    heapq.heappop(self._heap)  # removed, or rescheduled since
-                    continue
-                break
+            while self._heap and self._due.get(self._heap[0][2]) != self._heap[0][0]:
+                heapq.heappop(self._heap)  # removed, or rescheduled since
             if not self._heap:
                 self._cond.wait()
                 continue
@@ -142,3 +145,4 @@ class SimScheduler:
                     self._schedule(session, time.monotonic() if self._woken else due)
                 self._current, self._woken = None, False
                 self._cond.notify_all()
+            session = None  # see _next

@@ -10,6 +10,7 @@ import json
 import statistics
 import subprocess
 import sys
+import threading
 import time
 import urllib.request
 from types import SimpleNamespace
@@ -160,6 +161,10 @@ def test_the_status_page_lists_the_sessions_behind_the_token(capsys) -> None:
         assert first.startswith("formation-playground: 1 sessions"), text
         assert "1 running simulations at" in first and "event loop lag" in first
         assert tab.startswith(f"  {view.session.name}: t = ") and "× real time" in tab
+        assert "turns late by" in first
+        # the session's turns run on the playground's one scheduler thread, not a thread of its own
+        assert len(pg.scheduler) == 1 and pg.scheduler.thread.is_alive()
+        assert not [t for t in threading.enumerate() if t.name == f"{view.session.name}-sim"]
         support.wait_until(lambda: "1 sessions" in capsys.readouterr().out, "a log line", 10)
     finally:
         if client is not None:

@@ -50,8 +50,13 @@ def all_sessions_freed() -> bool:
     return sessions_alive() == 0
 
 
-def sim_threads() -> int:
-    return sum(t.name.endswith(("-sim", "-worker")) for t in threading.enumerate())
+def sim_threads(pg: Playground) -> int:
+    """Threads of sessions: their validation workers, and a sim thread of their own if they had
+    one (the playground's one scheduler thread that runs every session's turns stays)."""
+    return sum(
+        t.name.endswith(("-sim", "-worker")) and t is not pg.scheduler.thread
+        for t in threading.enumerate()
+    )
 
 
 def run_round(pg: Playground, duration: float) -> dict[str, float]:
@@ -77,7 +82,8 @@ def run_round(pg: Playground, duration: float) -> dict[str, float]:
     for c in clients:
         c.close()
     wait_until(lambda: not pg.views, "every session to close")
-    wait_until(lambda: sim_threads() == 0, "every sim and worker thread to end")
+    wait_until(lambda: sim_threads(pg) == 0, "every session's thread to end")
+    assert len(pg.scheduler) == 0, "the scheduler still runs a closed session's turns"
     views.clear()
     return {"min_sim_seconds": min(advanced), "frames": frames}
 

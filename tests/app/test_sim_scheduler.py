@@ -96,7 +96,7 @@ def test_remove_waits_for_the_running_turn_and_stops_the_turns() -> None:
     assert not removed.is_set()  # the turn is still running
     hold.set()
     remover.join(2)
-    assert removed.is_set() and not s.has(r)
+    assert removed.is_set() and not s.has(r) and len(s) == 0
     turns = r.turns
     time.sleep(0.1)
     assert r.turns == turns
@@ -140,3 +140,20 @@ def test_lateness_says_how_late_the_turns_ran() -> None:
     time.sleep(0.3)
     assert idle.take_lateness() < 0.005
     idle.close()
+
+
+def test_a_removed_session_is_not_kept_alive_by_the_scheduler() -> None:
+    import gc
+    import weakref
+
+    s = SimScheduler()
+    r = Recorder("r", [], 0.01)
+    s.add(r)
+    wait_until(lambda: r.turns > 2, "some turns", timeout=2.0)
+    gone = weakref.ref(r)
+    s.remove(r)
+    del r
+    time.sleep(0.1)  # the thread is back waiting (with no session left)
+    gc.collect()
+    assert gone() is None
+    s.close()
