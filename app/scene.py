@@ -381,7 +381,12 @@ class FormationScene:
         outside = self.offset + (np.zeros(3) if shift is None else shift)
         if snap.n != self.n:
             self._build(snap.n)
-        if snap.t < self.trail_t:  # a reset: the old trail belongs to another run
+        relative = snap.position[self.trail_uavs] - snap.formation_position
+        # A reset: the old trail belongs to another run. A second start at t = 0 from another
+        # state is one too (loading a step restarts the fleets one after the other, and a
+        # sample of the state in between drew a straight streak to the new start).
+        again = snap.t == self.trail_t == 0.0 and not np.array_equal(relative, self.trail[-1])
+        if snap.t < self.trail_t or again:
             self.trail_count, self.trail_t = 0, -np.inf
             self.trail_version += 1
             self.trail_sent = -1  # at once
@@ -389,7 +394,7 @@ class FormationScene:
             # Trails are kept in the formation frame's translation (relative to ρ_f), so they
             # show each UAV's path around its place in the formation, not a streak along x.
             self.trail = np.roll(self.trail, -1, axis=0)
-            self.trail[-1] = snap.position[self.trail_uavs] - snap.formation_position
+            self.trail[-1] = relative
             self.trail_count += 1
             self.trail_version += 1
             self.trail_t = snap.t

@@ -149,3 +149,29 @@ def test_quaternions_of_rotations_agree_with_viser_and_rebuild_the_matrices() ->
     assert np.abs(vtf.SO3(mine).as_matrix() - rotations).max() < 1e-12
     assert np.all(mine[:, 0] >= 0) and np.allclose(scene.wxyz(np.eye(3)), [1, 0, 0, 0])
     assert scene.wxyz(rotations[:6].reshape(2, 3, 3, 3)).shape == (2, 3, 4)
+
+
+def test_a_second_start_at_t0_from_another_state_restarts_the_trail() -> None:
+    """Loading a lesson step restarts the fleets one after the other: the scene can see t = 0
+    twice, from the old start and then the new one. The trail keeps only the new run."""
+    from formation_playground import Simulation
+
+    def sim_with_uav5_at(x: float) -> Simulation:
+        data = load_preset("paper-social").model_dump(mode="json")
+        data["uavs"][4]["initial"] = {"position": [x, 0.0, 0.0]}
+        return Simulation(validate(data), dt=0.02)
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        fleet = scene.FormationScene(server.scene, atomic=server.atomic)
+        old, new = sim_with_uav5_at(-30.0), sim_with_uav5_at(0.0)
+        fleet.render(snapshot.build(old.scenario, old.state, old.evaluation))  # the old start
+        for _ in range(4):  # the new start, then 0.1 s samples of the new run
+            fleet.render(snapshot.build(new.scenario, new.state, new.evaluation))
+            new.step(int(scene.TRAIL_SPACING / 0.02) + 1)
+        fleet.render(snapshot.build(new.scenario, new.state, new.evaluation))
+        points = np.asarray(fleet.trails.points)
+        assert len(points) == 4 * 5  # four segments per UAV, none from the old start
+        assert np.abs(points[..., 0]).max() < 10.0  # UAV 5 started 30 m away in the old run
+    finally:
+        server.stop()
