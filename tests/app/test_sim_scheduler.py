@@ -147,12 +147,12 @@ def test_a_removed_session_is_not_kept_alive_by_the_scheduler() -> None:
     import weakref
 
     s = SimScheduler()
-    r = Recorder("r", [], 0.01)
-    s.add(r)
-    wait_until(lambda: r.turns > 2, "some turns", timeout=2.0)
-    gone = weakref.ref(r)
-    s.remove(r)
-    del r
+    held = [Recorder("r", [], 0.01)]  # the only reference, dropped below
+    s.add(held[0])
+    wait_until(lambda: held[0].turns > 2, "some turns", timeout=2.0)
+    gone = weakref.ref(held[0])
+    s.remove(held[0])
+    held.clear()
     time.sleep(0.1)  # the thread is back waiting (with no session left)
     gc.collect()
     assert gone() is None
