@@ -59,10 +59,17 @@ MAX_BACKLOG = 0.25
 STEP_WORK = 5000
 
 
-def window_samples(duration: float) -> int:
-    """Plot samples that hold a whole run of ``duration`` s (clipped to the window bounds)."""
+def steps_per_sample(dt: float) -> int:
+    """Steps of ``dt`` between two plot samples: SAMPLE_INTERVAL rounded to whole steps."""
+    return max(1, round(SAMPLE_INTERVAL / dt))
+
+
+def window_samples(duration: float, dt: float) -> int:
+    """Plot samples that hold a whole run of ``duration`` s (clipped to the window bounds),
+    sampled every :func:`steps_per_sample` steps of ``dt`` (at dt = 0.02 s that is 0.04 s, not
+    SAMPLE_INTERVAL: a window counted in 0.05 s showed only 24 s of a 30 s run)."""
     seconds = min(MAX_WINDOW, max(MIN_WINDOW, duration))
-    return int(np.ceil(seconds / SAMPLE_INTERVAL)) + 2
+    return int(np.ceil(seconds / (steps_per_sample(dt) * dt) - 1e-9)) + 2
 
 
 @dataclass(frozen=True)
@@ -157,7 +164,7 @@ class Session:
         self._frames_due = self._frames_skipped = 0  # since the governor last looked
         self.specs: tuple[FleetSpec, ...] = tuple(fleets) if fleets else (SINGLE_FLEET,)
         self._lock = threading.Lock()  # guards the drafts and the published read-outs
-        window = window_samples(scenario.duration)
+        window = window_samples(scenario.duration, dt)
         self._fleets = [
             Fleet.start(spec, _fleet_scenario(scenario, spec), dt, window) for spec in self.specs
         ]
@@ -611,7 +618,7 @@ class Session:
         self._pacing.samples.clear()
         for f in self._fleets:
             f.diverged = None
-            f.history = PlotHistory(f.sim.model.n, window_samples(f.scenario.duration))
+            f.history = PlotHistory(f.sim.model.n, window_samples(f.scenario.duration, self.dt))
             f.recent.clear(f.sim.model.n)
         self._publish_frame()
         self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
@@ -645,7 +652,7 @@ class Session:
         Each fleet's ticks are one compiled call that also takes the plot samples on the way
         (Simulation.step_sampled); they go one at a time while a UAV is held (it is put back
         after each), and stop at the end of the run."""
-        per_sample = max(1, round(SAMPLE_INTERVAL / self.dt))
+        per_sample = steps_per_sample(self.dt)
         left = count
         while left > 0:
             chunk = left

@@ -207,11 +207,16 @@ def test_an_edited_scenario_no_longer_claims_the_preset() -> None:
     assert provenance.mark_edited(edited) == edited  # idempotent
 
 
-def test_plot_window_holds_the_whole_run() -> None:
-    from formation_playground.app.session import SAMPLE_INTERVAL
+@pytest.mark.parametrize("dt", [0.02, 0.01, 0.03, 0.005])
+def test_plot_window_holds_the_whole_run(dt: float) -> None:
+    from formation_playground import Simulation
+    from formation_playground.app.session import steps_per_sample
 
-    assert window_samples(30.0) * SAMPLE_INTERVAL >= 30.0
-    assert window_samples(1e4) * SAMPLE_INTERVAL <= 125.0
+    # the samples a 30 s run really takes (the session samples so), and the window
+    sim = Simulation(load_preset("paper-social"), dt=dt)
+    taken = len(sim.step_sampled(round(30.0 / dt), steps_per_sample(dt)).t)
+    assert window_samples(30.0, dt) >= taken + 1  # the initial sample too
+    assert window_samples(1e4, dt) * steps_per_sample(dt) * dt <= 125.0
 
 
 def test_the_lesson_has_four_to_six_plain_steps() -> None:

@@ -187,11 +187,13 @@ def test_the_lesson_in_a_real_browser() -> None:
             page.screenshot(path=str(SHOTS / "2-tradeoff-dot-moved.png"))
 
             # ---- a UAV-count change rebuilds the edge checkboxes and charts (no errors) -----
-            count = support.slider(page, "UAV count")
-            count.focus()
-            count.press("ArrowLeft")
-            count.press("ArrowLeft")
-            wait_until(lambda: view.session.fleet_scenario(1).n == 3, "three UAVs per fleet")
+            # One key press at a time, as a person who watches: a press applied at once rebuilds
+            # the panel's per-UAV parts, and a second press sent meanwhile can miss the slider.
+            for n in (4, 3):
+                count = support.slider(page, "UAV count")
+                count.focus()
+                count.press("ArrowLeft")
+                wait_until(lambda n=n: view.session.fleet_scenario(1).n == n, f"{n} UAVs per fleet")
             wait_until(lambda: view.scenes[1].n == 3, "three UAVs drawn")
             time.sleep(1.5)  # let any late update reach the page
 
