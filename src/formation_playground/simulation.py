@@ -449,9 +449,10 @@ class Simulation:
         rows, done = Recorder(), 0
         try:
             while done < steps:
-                chunk = steps - done if every <= 0 else every - (phase + done) % every
-                self.step(min(chunk, steps - done))
-                done += min(chunk, steps - done)
+                to_sample = steps - done if every <= 0 else every - (phase + done) % every
+                chunk = min(to_sample, steps - done)
+                self.step(chunk)
+                done += chunk
                 if every > 0 and (phase + done) % every == 0:
                     rows.add(self._state, self.evaluation)
         except DivergenceError as exc:
