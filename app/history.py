@@ -28,18 +28,19 @@ class PlotHistory:
     def add(self, samples: Recording) -> None:
         """Append the rows of ``samples`` (Simulation.step_sampled's), the oldest first."""
         rows = len(samples.t)
-        if rows == 0:
+        keep = min(rows, self.capacity)  # more than fit: only the newest are written
+        if keep == 0:
             return
-        last = slice(max(0, rows - self.capacity), rows)  # more than fit: the newest
-        self.count += rows - (last.stop - last.start)
-        k = (self.count + np.arange(last.stop - last.start)) % self.capacity
-        p_e = samples.p_e[last]
-        self._t[k] = samples.t[last]
+        self.count += rows - keep  # the older ones count as added and overwritten
+        k = (self.count + np.arange(keep)) % self.capacity
+        newest = slice(rows - keep, rows)
+        p_e = samples.p_e[newest]
+        self._t[k] = samples.t[newest]
         self._disagreement[k] = formation_disagreements(p_e)
         self._tracking[k] = np.linalg.norm(p_e, axis=2)
-        self._thrust[k] = samples.thrust[last]
-        self._angle[k] = np.degrees(attitude_error_angle(samples.attitude_error[last]))
-        self.count += len(k)
+        self._thrust[k] = samples.thrust[newest]
+        self._angle[k] = np.degrees(attitude_error_angle(samples.attitude_error[newest]))
+        self.count += keep
 
     def clear(self) -> None:
         self.count = 0

@@ -655,9 +655,7 @@ class Session:
         per_sample = steps_per_sample(self.dt)
         left = count
         while left > 0:
-            chunk = left
-            if any(f.held is not None for f in self._fleets):
-                chunk = 1
+            chunk = 1 if any(f.held is not None for f in self._fleets) else left
             if self._pacing.stop_at_end:
                 to_end = int(np.ceil((self._end_time() - self._fleets[0].sim.t) / self.dt - 1e-9))
                 chunk = max(1, min(chunk, to_end))
