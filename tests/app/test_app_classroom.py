@@ -130,7 +130,7 @@ def _tabs(url: str, tabs: int, seconds: float, settle: float) -> list:
 def test_past_the_cap_a_new_tab_is_told_the_server_is_busy() -> None:
     pg = Playground(load_preset("paper-social"), port=0, max_sessions=2)
     try:
-        counts = _tabs(pg.url, 3, seconds=1.0, settle=4.0)
+        counts = _tabs(pg.url, 3, seconds=1.0, settle=1.5)
         texts = sorted(c.first_text for c in counts)
         assert texts[-1].startswith("**server busy: 2 sessions** (at most 2 at once"), texts
         assert all("loading the simulation" in t for t in texts[:2]), texts
@@ -142,21 +142,27 @@ def test_past_the_cap_a_new_tab_is_told_the_server_is_busy() -> None:
         pg.close()
 
 
+def _read(url: str) -> str:
+    with urllib.request.urlopen(url, timeout=10) as response:
+        return response.read().decode()
+
+
 def test_the_status_page_lists_the_sessions_behind_the_token(capsys) -> None:
     pg = Playground(load_preset("paper-social"), port=0, require_token=True, log_period=0.5)
     client = None
     try:
         with pytest.raises(urllib.error.HTTPError) as refused:
             urllib.request.urlopen(f"http://127.0.0.1:{pg.port}/_status", timeout=10)
+        refused.value.close()  # an open response would hold the server's stop for 6 s
         assert refused.value.code == 403
         page = f"http://127.0.0.1:{pg.port}/_status?token={pg.guard.token}"
-        text = urllib.request.urlopen(page, timeout=10).read().decode()
+        text = _read(page)
         assert text.startswith("formation-playground: 0 sessions (one simulation per tab; cap")
         client = ProtocolClient(pg.url)
         support.wait_until(lambda: pg.views, "a session", 60)
         (view,) = pg.views.values()
         support.wait_until(lambda: view.session.status.real_time_factor, "a measured rate", 60)
-        text = urllib.request.urlopen(page, timeout=10).read().decode()
+        text = _read(page)
         first, tab = text.splitlines()[:2]
         assert first.startswith("formation-playground: 1 sessions"), text
         assert "1 running simulations at" in first and "event loop lag" in first

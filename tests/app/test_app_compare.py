@@ -3,6 +3,7 @@ by headless protocol tabs (see test_app_server.py); assertions read the Sessions
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -16,6 +17,7 @@ from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import Playground
 from formation_playground.app.session_view import SessionView
 from formation_playground.app.tradeoff import GAINS
+from formation_playground.commands import serve
 
 TIMEOUT = 150.0
 
@@ -130,18 +132,25 @@ def test_reset_after_a_divergence_runs_again_with_a_fresh_plot(single: Playgroun
     client.close()
 
 
-def test_the_run_stops_at_its_duration_and_replays(compare: Playground) -> None:
-    client, view = open_tab(compare)
-    session = view.session
-    client.set_value(view.panel.speed, "8×")
-    wait_until(lambda: session.status.finished is not None, "the end of the 30 s run", 300)
-    status = session.status
-    assert status.t == pytest.approx(30.0, abs=0.05) and not status.running
-    assert "Replay" in status.text()
-    client.click(view.panel.replay_button)
-    wait_until(lambda: session.status.finished is None and session.status.running, "replay")
-    assert session.status.t < 10.0
-    client.close()
+def test_the_run_stops_at_its_duration_and_replays() -> None:
+    # a 10 s run (the preset's is 30 s): the stop is at the scenario's duration, whatever it is
+    pg = Playground(load_preset("paper-social").model_copy(update={"duration": 10.0}), port=0,
+                    compare=True)  # fmt: skip
+    try:
+        client, view = open_tab(pg)
+        session = view.session
+        client.set_value(view.panel.speed, "8×")
+        wait_until(lambda: session.status.finished is not None, "the end of the 10 s run", 300)
+        status = session.status
+        assert status.t == pytest.approx(10.0, abs=0.05) and not status.running
+        assert status.finished == pytest.approx(10.0)
+        assert "Replay" in status.text()
+        client.click(view.panel.replay_button)
+        wait_until(lambda: session.status.finished is None and session.status.running, "replay")
+        assert session.status.t < 5.0
+        client.close()
+    finally:
+        pg.close()
 
 
 def test_every_show_me_step_loads_its_scenarios(compare: Playground) -> None:
@@ -188,17 +197,29 @@ def test_closing_a_tab_warns_nothing(single: Playground) -> None:
         assert not [w for w in caught if "closed connection" in str(w.message)]
 
 
-def test_serve_compare_says_it_runs_the_two_fleets() -> None:
-    out = support.serve_cli("--compare", "--port", "0", until=("compare mode",))
+def test_plain_serve_opens_the_lesson_and_says_it_runs_the_two_fleets() -> None:
+    out = support.serve_cli("--port", "0", until=("compare mode",))
     assert "serving 'paper-social' at http://127.0.0.1:" in out
     assert "compare mode: non-social: α = β = 3 vs social: α = β = 1/3" in out
 
 
-def test_plain_serve_opens_the_lesson_and_single_or_a_preset_does_not() -> None:
-    assert "compare mode: non-social" in support.serve_cli("--port", "0", until=("compare mode",))
-    for args in (("--single",), ("--preset", "paper-social")):
-        out = support.serve_cli(*args, "--port", "0", until=("sessions:",))
-        assert "sessions: one simulation per tab" in out and "compare mode" not in out
+@pytest.mark.parametrize(
+    ("args", "mode"),
+    [((), True), (("--compare",), True), (("--single",), False),
+     (("--preset", "paper-social"), False), (("scenario.json",), False),
+     (("--compare-links",), "links"), (("--preset", "circle", "--compare"), True)],
+)  # fmt: skip
+def test_single_a_preset_or_a_file_serve_one_fleet(args: tuple[str, ...], mode) -> None:
+    """serve's command line as parsed: which fleets it serves (the plain serve runs as a
+    subprocess above; this is the same decision for every flag, without the start-ups)."""
+    parser = argparse.ArgumentParser()
+    serve.add_arguments(parser)
+    assert serve.compare_mode(parser.parse_args(list(args))) == mode
+
+
+def test_one_fleet_says_so_and_not_compare_mode(single: Playground) -> None:
+    out = "\n".join(single.messages())
+    assert "sessions: one simulation per tab" in out and "compare mode" not in out
 
 
 def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:

@@ -145,12 +145,12 @@ def _frame(payload: bytes) -> bytes:
 
 @pytest.fixture
 def large() -> Iterator[Playground]:
-    """200 UAVs: frames large enough to fill a silent reader's socket buffers within a second
-    or two (with five UAVs that took about ten)."""
+    """1000 UAVs: frames large enough to fill a silent reader's socket buffers within a second
+    (200 UAVs took about three, five UAVs about ten)."""
     data = load_preset("paper-social").model_dump(mode="json")
     data["uavs"] = [{**data["uavs"][0], "initial": None, "shape": [0.0, 1.5 * i, 0.0]}
-                    for i in range(200)]  # fmt: skip
-    data["position_edges"] = [[i, i + 1] for i in range(199)]
+                    for i in range(1000)]  # fmt: skip
+    data["position_edges"] = [[i, i + 1] for i in range(999)]
     pg = Playground(Scenario.model_validate(data), port=0)
     yield pg
     pg.close()
@@ -158,7 +158,7 @@ def large() -> Iterator[Playground]:
 
 def test_a_client_that_stops_reading_is_dropped_and_its_session_freed(large) -> None:
     local = large
-    local.guard.send_timeout = 1.0
+    local.guard.send_timeout = 0.5
     sock = socket.socket()
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # fill up fast
     sock.connect(("127.0.0.1", local.port))

@@ -81,9 +81,10 @@ def test_hybrid_integrator_has_order_four_in_the_step_with_delay():
 
 def test_constant_delay_is_monotone_on_the_paper_run():
     """Delays 0 ... 0.4 s at 50 Hz: the departure from the ideal run grows with the delay, and
-    the social measure shrinks (the UAVs react later and less to UAV 5)."""
-    ideal = _run("paper-social", 15.0, 0.002, None)
-    runs = [_run("paper-social", 15.0, 0.002, {"rate": 50, "delay": d})
+    the social measure shrinks (the UAVs react later and less to UAV 5). At dt = 0.01 s (the
+    figures agree with dt = 0.002 s to 1e-11: the step does not decide the trend)."""
+    ideal = _run("paper-social", 15.0, 0.01, None)
+    runs = [_run("paper-social", 15.0, 0.01, {"rate": 50, "delay": d})
             for d in (0.0, 0.02, 0.05, 0.1, 0.2, 0.4)]  # fmt: skip
     deviation = [np.abs(r.position - ideal.position).max() for r in runs]
     social = [r.metrics.social for r in runs]
@@ -144,9 +145,10 @@ def test_observer_error_tends_to_zero_with_ideal_links_and_matches_scipy(name):
 
 def test_position_only_formation_still_converges_and_is_slower():
     """Remark 16 with the default observer (30 rad/s) on the social paper run: the formation
-    still forms and tracks, later than with the exact controller (README: 10.8 s -> 38 s)."""
-    ideal = _run("paper-social", 60.0, 0.002, None)
-    observed = _run("paper-social", 60.0, 0.002, {"messages": "position"})
+    still forms and tracks, later than with the exact controller (README: 10.8 s -> 38 s). At
+    dt = 0.01 s (λ dt = 0.3: the times agree with dt = 0.002 s to 1e-9 s)."""
+    ideal = _run("paper-social", 60.0, 0.01, None)
+    observed = _run("paper-social", 60.0, 0.01, {"messages": "position"})
     assert observed.metrics.formation_time is not None
     assert observed.metrics.tracking_time is not None
     assert observed.metrics.formation_time > ideal.metrics.formation_time + 5.0

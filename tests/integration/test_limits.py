@@ -112,7 +112,7 @@ def _interrupt_after_progress(argv: list[str], env: dict[str, str]) -> tuple[int
     reader.start()
     try:
         assert running.wait(240), f"the run never started: {bytes(err)!r}"
-        time.sleep(1.0)  # well inside the kernel by now
+        time.sleep(0.3)  # the progress line comes from inside the run: well inside it by now
         assert proc.poll() is None, "the run ended before it could be interrupted"
         sent = time.monotonic()
         proc.send_signal(signal.SIGINT)

@@ -83,6 +83,15 @@ def _plain_python_until_compiled() -> None:
     compile_in_background(report)
 
 
+def compare_mode(args: argparse.Namespace) -> bool | str:
+    """The fleets to serve: True for the lesson (non-social beside social), "links" for
+    --compare-links, False for one fleet. The front door is the lesson: with no scenario
+    given, both paper fleets side by side."""
+    if args.compare_links:
+        return "links"
+    return bool(args.compare or not (args.file or args.preset or args.single))
+
+
 def run(args: argparse.Namespace) -> int:
     from ..presets import load_preset
     from ..scenario import Scenario, ScenarioError
@@ -104,12 +113,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..app.server import Playground
 
-    # The front door is the lesson: with no scenario given, both paper fleets side by side.
-    compare: bool | str = args.compare or not (
-        args.file or args.preset or args.single or args.compare_links
-    )
-    if args.compare_links:
-        compare = "links"
+    compare = compare_mode(args)
     _plain_python_until_compiled()
     try:
         playground = Playground(
