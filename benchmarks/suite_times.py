@@ -1,13 +1,14 @@
 """How long each test tier takes, and what dominates it.
 
-    python benchmarks/suite_times.py [--tier fast|rest|all] [--top 8]
+    python benchmarks/suite_times.py [--tier fast|whole|both] [--top 8]
 
-Runs the suite's tiers one after the other, as a developer would (a warm numba cache is
-assumed: run the tests once first), and prints each tier's wall time, test count and its
+Runs the README's test commands one after the other, as a developer would (a warm numba cache
+is assumed: run the tests once first), and prints each one's wall time, test count and its
 slowest tests. Tiers:
-  fast  pytest -m "not slow and not browser" -n 2   (after each change; issue 10 asks <= 60 s)
-  rest  pytest -m "slow or browser"            (load test, real-browser tests, long flights)
-  all   both, i.e. what CI runs                (issue 10 asks <= 4 min of tests)
+  fast   pytest -m "not slow and not browser" -n 2   (after each change; issue 10 asks <= 60 s)
+  whole  pytest -n 2                                  (what CI runs; issue 10 asks <= 4 min)
+Under -n 2 the tests marked ``alone`` (they measure rates) run while no other test does, so a
+time here is not the sum of the tests' durations.
 """
 
 from __future__ import annotations
@@ -21,13 +22,12 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-TIERS = {"fast": "not slow and not browser", "rest": "slow or browser"}
-#: Extra options per tier, as the README runs them (the fast tier on two processes).
-OPTIONS = {"fast": ["-n", "2"], "rest": []}
+#: pytest's options per tier, as the README runs them.
+TIERS = {"fast": ["-m", "not slow and not browser", "-n", "2"], "whole": ["-n", "2"]}
 
 
-def run(marker: str, top: int, options: list[str]) -> tuple[float, str, list[str]]:
-    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", marker,
+def run(options: list[str], top: int) -> tuple[float, str, list[str]]:
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                f"--durations={top}", "--durations-min=0.5", *options]  # fmt: skip
     start = time.monotonic()
     done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, check=False)
@@ -42,21 +42,17 @@ def run(marker: str, top: int, options: list[str]) -> tuple[float, str, list[str
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--tier", choices=["fast", "rest", "all"], default="all")
+    parser.add_argument("--tier", choices=["fast", "whole", "both"], default="both")
     parser.add_argument("--top", type=int, default=8)
     args = parser.parse_args()
-    tiers = ["fast", "rest"] if args.tier == "all" else [args.tier]
+    tiers = list(TIERS) if args.tier == "both" else [args.tier]
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores, "
           f"python {sys.version.split()[0]}")  # fmt: skip
-    total = 0.0
     for tier in tiers:
-        wall, summary, slowest = run(TIERS[tier], args.top, OPTIONS[tier])
-        total += wall
-        print(f'\n{tier:>5}: {wall:6.1f} s wall  ({summary})  -m "{TIERS[tier]}"')
+        wall, summary, slowest = run(TIERS[tier], args.top)
+        print(f"\n{tier:>5}: {wall:6.1f} s wall  ({summary})  pytest {' '.join(TIERS[tier])}")
         for line in slowest:
             print(f"       {line.strip()}")
-    if len(tiers) > 1:
-        print(f"\n  all: {total:6.1f} s wall")
 
 
 if __name__ == "__main__":

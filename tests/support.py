@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import os
 import subprocess
 import sys
@@ -189,3 +190,44 @@ def serve_cli(*args: str, until: tuple[str, ...], timeout: float = 90.0) -> str:
         proc.wait(timeout=20)
         reader.join(timeout=10)
     return "".join(lines)
+
+
+class RunAlone:
+    """Tests that measure rates run alone while the others share the machine: under pytest
+    -n N, a test marked ``alone`` holds an exclusive lock, every other test a shared one.
+
+    Two files in ``folder`` (one per test run, shared by its worker processes): ``lock``
+    (flock) and ``waiting-<worker>`` while a worker waits to run alone. A shared taker first
+    waits while any worker is waiting, so the tests that come after cannot starve the one
+    that waits: it runs as soon as the tests already running end.
+    """
+
+    def __init__(self, folder: Path, worker: str) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        self.folder, self.worker = folder, worker
+
+    @contextlib.contextmanager
+    def alone(self) -> Iterator[None]:
+        waiting = self.folder / f"waiting-{self.worker}"
+        waiting.touch()
+        try:
+            with self._locked(fcntl.LOCK_EX):
+                yield
+        finally:
+            waiting.unlink(missing_ok=True)
+
+    @contextlib.contextmanager
+    def shared(self, poll: float = 0.05) -> Iterator[None]:
+        while any(self.folder.glob("waiting-*")):
+            time.sleep(poll)
+        with self._locked(fcntl.LOCK_SH):
+            yield
+
+    @contextlib.contextmanager
+    def _locked(self, kind: int) -> Iterator[None]:
+        with open(self.folder / "lock", "a") as f:
+            fcntl.flock(f, kind)
+            try:
+                yield
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)

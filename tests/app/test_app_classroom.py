@@ -179,6 +179,7 @@ def test_the_status_page_lists_the_sessions_behind_the_token(capsys) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.alone
 def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time() -> None:
     """Ten tabs in another process (so their CPU is not the server's) for 8 s after 8 s."""
     tabs, seconds, settle = 10, 8.0, 8.0

@@ -6,6 +6,7 @@ import time
 
 import pytest
 
+from formation_playground.cli import main
 from support import serve_cli as serve
 
 
@@ -32,13 +33,16 @@ def test_serve_fails_fast_on_an_address_it_cannot_bind() -> None:
     assert time.monotonic() - start < 30  # it used to hang with no message
 
 
-def test_serve_rejects_a_bad_scenario_file(tmp_path) -> None:
+# The refusals come before any server or compile starts: the same main, in this process.
+def test_serve_rejects_a_bad_scenario_file(tmp_path, capsys) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text('{"name": "x", "uavs": []}')
-    out = serve(str(bad), until=("uavs",))
-    assert "error" in out and "uavs" in out
+    assert main(["serve", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "error" in err and "uavs" in err
 
 
 @pytest.mark.parametrize("dt", ["0", "1"])
-def test_serve_rejects_a_bad_dt(dt: str) -> None:
-    assert "--dt" in serve("--dt", dt, until=("error",))
+def test_serve_rejects_a_bad_dt(dt: str, capsys) -> None:
+    assert main(["serve", "--dt", dt]) == 2
+    assert "--dt" in capsys.readouterr().err

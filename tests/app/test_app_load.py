@@ -21,7 +21,9 @@ from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import Playground
 from formation_playground.app.session import Session
 
-pytestmark = pytest.mark.slow  # half a minute of 20 live tabs: outside the fast tier
+# Half a minute of 20 live tabs: outside the fast tier. Not ``alone``: it checks that every tab
+# stays live and the memory comes back, not a rate (test_app_classroom's ten tabs do that).
+pytestmark = pytest.mark.slow
 
 TABS = 20
 DURATION = 20.0

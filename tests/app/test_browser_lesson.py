@@ -174,9 +174,9 @@ def test_the_lesson_in_a_real_browser() -> None:
             handle = support.slider(page, "α (all UAVs)")
             handle.focus()
             wxyz = np.array(cam._state.wxyz)
-            for _ in range(30):
+            for _ in range(10):  # 1/3 to 0.43 in steps of 0.01
                 handle.press("ArrowRight")
-            wait_until(lambda: view.session.fleet_scenario(1).uavs[0].alpha > 0.6, "α up")
+            wait_until(lambda: view.session.fleet_scenario(1).uavs[0].alpha > 0.4, "α up")
             time.sleep(1.0)  # a camera turn would have been reported by now
             assert np.allclose(cam._state.wxyz, wxyz, atol=1e-6), "arrow keys turned the camera"
             wait_until(

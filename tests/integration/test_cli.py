@@ -1,6 +1,12 @@
-"""The CLI as a user runs it: a subprocess, exit codes, printed messages, files written."""
+"""The CLI as a user runs it: exit codes, printed messages, files written. A run and a stall
+go through a real subprocess (``python -m formation_playground.cli``, what the entry point
+runs); the other cases call the same ``main`` in this process (a subprocess costs a second of
+start-up each: imports and numba's cache)."""
 
+import contextlib
+import io
 import json
+import os
 import subprocess
 import sys
 
@@ -24,6 +30,21 @@ def cli(*args, cwd=None):
     )
 
 
+def main(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    """``formation-playground *args`` in this process, with its output and exit code."""
+    from formation_playground.cli import main as cli_main
+
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            if cwd is not None:
+                os.chdir(cwd)
+            code = cli_main(list(args))
+        finally:
+            os.chdir(here)
+    return subprocess.CompletedProcess(list(args), code, out.getvalue(), err.getvalue())
+
+
 def test_run_preset_prints_metrics_and_writes_npz(tmp_path):
     out = tmp_path / "run.npz"
     p = cli("run", "--preset", "paper-social", "--duration", "2", "--out", str(out))
@@ -44,7 +65,7 @@ def test_run_preset_prints_metrics_and_writes_npz(tmp_path):
 def test_run_file_with_non_certified_settings_warns(tmp_path):
     f = tmp_path / "s.json"
     f.write_text(load_preset("paper-nonsocial").model_copy(update={"duration": 0.5}).to_json())
-    p = cli("run", str(f), "--quiet")
+    p = main("run", str(f), "--quiet")
     assert p.returncode == 0, p.stderr
     assert "warning: Proposition 15 does not apply: UAV 2: saturation bound 10" in p.stderr
 
@@ -55,7 +76,7 @@ def test_bad_file_names_the_field_and_writes_nothing(tmp_path):
     f = tmp_path / "bad.json"
     f.write_text(json.dumps(s))
     out = tmp_path / "out.npz"
-    p = cli("run", str(f), "--out", str(out))
+    p = main("run", str(f), "--out", str(out))
     assert p.returncode == 2
     assert "position_edges[4] = [4, 7]: index 7 does not exist" in p.stderr
     assert not out.exists()
@@ -68,7 +89,7 @@ def test_diverging_run_stops_with_time_and_uav_and_writes_nothing(tmp_path):
     f = tmp_path / "diverge.json"
     f.write_text(json.dumps(s))
     out = tmp_path / "out.npz"
-    p = cli("run", str(f), "--out", str(out), "--quiet")
+    p = main("run", str(f), "--out", str(out), "--quiet")
     assert p.returncode == 3
     assert "run diverged at t = 0.0000 s, UAV 5: thrust direction left the half-space" in p.stderr
     assert not out.exists() and list(tmp_path.iterdir()) == [f]
@@ -84,17 +105,17 @@ def test_diverging_run_stops_with_time_and_uav_and_writes_nothing(tmp_path):
     ],
 )
 def test_bad_arguments_get_clear_errors(args, message, tmp_path):
-    p = cli(*args, cwd=tmp_path)
+    p = main(*args, cwd=tmp_path)
     assert p.returncode == 2
     assert message in p.stderr
 
 
 def test_presets_and_schema():
-    p = cli("presets")
+    p = main("presets")
     assert p.returncode == 0
     names = [line.split()[0] for line in p.stdout.splitlines()]
     assert {"paper-social", "paper-nonsocial", "loop", "circle"} <= set(names)
-    s = cli("schema")
+    s = main("schema")
     assert s.returncode == 0
     schema = json.loads(s.stdout)
     assert "uavs" in schema["properties"]
