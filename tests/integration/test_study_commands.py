@@ -74,7 +74,7 @@ def test_montecarlo_on_dask_is_one_extra_flag(tmp_path: Path) -> None:
 def test_unreachable_scheduler_is_a_clear_error(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(executors, "CONNECT_TIMEOUT", "2s")
+    monkeypatch.setattr(executors, "CONNECT_TIMEOUT", "0.5s")  # port 9 refuses at once
     args = ["sweep", "--alpha-beta", "1", "--out", str(tmp_path / "s")]
     assert main([*args, "--scheduler", "tcp://127.0.0.1:9"]) == 2
     assert "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in capsys.readouterr().err
