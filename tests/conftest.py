@@ -12,6 +12,13 @@ import pytest
 import support
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Under -n N a worker gets its tests one at a time (xdist's ``--maxschedchunk=1``, unless
+    given): the long ones come first (below), so they spread over the workers."""
+    if getattr(config.option, "maxschedchunk", 0) is None:
+        config.option.maxschedchunk = 1
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:
     """Under -n N, compile the maths (or load numba's cache: about a second) once in the
     controller before the workers start, rather than in every worker at once, while the
@@ -25,10 +32,10 @@ def pytest_sessionstart(session: pytest.Session) -> None:
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Every test in a ``test_browser_*`` module drives chromium: mark it ``browser``. Then the
-    order, for pytest -n N (which hands out one test at a time, ``--maxschedchunk=1``): the
-    long ones (browser, slow) first, so that they spread over the workers instead of ending
-    the run on one; the ``alone`` ones last, when the other workers run short tests that soon
-    let them in (and the compiled maths is in numba's cache)."""
+    order, for pytest -n N (which hands out one test at a time): the long ones (browser, slow)
+    first, so that they spread over the workers instead of ending the run on one; the
+    ``alone`` ones last, when the other workers run short tests that soon let them in (and
+    the compiled maths is in numba's cache)."""
     for item in items:
         if item.path.name.startswith("test_browser_"):
             item.add_marker(pytest.mark.browser)
