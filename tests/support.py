@@ -197,9 +197,9 @@ class RunAlone:
     -n N, a test marked ``alone`` holds an exclusive lock, every other test a shared one.
 
     Two files in ``folder`` (one per test run, shared by its worker processes): ``lock``
-    (flock) and ``waiting-<worker>`` while a worker waits to run alone. A shared taker first
-    waits while any worker is waiting, so the tests that come after cannot starve the one
-    that waits: it runs as soon as the tests already running end.
+    (flock) and ``waiting-<worker>`` while a worker waits to run alone, and runs. A shared
+    taker first waits while any such file is there, so the tests that come after cannot
+    starve the one that waits: it runs as soon as the tests already running end.
     """
 
     def __init__(self, folder: Path, worker: str) -> None:

@@ -209,7 +209,7 @@ def test_plain_serve_opens_the_lesson_and_says_it_runs_the_two_fleets() -> None:
      (("--preset", "paper-social"), False), (("scenario.json",), False),
      (("--compare-links",), "links"), (("--preset", "circle", "--compare"), True)],
 )  # fmt: skip
-def test_single_a_preset_or_a_file_serve_one_fleet(args: tuple[str, ...], mode) -> None:
+def test_serve_flags_choose_the_fleets(args: tuple[str, ...], mode) -> None:
     """serve's command line as parsed: which fleets it serves (the plain serve runs as a
     subprocess above; this is the same decision for every flag, without the start-ups)."""
     parser = argparse.ArgumentParser()
