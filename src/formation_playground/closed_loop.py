@@ -98,7 +98,7 @@ _this_thread = threading.local()  # .kernels: an execution forced for one thread
 
 def kernels() -> Kernels:
     """The compiled entry points, or the plain ones until ``plain_until``'s event is set
-    (with the stepping path compiled from ``compiled_for_stepping`` on)."""
+    (with some of them compiled from ``compiled_for`` on)."""
     forced = getattr(_this_thread, "kernels", None)
     if forced is not None:
         return forced
@@ -108,16 +108,22 @@ def kernels() -> Kernels:
     return plain() if _stepping is None else _stepping
 
 
-#: What the playground steps (evaluations, references, RKMK4 steps) compiled, whole runs still
-#: plain: what a first start uses from the moment the compile has got that far.
+#: The entry points a first start compiles first, in stages: what the playground steps
+#: (evaluations, references, RKMK4 steps), then the whole runs with ideal links (simulate,
+#: the trade-off curve); the closed loop with messages comes last.
+STEPPING = ("evaluate_into", "references", "reference_extrema", "rkmk4_step", "rkmk4_advance")
+WHOLE_RUNS = (*STEPPING, "rkmk4_run", "dop853_run")
+#: Some entry points compiled, the others still plain: what a first start uses from the
+#: moment the compile has got that far (None: all plain).
 _stepping: Kernels | None = None
 
 
-def compiled_for_stepping() -> None:
-    """Use the compiled evaluations, references and RKMK4 steps from now on (the whole-run
-    integrators stay plain until ``plain_until``'s event is set)."""
+def compiled_for(names: tuple[str, ...]) -> None:
+    """Use the compiled entry points ``names`` from now on; the others stay plain until
+    ``plain_until``'s event is set."""
     global _stepping
-    _stepping = COMPILED._replace(rkmk4_run=plain().rkmk4_run, dop853_run=plain().dop853_run)
+    ready, slow = COMPILED, plain()
+    _stepping = Kernels(*(getattr(ready if f in names else slow, f) for f in Kernels._fields))
 
 
 @contextlib.contextmanager
@@ -136,14 +142,22 @@ def plain_until(done: threading.Event | None) -> None:
     _compiling, _stepping = done, None
 
 
-def wait_until_compiled(timeout: float | None = None) -> bool:
-    """Wait (at most ``timeout`` s) until the compiled maths is in use; True once it is.
+def wait_until_compiled(
+    timeout: float | None = None, names: tuple[str, ...] = Kernels._fields
+) -> bool:
+    """Wait (at most ``timeout`` s) until the entry points ``names`` (default: all) run
+    compiled; True once they do.
 
     For background work that would be a hundred times slower as plain Python and would only
     take the CPU from the live simulation during a first start (the playground's trade-off
     curve)."""
     waiting = _compiling
-    return True if waiting is None else waiting.wait(timeout)
+    if waiting is None:
+        return True
+    staged = _stepping
+    if staged is not None and all(getattr(staged, f) is getattr(COMPILED, f) for f in names):
+        return True
+    return waiting.wait(timeout)
 
 
 # ---- calls --------------------------------------------------------------------------------------

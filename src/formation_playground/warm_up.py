@@ -18,8 +18,10 @@ import numpy as np
 from . import closed_loop
 from .presets import load_preset
 
-#: The line the compiling child prints when the stepping path is in the cache.
+#: The lines the compiling child prints when the stepping path, then the whole runs, are in
+#: the cache.
 STEPPING_READY = "stepping path compiled"
+RUNS_READY = "whole runs compiled"
 
 
 def _small() -> tuple:
@@ -67,9 +69,10 @@ def warm_up() -> None:
 
 def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
     """Use the plain-Python maths until a child process has compiled the maths into numba's
-    cache, and load it in two stages: the stepping path as soon as the child has cached it
-    (the live simulations switch then), the whole runs when the child ends. ``on_ready`` gets a
-    one-line message at each stage."""
+    cache, and load it in three stages, each as soon as the child has cached it: the stepping
+    path (the live simulations switch then), the whole runs with ideal links (the trade-off
+    curve starts), and, when the child ends, the closed loop with messages. ``on_ready`` gets
+    a one-line message at each stage."""
     done = threading.Event()
     closed_loop.plain()  # built now, before any request needs it
     closed_loop.plain_until(done)
@@ -89,8 +92,13 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
             if line.strip() == STEPPING_READY:
                 with closed_loop.compiled_in_this_thread():
                     warm_up_stepping()  # loads what the child cached
-                closed_loop.compiled_for_stepping()
+                closed_loop.compiled_for(closed_loop.STEPPING)
                 say("compiled maths ready for the live simulations")
+            elif line.strip() == RUNS_READY:
+                with closed_loop.compiled_in_this_thread():
+                    warm_up_runs()
+                closed_loop.compiled_for(closed_loop.WHOLE_RUNS)
+                say("compiled whole runs ready")
             else:
                 other.append(line)
         if child.wait() != 0:
@@ -110,4 +118,5 @@ if __name__ == "__main__":
     warm_up_stepping()
     print(STEPPING_READY, flush=True)
     warm_up_runs()
+    print(RUNS_READY, flush=True)
     warm_up_links()

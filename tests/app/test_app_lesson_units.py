@@ -250,30 +250,42 @@ def test_lesson_steps_change_what_they_say() -> None:
     assert spread.uavs[4].initial is None and spread.uavs[0].initial is not None
 
 
-def test_the_tradeoff_curve_waits_for_the_compiled_maths_on_a_first_start(monkeypatch):
+def test_the_tradeoff_curve_waits_for_the_compiled_whole_runs_on_a_first_start(monkeypatch):
     import threading
 
     from formation_playground import closed_loop
     from formation_playground.app import tradeoff
 
-    runs_on: list[bool] = []  # for each curve run: was the compiled maths in use?
+    compiled = closed_loop.COMPILED
+    runs_on: list[tuple[bool, bool]] = []  # per curve run: (whole runs, links) compiled?
 
     def run_point(scenario: Scenario) -> tradeoff.Point:
-        runs_on.append(closed_loop.kernels() is closed_loop.COMPILED)
+        k = closed_loop.kernels()
+        whole = k.rkmk4_run is compiled.rkmk4_run and k.dop853_run is compiled.dop853_run
+        runs_on.append((whole, k.hybrid_run is compiled.hybrid_run))
         return tradeoff.Point(1.0, 1.0, "ok", 0.1, 1.0, 2.0)
 
     monkeypatch.setattr(tradeoff, "run_point", run_point)
-    compiled = threading.Event()
-    closed_loop.plain_until(compiled)  # as serve does while numba compiles in a child process
+    done = threading.Event()
+    closed_loop.plain_until(done)  # as serve does while numba compiles in a child process
     service = tradeoff.TradeoffService(gains=(0.5, 2.0), name="test-tradeoff")
-    curves: list[tradeoff.Curve] = []
+    ideal: list[tradeoff.Curve] = []
+    links: list[tradeoff.Curve] = []
     try:
-        service.request_curve(load_preset("paper-social"), object(), curves.append)
+        service.request_curve(load_preset("paper-social"), object(), ideal.append)
+        closed_loop.compiled_for(closed_loop.STEPPING)  # the child's first stage
         time.sleep(1.0)
-        assert runs_on == [] and curves == []  # nothing run as plain Python meanwhile
-        compiled.set()
-        support.wait_until(lambda: curves, "the curve once the compiled maths is in use", 60)
-        assert runs_on == [True, True] and len(curves[0].points) == 2
+        assert runs_on == [] and ideal == []  # nothing run as plain Python meanwhile
+        closed_loop.compiled_for(closed_loop.WHOLE_RUNS)  # the second: the curve starts
+        support.wait_until(lambda: ideal, "the curve once the whole runs are compiled", 60)
+        assert runs_on == [(True, False)] * 2 and len(ideal[0].points) == 2
+        # With links other than ideal the curve's runs need the closed loop with messages.
+        service.request_curve(load_preset("range-wander"), object(), links.append)
+        time.sleep(1.0)
+        assert links == [] and len(runs_on) == 2
+        done.set()
+        support.wait_until(lambda: links, "the links curve once everything is compiled", 60)
+        assert runs_on[2:] == [(True, True)] * 2
     finally:
         closed_loop.plain_until(None)
         service.close()

@@ -33,14 +33,21 @@ def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
     seen: list[tuple[str, closed_loop.Kernels]] = []
     compile_in_background(lambda message: seen.append((message, closed_loop.kernels())))
     assert closed_loop.kernels() is closed_loop.plain()
-    support.wait_until(lambda: len(seen) == 2, "both stages", 600.0)
-    (first, stepping), (second, after) = seen
-    assert first == "compiled maths ready for the live simulations"
+    support.wait_until(lambda: len(seen) == 3, "the three stages", 600.0)
+    (first, stepping), (second, runs), (third, after) = seen
     compiled, plain = closed_loop.COMPILED, closed_loop.plain()
-    for name in ("evaluate_into", "references", "reference_extrema", "rkmk4_step",
-                 "rkmk4_advance"):  # fmt: skip
-        assert getattr(stepping, name) is getattr(compiled, name), name
-    for name in ("rkmk4_run", "dop853_run"):
-        assert getattr(stepping, name) is getattr(plain, name), name
-    assert second == "compiled maths ready"
+
+    def compiled_ones(kernels: closed_loop.Kernels) -> set[str]:
+        every = set(closed_loop.Kernels._fields)
+        assert {f for f in every if getattr(kernels, f) is getattr(plain, f)} == every - {
+            f for f in every if getattr(kernels, f) is getattr(compiled, f)
+        }  # each entry point is one or the other
+        return {f for f in every if getattr(kernels, f) is getattr(compiled, f)}
+
+    assert first == "compiled maths ready for the live simulations"
+    assert compiled_ones(stepping) == {"evaluate_into", "references", "reference_extrema",
+                                       "rkmk4_step", "rkmk4_advance"}  # fmt: skip
+    assert second == "compiled whole runs ready"
+    assert compiled_ones(runs) == compiled_ones(stepping) | {"rkmk4_run", "dop853_run"}
+    assert third == "compiled maths ready"
     assert after is compiled
