@@ -105,7 +105,7 @@ def kernels() -> Kernels:
     waiting = _compiling
     if waiting is None or waiting.is_set():
         return COMPILED
-    return plain() if _stepping is None else _stepping
+    return plain() if _staged is None else _staged
 
 
 #: The entry points a first start compiles first, in stages: what the playground steps
@@ -115,15 +115,15 @@ STEPPING = ("evaluate_into", "references", "reference_extrema", "rkmk4_step", "r
 WHOLE_RUNS = (*STEPPING, "rkmk4_run", "dop853_run")
 #: Some entry points compiled, the others still plain: what a first start uses from the
 #: moment the compile has got that far (None: all plain).
-_stepping: Kernels | None = None
+_staged: Kernels | None = None
 
 
 def compiled_for(names: tuple[str, ...]) -> None:
     """Use the compiled entry points ``names`` from now on; the others stay plain until
     ``plain_until``'s event is set."""
-    global _stepping
+    global _staged
     ready, slow = COMPILED, plain()
-    _stepping = Kernels(*(getattr(ready if f in names else slow, f) for f in Kernels._fields))
+    _staged = Kernels(*(getattr(ready if f in names else slow, f) for f in Kernels._fields))
 
 
 @contextlib.contextmanager
@@ -138,8 +138,8 @@ def compiled_in_this_thread() -> Iterator[None]:
 
 def plain_until(done: threading.Event | None) -> None:
     """Use the plain-Python execution until ``done`` is set (None: compiled from now on)."""
-    global _compiling, _stepping
-    _compiling, _stepping = done, None
+    global _compiling, _staged
+    _compiling, _staged = done, None
 
 
 def wait_until_compiled(
@@ -154,7 +154,7 @@ def wait_until_compiled(
     waiting = _compiling
     if waiting is None:
         return True
-    staged = _stepping
+    staged = _staged  # read once: another thread may move it on
     if staged is not None and all(getattr(staged, f) is getattr(COMPILED, f) for f in names):
         return True
     return waiting.wait(timeout)
