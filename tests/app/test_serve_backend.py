@@ -39,10 +39,10 @@ def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
 
     def compiled_ones(kernels: closed_loop.Kernels) -> set[str]:
         every = set(closed_loop.Kernels._fields)
-        assert {f for f in every if getattr(kernels, f) is getattr(plain, f)} == every - {
-            f for f in every if getattr(kernels, f) is getattr(compiled, f)
-        }  # each entry point is one or the other
-        return {f for f in every if getattr(kernels, f) is getattr(compiled, f)}
+        ready = {f for f in every if getattr(kernels, f) is getattr(compiled, f)}
+        slow = {f for f in every if getattr(kernels, f) is getattr(plain, f)}
+        assert slow == every - ready  # each entry point is one or the other
+        return ready
 
     assert first == "compiled maths ready for the live simulations"
     assert compiled_ones(stepping) == {"evaluate_into", "references", "reference_extrema",
