@@ -9,6 +9,7 @@ import errno
 import hmac
 import http
 import ipaddress
+import json
 import secrets
 import socket
 import threading
@@ -123,6 +124,8 @@ class WebSocketGuard:
     #: The text of the unlisted ``/_status`` page (open sessions and their rates), served
     #: behind the same token as the playground; None: no such page.
     status_page: Callable[[], str] | None = None
+    #: The same as JSON (``/_status.json``), for scripts and the front of worker processes.
+    status_json: Callable[[], dict] | None = None
 
     @property
     def cookie_name(self) -> str:
@@ -196,8 +199,16 @@ class WebSocketGuard:
             refusal, set_cookie = self.check(connection, request)
             if refusal is not None:
                 return refusal
-            if self.status_page is not None and urlsplit(request.path).path == STATUS_PATH:
+            path = urlsplit(request.path).path
+            if self.status_page is not None and path == STATUS_PATH:
                 return connection.respond(http.HTTPStatus.OK, self.status_page() + "\n")
+            if self.status_json is not None and path == STATUS_PATH + ".json":
+                response = connection.respond(
+                    http.HTTPStatus.OK, json.dumps(self.status_json()) + "\n"
+                )
+                del response.headers["Content-Type"]  # Headers append: one, not two
+                response.headers["Content-Type"] = "application/json; charset=utf-8"
+                return response
             response = original(connection, request) if original is not None else None
             if set_cookie and response is not None and self.token is not None:
                 response.headers["Set-Cookie"] = (

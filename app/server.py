@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import threading
 import time
+from dataclasses import dataclass
 
 import viser
 
@@ -52,6 +53,48 @@ def warm_up(scenario: Scenario, dt: float) -> None:
         print(f"formation-playground: warm-up step failed: {exc!r}")
 
 
+def tab_url(host: str, port: int, token: str | None) -> str:
+    """The URL a tab opens (with the token, if any)."""
+    name = "localhost" if host in ("0.0.0.0", "::") else host
+    name = f"[{name}]" if ":" in name else name
+    return f"http://{name}:{port}" + (f"/?token={token}" if token else "")
+
+
+def start_messages(
+    scenario_name: str,
+    host: str,
+    requested_port: int,
+    port: int,
+    token: str | None,
+    shared: bool,
+    fleets: tuple[FleetSpec, ...] | None,
+    workers: int = 1,
+) -> list[str]:
+    """What ``serve`` prints at start: the URL, a moved port, an exposure warning, the mode."""
+    out = [f"formation-playground: serving {scenario_name!r} at {tab_url(host, port, token)}"]
+    if requested_port != 0 and port != requested_port:
+        out.append(f"warning: port {requested_port} is taken; using port {port} instead")
+    warning = exposure_warning(host, token is not None)
+    if warning:
+        out.append(warning)
+    mode = "one shared simulation for every tab" if shared else "one simulation per tab"
+    if workers > 1:
+        mode += f", spread over {workers} worker processes"
+    if fleets:
+        mode += "; compare mode: " + " vs ".join(f.title for f in fleets)
+    out.append(f"sessions: {mode}")
+    return out
+
+
+@dataclass(frozen=True)
+class Behind:
+    """The front a worker server sits behind (``serve --workers``): the port the tabs open and
+    the token every worker shares (None: no token)."""
+
+    port: int
+    token: str | None = None
+
+
 class Playground:
     """Build with ``port=0`` in tests; ``self.port`` is the port actually bound."""
 
@@ -67,10 +110,14 @@ class Playground:
         compare: bool | str = False,
         max_sessions: int = MAX_SESSIONS,
         log_period: float = LOG_PERIOD,
+        behind: Behind | None = None,
     ) -> None:
         """``require_token``: None means a random token exactly when ``host`` is not loopback;
-        False is ``serve --no-token``."""
+        False is ``serve --no-token``. ``behind``: this server is a worker behind a front
+        (front.py) that listens on ``host:behind.port``; it binds a loopback port of its own
+        and checks the tabs' Origin and token as if it were at the front's address."""
         self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
+        self.behind = behind
         if max_sessions < 1:
             raise ValueError(f"max_sessions = {max_sessions}: must be at least 1")
         self.max_sessions = max_sessions
@@ -85,14 +132,21 @@ class Playground:
         self.requested_port = port
         inputs.install()  # every GUI value is checked on the server before it is applied
         viser_casts.install()  # viser's property casts, without rebuilding type hints
-        check_bindable(host, port)  # an address that cannot be bound fails now, not never
-        wants_token = is_exposed(host) if require_token is None else require_token
-        self.guard = WebSocketGuard(host, token=new_token() if wants_token else None)
+        bind = host if behind is None else "127.0.0.1"
+        if behind is not None:
+            port, token = 0, behind.token
+        else:
+            wants_token = is_exposed(host) if require_token is None else require_token
+            token = new_token() if wants_token else None
+        check_bindable(bind, port)  # an address that cannot be bound fails now, not never
+        self.guard = WebSocketGuard(host, token=token)
         # A JIT backend compiles on the first step (tens of seconds): do it now, in the
         # background, so the URL is printed at once and tabs show the initial state meanwhile.
         threading.Thread(target=warm_up, args=(scenario, dt), daemon=True, name="warm-up").start()
-        self.server = guarded_viser_server(self.guard, host=host, port=port, verbose=False)
-        self.port = self.server.get_port()
+        self.server = guarded_viser_server(self.guard, host=bind, port=port, verbose=False)
+        #: The port the tabs open (the front's, behind one); the server's own is server.get_port().
+        self.port = self.server.get_port() if behind is None else behind.port
+        self.guard.port = self.port
         self.share_refusal = disable_share_url(self.server)
         self.server.scene.set_up_direction("-z")
         self._lock = threading.Lock()
@@ -104,6 +158,7 @@ class Playground:
             loop=_event_loop(self.server), lateness=self.scheduler.take_lateness
         )
         self.guard.status_page = self.status_text
+        self.guard.status_json = self.status_json
         self._watchers: set[int] = set()  # --shared: the tabs watching
         #: One trade-off computation for every tab (they share the scenario). It starts now,
         #: so the first tab finds the curve of the starting scenario ready (or nearly).
@@ -143,26 +198,14 @@ class Playground:
 
     @property
     def url(self) -> str:
-        host = "localhost" if self.host in ("0.0.0.0", "::") else self.host
-        host = f"[{host}]" if ":" in host else host
-        token = f"/?token={self.guard.token}" if self.guard.token else ""
-        return f"http://{host}:{self.port}{token}"
+        return tab_url(self.host, self.port, self.guard.token)
 
     def messages(self) -> list[str]:
         """What the CLI prints at start: the URL, a moved port, an exposure warning."""
-        out = [f"formation-playground: serving {self.scenario.name!r} at {self.url}"]
-        if self.port_moved:
-            out.append(
-                f"warning: port {self.requested_port} is taken; using port {self.port} instead"
-            )
-        warning = exposure_warning(self.host, self.guard.token is not None)
-        if warning:
-            out.append(warning)
-        mode = "one shared simulation for every tab" if self.shared else "one simulation per tab"
-        if self.fleets:
-            mode += "; compare mode: " + " vs ".join(f.title for f in self.fleets)
-        out.append(f"sessions: {mode}")
-        return out
+        return start_messages(
+            self.scenario.name, self.host, self.requested_port, self.port, self.guard.token,
+            self.shared, self.fleets,
+        )  # fmt: skip
 
     # ---- sessions ----------------------------------------------------------------------------
     def _session(self, name: str) -> Session:
@@ -225,6 +268,31 @@ class Playground:
                 + (", in the background" if v.hidden else "")
             )
         return "\n".join(lines)
+
+    def status_json(self) -> dict:
+        """``/_status.json``: what the status page says, as data (rates in frames/s, t in s)."""
+        g = self.governor
+        with self._lock:
+            views = list(self.views.values())
+        sessions = [self.shared_view.session] if self.shared_view else [v.session for v in views]
+        return {
+            "sessions": self.session_count,
+            "shared": self.shared,
+            "max_sessions": self.max_sessions,
+            "refused_busy": self.refused_busy,
+            "frame_hz": g.frame_hz,
+            "event_loop_lag_s": g.loop_lag,
+            "turns_late_s": g.turns_late,
+            "simulations": [
+                {
+                    "name": s.name,
+                    "t": s.clock,
+                    "real_time_factor": s.status.real_time_factor,
+                    "frames": s.frames_published,
+                }
+                for s in sessions
+            ],
+        }
 
     def _log(self, period: float) -> None:
         while not self._closed.wait(period):

@@ -20,6 +20,7 @@ import statistics
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -29,7 +30,8 @@ import thread_cpu
 from stack_sampler import StackSampler
 
 from formation_playground import load_preset
-from formation_playground.app.server import Playground
+from formation_playground.app.server import MAX_SESSIONS, Playground
+from formation_playground.app.workers import WorkerPool
 
 
 def sessions(pg: Playground) -> list:
@@ -90,6 +92,21 @@ def one_round(
         counts = json.loads(out)
     finally:
         pg.close()
+    return {
+        **_tab_figures(tabs, counts, seconds),
+        "rtf": sorted(rtf),
+        "cpu_percent": 100 * cpu,
+        "groups": {k: 100 * (groups1.get(k, 0.0) - groups0.get(k, 0.0)) / wall for k in groups1},
+        "rss_mb": rss1,
+        "mb_per_session": (rss1 - rss0) / max(1, len(live) if not shared else tabs),
+        "load": load,
+        "frame_hz": frame_hz,
+        "spent_ms": {k: 1e3 * v / wall for k, v in spent.items()},
+    }
+
+
+def _tab_figures(tabs: int, counts: list[dict], seconds: float) -> dict:
+    """What the clients counted: tabs served, told busy, failed; their update rates."""
     # A tab is served once it shows the loading note (its session is being built) or, in
     # --shared mode, moving bodies; told busy once it shows the busy note; a tab with neither
     # had no answer within settle + seconds.
@@ -107,14 +124,72 @@ def one_round(
         "rate_min": min(rates),
         "rate_median": statistics.median(rates),
         "kb_per_s_median": statistics.median([c["bytes"] / seconds / 1e3 for c in served] or [0]),
+    }
+
+
+def status_of(url: str) -> list[dict]:
+    """Every worker's /_status.json, through the front."""
+    with urllib.request.urlopen(url.rstrip("/") + "/_status.json", timeout=10) as response:
+        return json.loads(response.read())["workers"]
+
+
+def simulation_clocks(url: str) -> dict[str, float]:
+    return {f"{w['worker']}/{s['name']}": s["t"] for w in status_of(url) for s in w["simulations"]}
+
+
+def one_round_workers(tabs: int, workers: int, seconds: float, settle: float, cap: int | None
+                      ) -> dict:  # fmt: skip
+    """As one_round, with the sessions in ``workers`` processes behind a front (serve
+    --workers): CPU and memory are the workers' and the front's, the clocks come from the
+    status page."""
+    pool = WorkerPool(
+        load_preset("paper-social"), workers, host="127.0.0.1", port=0, token=None, dt=0.02,
+        compare=False, max_sessions=cap or MAX_SESSIONS, say=lambda line: None,
+    )  # fmt: skip
+    try:
+        pool.start()
+        url = f"http://127.0.0.1:{pool.front.port}"
+        pids = [p.pid for p in pool._processes.values()]
+        time.sleep(2.0)  # the trade-off curves
+        rss0 = sum(thread_cpu.rss_mb(pid) for pid in pids)
+        clients = subprocess.Popen(
+            [sys.executable, "-m", "formation_playground.app.load_clients", url,
+             "--tabs", str(tabs), "--seconds", str(seconds), "--settle", str(settle)],
+            stdout=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        time.sleep(settle)
+        front = {pool.front._thread: "front"}
+        cpu0 = [thread_cpu.process_seconds_of(pid) for pid in pids]
+        front0, wall0 = thread_cpu.by_group(front).get("front", 0.0), time.monotonic()
+        t0 = simulation_clocks(url)
+        time.sleep(seconds)
+        t1 = simulation_clocks(url)
+        wall = time.monotonic() - wall0
+        split = pool.front.tabs()
+        per_worker = [(thread_cpu.process_seconds_of(pid) - c) / wall
+                      for pid, c in zip(pids, cpu0, strict=True)]  # fmt: skip
+        front_cpu = (thread_cpu.by_group(front).get("front", 0.0) - front0) / wall
+        rtf = [(t1[k] - t0[k]) / wall for k in t1 if k in t0]
+        frame_hz = [w["frame_hz"] for w in status_of(url)]
+        rss1 = sum(thread_cpu.rss_mb(pid) for pid in pids)
+        load = thread_cpu.load_average()
+        out, _ = clients.communicate(timeout=seconds + settle + 120)
+        counts = json.loads(out)
+    finally:
+        pool.close()
+    groups = {f"worker {k + 1}": 100 * c for k, c in enumerate(per_worker)}
+    groups["front"] = 100 * front_cpu
+    return {
+        **_tab_figures(tabs, counts, seconds),
         "rtf": sorted(rtf),
-        "cpu_percent": 100 * cpu,
-        "groups": {k: 100 * (groups1.get(k, 0.0) - groups0.get(k, 0.0)) / wall for k in groups1},
+        "cpu_percent": sum(groups.values()),
+        "groups": groups,
         "rss_mb": rss1,
-        "mb_per_session": (rss1 - rss0) / max(1, len(live) if not shared else tabs),
+        "mb_per_session": (rss1 - rss0) / max(1, len(t1)),
         "load": load,
-        "frame_hz": frame_hz,
-        "spent_ms": {k: 1e3 * v / wall for k, v in spent.items()},
+        "frame_hz": min(frame_hz),
+        "spent_ms": {},
+        "split": split,
     }
 
 
@@ -138,6 +213,8 @@ def report(r: dict) -> None:
         f"frames/s; load average {r['load']}",
         flush=True,
     )
+    if "split" in r:
+        print(f"      tabs per worker: {r['split']}")
     if any(r["spent_ms"].values()):
         parts = ", ".join(f"{k} {v:.0f}" for k, v in r["spent_ms"].items())
         print(f"      session threads, ms per wall second summed over sessions: {parts}")
@@ -151,12 +228,20 @@ def main() -> None:
     p.add_argument("--settle", type=float, default=8.0, help="after the connects (s)")
     p.add_argument("--cap", type=int, default=None, help="session cap (default: the server's)")
     p.add_argument("--profile", action="store_true", help="print where the server's time goes")
+    p.add_argument("--workers", type=int, default=1, help="server processes (serve --workers)")
     args = p.parse_args()
+    if args.workers > 1 and (args.shared or args.profile):
+        p.error("--workers: not with --shared or --profile")
     mode = "shared (projector)" if args.shared else "one session per tab"
+    if args.workers > 1:
+        mode += f", {args.workers} worker processes behind a front"
     print(f"classroom load, paper-social, {mode}; {args.seconds:g} s measured per N "
           f"after {args.settle:g} s; load average {thread_cpu.load_average()}")  # fmt: skip
     for tabs in args.tabs:
-        report(one_round(tabs, args.shared, args.seconds, args.settle, args.cap, args.profile))
+        if args.workers > 1:
+            report(one_round_workers(tabs, args.workers, args.seconds, args.settle, args.cap))
+        else:
+            report(one_round(tabs, args.shared, args.seconds, args.settle, args.cap, args.profile))
 
 
 if __name__ == "__main__":

@@ -55,8 +55,18 @@ def process_seconds() -> float:
     return times.user + times.system
 
 
-def rss_mb() -> float:
-    with open("/proc/self/status") as fh:
+def process_seconds_of(pid: int) -> float:
+    """CPU seconds (user + system) of another process so far; 0 once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def rss_mb(pid: int | str = "self") -> float:
+    with open(f"/proc/{pid}/status") as fh:
         for line in fh:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024

@@ -1,13 +1,17 @@
 """formation-playground serve [--preset NAME | FILE.json] [--host H] [--port P] [--shared]
-[--compare | --compare-links] [--max-sessions N]"""
+[--compare | --compare-links] [--max-sessions N] [--workers N]"""
 
 from __future__ import annotations
 
 import argparse
 import sys
 import threading
+from typing import TYPE_CHECKING
 
 from .. import arguments
+
+if TYPE_CHECKING:
+    from ..scenario import Scenario
 
 NAME = "serve"
 HELP = "start the real-time playground in the browser (viser)"
@@ -64,6 +68,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="tabs served at once (each with its own simulation; with --shared, watching); "
         "past it a new tab is told the server is busy (default 50, measured on 2 cores)",
     )
+    p.add_argument(
+        "--workers",
+        type=arguments.integer(1, 64),
+        default=1,
+        help="server processes the tabs are spread over, each with its own share of the "
+        "sessions (for a class: one per core; 40 tabs on 2 cores hold about 25 frames/s "
+        "with 2, 12–15 with 1); not with --shared",
+    )
 
 
 def _plain_python_until_compiled() -> None:
@@ -111,9 +123,16 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 
+    if args.workers > 1 and args.shared:
+        print("error: --shared runs one simulation for every tab: --workers does not apply",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    compare = compare_mode(args)
+    if args.workers > 1:
+        return _serve_workers(args, scenario, compare)
+
     from ..app.server import Playground
 
-    compare = compare_mode(args)
     _plain_python_until_compiled()
     try:
         playground = Playground(
@@ -134,3 +153,51 @@ def run(args: argparse.Namespace) -> int:
     finally:
         playground.close()
     return 0
+
+
+def _say(line: str) -> None:
+    stream = sys.stderr if line.startswith("warning") else sys.stdout
+    print(line, file=stream, flush=True)
+
+
+def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool | str) -> int:
+    """``--workers N``: the front on --host/--port, N worker servers behind it (workers.py)."""
+    from ..app.security import is_exposed, new_token
+    from ..app.server import MAX_SESSIONS, start_messages
+    from ..app.workers import WorkerPool
+
+    wants_token = is_exposed(args.host) and not args.no_token
+    token = new_token() if wants_token else None
+    cap = MAX_SESSIONS if args.max_sessions is None else args.max_sessions
+    try:
+        pool = WorkerPool(
+            scenario, args.workers, host=args.host, port=args.port, token=token, dt=args.dt,
+            compare=compare, max_sessions=cap, say=_say,
+        )  # fmt: skip
+    except OSError as exc:
+        print(f"error: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
+        return 2
+    try:
+        print(f"starting {args.workers} worker processes (the first start compiles the maths, "
+              "a minute or two)", flush=True)  # fmt: skip
+        pool.start()
+        fleets = None
+        if compare:
+            from ..app.fleet import COMPARE_FLEETS, LINKS_COMPARE_FLEETS
+
+            fleets = LINKS_COMPARE_FLEETS if compare == "links" else COMPARE_FLEETS
+        for line in start_messages(
+            scenario.name, args.host, args.port, pool.front.port, token, False, fleets,
+            workers=args.workers,
+        ):  # fmt: skip
+            _say(line)
+        pool.all_stopped.wait()
+        print("error: every worker stopped", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 0
+    except RuntimeError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        pool.close()
