@@ -30,9 +30,10 @@ import errno
 import itertools
 import json
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from .security import STATUS_PATH
+from .security import SEND_TIMEOUT, STATUS_PATH
 
 #: A request head longer than this is refused (browsers send 1–2 kB).
 MAX_HEAD_BYTES = 64 * 1024
@@ -42,6 +43,9 @@ HEAD_TIMEOUT = 10.0
 STATUS_TIMEOUT = 5.0
 #: Ports tried after the one asked for when it is taken (viser moves on the same way).
 PORT_TRIES = 100
+#: A side of a connection that reads nothing for this long is dropped, s: later than a
+#: worker drops a tab that stops reading (security.SEND_TIMEOUT), which frees its session.
+FRONT_SEND_TIMEOUT = SEND_TIMEOUT + 5.0
 _CHUNK = 256 * 1024
 
 
@@ -93,8 +97,10 @@ class Front:
     """Listens on ``host:port`` (0: any free port) in a thread of its own; :meth:`add` the
     workers as they come up, :meth:`remove` one that stopped."""
 
-    def __init__(self, host: str, port: int) -> None:
+    def __init__(self, host: str, port: int, send_timeout: float = FRONT_SEND_TIMEOUT) -> None:
         self.host, self.requested_port = host, port
+        self.send_timeout = send_timeout
+        self.dropped = 0  # connections dropped because a side read nothing
         self.workers: list[Worker] = []
         self._lock = threading.Lock()
         self._turn = itertools.count()
@@ -127,19 +133,28 @@ class Front:
             return {w.name: w.tabs for w in self.workers}
 
     def close(self) -> None:
-        if self._server is not None:
-            self._server.close()
-            with contextlib.suppress(Exception):
-                self._run(self._server.wait_closed(), timeout=2.0)
+        """Stop listening and end every connection passed on."""
+        with contextlib.suppress(Exception):
+            self._run(self._shutdown(), timeout=5.0)
         self._stop_loop()
 
     # ---- the loop -----------------------------------------------------------------------------
     def _run(self, coro, timeout: float | None = None):
         return asyncio.run_coroutine_threadsafe(coro, self._loop).result(timeout)
 
+    async def _shutdown(self) -> None:
+        if self._server is not None:
+            self._server.close()
+        tasks = [t for t in asyncio.all_tasks() if t is not asyncio.current_task()]
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+
     def _stop_loop(self) -> None:
         self._loop.call_soon_threadsafe(self._loop.stop)
         self._thread.join(timeout=5)
+        if not self._thread.is_alive():
+            self._loop.close()
 
     async def _listen(self) -> asyncio.Server:
         tries = 1 if self.requested_port == 0 else PORT_TRIES
@@ -164,6 +179,10 @@ class Front:
                 worker = self.workers[next(self._turn) % len(self.workers)]
             worker.routed += 1
             return worker
+
+    def _dropped(self) -> None:
+        with self._lock:
+            self.dropped += 1
 
     def _release(self, worker: Worker) -> None:
         with self._lock:
@@ -203,7 +222,9 @@ class Front:
                 return
             to_writer.write(head.raw)  # what the tab sent after it follows in _both_ways
             try:
-                await _both_ways(reader, writer, to_reader, to_writer)
+                await _both_ways(
+                    reader, writer, to_reader, to_writer, self.send_timeout, self._dropped
+                )
             finally:
                 to_writer.close()
         finally:
@@ -240,13 +261,24 @@ async def _both_ways(
     writer: asyncio.StreamWriter,
     to_reader: asyncio.StreamReader,
     to_writer: asyncio.StreamWriter,
+    send_timeout: float,
+    on_drop: Callable[[], None],
 ) -> None:
-    """Copy both directions until either side closes."""
+    """Copy both directions until either side closes, or a side has read nothing for
+    ``send_timeout`` s (then both are aborted)."""
 
     async def copy(src: asyncio.StreamReader, dst: asyncio.StreamWriter) -> None:
         while data := await src.read(_CHUNK):
             dst.write(data)
-            await dst.drain()  # a tab that stops reading stops its worker's socket too
+            # A tab that stops reading stops its worker's socket too, and the worker's guard
+            # drops it (security.py). While this waits the front reads nothing more from the
+            # worker, so it would not see that: it gives up a little later by itself.
+            try:
+                await asyncio.wait_for(dst.drain(), send_timeout)
+            except TimeoutError:
+                dst.transport.abort()
+                on_drop()
+                return
 
     tasks = [asyncio.ensure_future(copy(reader, to_writer)),
              asyncio.ensure_future(copy(to_reader, writer))]  # fmt: skip

@@ -46,3 +46,17 @@ def test_serve_rejects_a_bad_scenario_file(tmp_path, capsys) -> None:
 def test_serve_rejects_a_bad_dt(dt: str, capsys) -> None:
     assert main(["serve", "--dt", dt]) == 2
     assert "--dt" in capsys.readouterr().err
+
+
+def test_serve_workers_is_refused_with_shared_and_out_of_range(capsys) -> None:
+    assert main(["serve", "--workers", "2", "--shared"]) == 2
+    assert "--shared runs one simulation for every tab" in capsys.readouterr().err
+    assert main(["serve", "--workers", "0"]) == 2
+    assert "argument --workers: '0' is outside [1, 64]" in capsys.readouterr().err
+
+
+def test_serve_workers_fails_fast_on_an_address_it_cannot_bind(capsys) -> None:
+    start = time.monotonic()
+    assert main(["serve", "--workers", "2", "--host", "192.0.2.1", "--port", "0"]) == 2
+    assert "error: cannot listen on 192.0.2.1" in capsys.readouterr().err
+    assert time.monotonic() - start < 10  # before any worker starts

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import threading
 from typing import TYPE_CHECKING
@@ -177,6 +178,7 @@ def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool |
     except OSError as exc:
         print(f"error: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)
         return 2
+    _stop_on_sigterm()
     try:
         print(f"starting {args.workers} worker processes (the first start compiles the maths, "
               "a minute or two)", flush=True)  # fmt: skip
@@ -201,3 +203,15 @@ def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool |
         return 1
     finally:
         pool.close()
+
+
+def _stop_on_sigterm() -> None:
+    """``kill`` (SIGTERM) stops the workers as Ctrl-C does (their standard input closes)."""
+
+    def stop(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        signal.signal(signal.SIGTERM, stop)
+    except ValueError:  # not the main thread (main() called from a test): nothing to set
+        pass
