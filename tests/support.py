@@ -192,6 +192,38 @@ def serve_cli(*args: str, until: tuple[str, ...], timeout: float = 90.0) -> str:
     return "".join(lines)
 
 
+class BehindAFront:
+    """A front (app/front.py) and two worker Playgrounds behind it, in this process (as
+    ``serve --workers 2`` runs them, but sharing one process)."""
+
+    def __init__(self, token: str | None = None, scenario: Scenario | None = None) -> None:
+        from formation_playground import load_preset
+        from formation_playground.app.front import Front
+        from formation_playground.app.server import Behind, Playground
+
+        self.front = Front("127.0.0.1", 0)
+        self.token = token
+        self.workers = [
+            Playground(
+                scenario or load_preset("paper-social"), behind=Behind(self.front.port, token)
+            )
+            for _ in range(2)
+        ]
+        for k, pg in enumerate(self.workers):
+            self.front.add(f"worker{k + 1}", pg.server.get_port())
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.front.port}" + (
+            f"/?token={self.token}" if self.token else ""
+        )
+
+    def close(self) -> None:
+        self.front.close()
+        for pg in self.workers:
+            pg.close()
+
+
 class RunAlone:
     """Tests that measure rates run alone while the others share the machine: under pytest
     -n N, a test marked ``alone`` holds an exclusive lock, every other test a shared one.

@@ -28,10 +28,11 @@ from websockets.sync.client import connect
 
 import support
 from formation_playground import Scenario, load_preset
-from formation_playground.app.front import Front, parse_head, with_connection_close
+from formation_playground.app.front import parse_head, with_connection_close
 from formation_playground.app.load_clients import CAMERA
 from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Behind, Playground
+
+Pair = support.BehindAFront  # a front and two workers, in this process
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 UPGRADE = (
@@ -63,43 +64,16 @@ def test_the_status_request_asks_the_workers_to_close_after_their_answer() -> No
 
 
 # ---- two workers behind a front, in this process -----------------------------------------------
-class Pair:
-    """A front and two worker Playgrounds behind it."""
-
-    def __init__(self, token: str | None = None, scenario: Scenario | None = None) -> None:
-        self.front = Front("127.0.0.1", 0)
-        self.token = token
-        self.workers = [
-            Playground(
-                scenario or load_preset("paper-social"), behind=Behind(self.front.port, token)
-            )
-            for _ in range(2)
-        ]
-        for k, pg in enumerate(self.workers):
-            self.front.add(f"worker{k + 1}", pg.server.get_port())
-
-    @property
-    def url(self) -> str:
-        return f"http://127.0.0.1:{self.front.port}" + (
-            f"/?token={self.token}" if self.token else ""
-        )
-
-    def close(self) -> None:
-        self.front.close()
-        for pg in self.workers:
-            pg.close()
-
-
 @pytest.fixture
 def pair() -> Iterator[Pair]:
-    p = Pair()
+    p = support.BehindAFront()
     yield p
     p.close()
 
 
 @pytest.fixture
 def guarded() -> Iterator[Pair]:
-    p = Pair(token="s3cret-token")
+    p = support.BehindAFront(token="s3cret-token")
     yield p
     p.close()
 
@@ -239,7 +213,7 @@ def test_a_tab_that_stops_reading_is_dropped_through_the_front_and_its_session_f
     data["uavs"] = [{**data["uavs"][0], "initial": None, "shape": [0.0, 1.5 * i, 0.0]}
                     for i in range(1000)]  # fmt: skip
     data["position_edges"] = [[i, i + 1] for i in range(999)]
-    p = Pair(scenario=Scenario.model_validate(data))
+    p = support.BehindAFront(scenario=Scenario.model_validate(data))
     try:
         p.front.send_timeout = 1.0
         for pg in p.workers:

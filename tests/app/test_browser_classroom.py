@@ -50,3 +50,35 @@ def test_a_background_tab_gets_no_frames_until_it_comes_back(tmp_path: Path) -> 
             ctx.close()
     finally:
         pg.close()
+
+
+@pytest.mark.browser
+def test_two_tabs_through_the_front_of_two_workers_each_get_a_live_page(tmp_path: Path) -> None:
+    """``serve --workers``' front passes a real browser's page, assets and WebSocket to the
+    workers unchanged: two tabs, one on each worker, each with a running simulation."""
+    support.require_chromium()
+    pair = support.BehindAFront()
+    try:
+        with support.chromium(tmp_path / "profile", TIMEOUT) as (ctx, page):
+            second = ctx.new_page()
+            for p in (page, second):
+                p.goto(pair.url)
+                p.get_by_role("button", name="Reset").wait_for()
+            support.wait_until(lambda: all(len(pg.views) == 1 for pg in pair.workers),
+                               "one session on each worker", TIMEOUT)  # fmt: skip
+            views = [next(iter(pg.views.values())) for pg in pair.workers]
+            support.wait_until(lambda: all(v.session.frames_published > 30 for v in views),
+                               "frames for both tabs", TIMEOUT)  # fmt: skip
+            # the browser draws what it gets: a pause pressed in one tab stops its worker's
+            # simulation only
+            page.get_by_role("button", name="Pause").click()
+            paused = support.wait_until(
+                lambda: next((v for v in views if not v.session.status.running), None),
+                "one simulation paused", 30,
+            )  # fmt: skip
+            other = next(v for v in views if v is not paused)
+            t = other.session.clock
+            support.wait_until(lambda: other.session.clock > t + 1.0, "the other runs on", 30)
+            ctx.close()
+    finally:
+        pair.close()
