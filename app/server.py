@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from dataclasses import dataclass
@@ -36,6 +37,9 @@ MAX_SESSIONS = 50
 LOG_PERIOD = 60.0
 #: Seconds between two log lines on tabs told the server is busy.
 BUSY_LOG_PERIOD = 10.0
+#: The --workers hint: at least this many sessions, the frame rate below this (frames/s),
+#: checked every HINT_CHECK s.
+HINT_SESSIONS, HINT_FRAME_HZ, HINT_CHECK = 10, 20.0, 5.0
 
 
 def busy_note(sessions: int, cap: int) -> str:
@@ -51,6 +55,18 @@ def warm_up(scenario: Scenario, dt: float) -> None:
         Simulation(scenario, dt=dt).step(1)
     except Exception as exc:  # the sessions report their own failures
         print(f"formation-playground: warm-up step failed: {exc!r}")
+
+
+def workers_hint(sessions: int, frame_hz: float, cores: int) -> str | None:
+    """The line that says ``serve --workers`` would help: many tabs in this one process, its
+    frame rate down (the core is full) and other cores idle; None otherwise."""
+    if cores < 2 or sessions < HINT_SESSIONS or frame_hz >= HINT_FRAME_HZ:
+        return None
+    return (
+        f"note: {sessions} tabs share one process here, at {frame_hz:.0f} frames/s each; this "
+        f"machine has {cores} cores: serve --workers {min(cores, 4)} spreads the tabs over "
+        "that many processes (README, A class of tabs)"
+    )
 
 
 def tab_url(host: str, port: int, token: str | None) -> str:
@@ -295,9 +311,19 @@ class Playground:
         }
 
     def _log(self, period: float) -> None:
-        while not self._closed.wait(period):
-            if self.session_count:
-                print(self.status_text().split("\n", 1)[0], flush=True)
+        """The status line every ``period`` s while tabs are open, and once, when one process
+        is full and the machine has cores to spare, the flag that uses them."""
+        check = min(period, HINT_CHECK)
+        last, hinted = time.monotonic(), self.behind is not None or self.shared
+        while not self._closed.wait(check):
+            if not hinted and (hint := workers_hint(self.session_count, self.governor.frame_hz,
+                                                     os.cpu_count() or 1)):  # fmt: skip
+                print(hint, flush=True)
+                hinted = True
+            if time.monotonic() - last >= period - 1e-3:
+                last = time.monotonic()
+                if self.session_count:
+                    print(self.status_text().split("\n", 1)[0], flush=True)
 
     def session_for(self, client_id: int) -> Session | None:
         if self.shared_view is not None:

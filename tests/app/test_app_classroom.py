@@ -28,6 +28,7 @@ from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.scene_batch import FrameBatch
 from formation_playground.app.server import Playground
 from formation_playground.app.tab_reader import TabReader
+from formation_playground.app.workers import WorkerPool
 from formation_playground.warm_up import warm_up_stepping
 
 
@@ -180,30 +181,53 @@ def test_the_status_page_lists_the_sessions_behind_the_token(capsys) -> None:
 
 @pytest.mark.slow
 @pytest.mark.alone
-def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time() -> None:
-    """Ten tabs in another process (so their CPU is not the server's) for 8 s after 8 s."""
-    tabs, seconds, settle = 10, 8.0, 8.0
-    pg = Playground(load_preset("paper-social"), port=0)
-    try:
+@pytest.mark.parametrize("workers", [1, 2])
+def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time(workers: int) -> None:
+    """Ten tabs in another process (so their CPU is not the server's) for 6 s after 6 s: on
+    one server process, and spread over two worker processes behind the front (serve
+    --workers 2), where the clocks come from the status page."""
+    tabs, seconds, settle = 10, 6.0, 6.0
+    if workers == 1:
+        pg = Playground(load_preset("paper-social"), port=0)
+        url, stop = pg.url, pg.close
+
+        def clocks() -> dict[str, float]:
+            return {v.session.name: v.session.clock for v in list(pg.views.values())}
+
         support.wait_until(lambda: pg.tradeoff.curve_known(pg.scenario), "the trade-off curve", 120)
+    else:
+        pool = WorkerPool(
+            load_preset("paper-social"), workers, host="127.0.0.1", port=0, token=None,
+            dt=0.02, compare=False, max_sessions=50, say=lambda line: None,
+        )  # fmt: skip
+        pool.start()
+        url, stop = f"http://127.0.0.1:{pool.front.port}", pool.close
+
+        def clocks() -> dict[str, float]:
+            status = json.loads(_read(url + "/_status.json"))["workers"]
+            return {f"{w['worker']}/{s['name']}": s["t"] for w in status
+                    for s in w["simulations"]}  # fmt: skip
+
+        time.sleep(2.0)  # the workers' trade-off curves
+    try:
         clients = subprocess.Popen(
-            [sys.executable, "-m", "formation_playground.app.load_clients", pg.url,
+            [sys.executable, "-m", "formation_playground.app.load_clients", url,
              "--tabs", str(tabs), "--seconds", str(seconds), "--settle", str(settle)],
             stdout=subprocess.PIPE, text=True,
         )  # fmt: skip
         time.sleep(settle)
-        sessions = [v.session for v in list(pg.views.values())]
-        assert len(sessions) == tabs
-        start = {id(s): s.clock for s in sessions}
+        start = clocks()
+        assert len(start) == tabs
         wall0 = time.monotonic()
         time.sleep(seconds)
+        end = clocks()
         wall = time.monotonic() - wall0
-        rtf = [(s.clock - start[id(s)]) / wall for s in sessions]
+        rtf = [(end[k] - start[k]) / wall for k in start]
         counts = json.loads(clients.communicate(timeout=60)[0])
     finally:
-        pg.close()
+        stop()
     rates = [c["scene_updates_per_s"] for c in counts]
-    print(f"\n10 tabs: scene updates/s min {min(rates):.1f} / median "
+    print(f"\n10 tabs, {workers} process(es): scene updates/s min {min(rates):.1f} / median "
           f"{statistics.median(rates):.1f}; real-time factor min {min(rtf):.3f}")  # fmt: skip
     assert min(rates) >= 20.0, rates
     assert min(rtf) >= 0.95, rtf

@@ -31,6 +31,7 @@ from formation_playground import Scenario, load_preset
 from formation_playground.app.front import parse_head, with_connection_close
 from formation_playground.app.load_clients import CAMERA
 from formation_playground.app.protocol_client import ProtocolClient
+from formation_playground.app.server import workers_hint
 
 Pair = support.BehindAFront  # a front and two workers, in this process
 
@@ -61,6 +62,16 @@ def test_the_status_request_asks_the_workers_to_close_after_their_answer() -> No
     assert closed.endswith(b"\r\n\r\n") and b"Host: 127.0.0.1:8080" in lines
     added = with_connection_close(b"GET /_status HTTP/1.1\r\nHost: h\r\n\r\n")
     assert added == b"GET /_status HTTP/1.1\r\nHost: h\r\nConnection: close\r\n\r\n"
+
+
+def test_one_full_process_on_a_machine_with_cores_to_spare_suggests_workers() -> None:
+    line = workers_hint(sessions=40, frame_hz=13.6, cores=2)
+    assert line is not None and "40 tabs share one process" in line and "14 frames/s" in line
+    assert "serve --workers 2" in line
+    assert "serve --workers 4" in (workers_hint(40, 13.6, cores=16) or "")  # at most 4
+    assert workers_hint(40, 13.6, cores=1) is None  # nothing to spread over
+    assert workers_hint(5, 13.6, cores=2) is None  # a few tabs on a slow machine
+    assert workers_hint(40, 25.0, cores=2) is None  # the process keeps up
 
 
 # ---- two workers behind a front, in this process -----------------------------------------------

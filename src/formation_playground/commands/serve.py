@@ -74,8 +74,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=arguments.integer(1, 64),
         default=1,
         help="server processes the tabs are spread over, each with its own share of the "
-        "sessions (for a class: one per core; 40 tabs on 2 cores hold about 25 frames/s "
-        "with 2, 12–15 with 1); not with --shared",
+        "sessions (for a class: one per core; 40 tabs on 2 cores hold 23–28 frames/s "
+        "with 2 against 12–15 with 1); not with --shared",
     )
 
 
