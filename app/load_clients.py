@@ -17,6 +17,8 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import subprocess
+import sys
 import time
 from dataclasses import asdict, dataclass
 
@@ -115,6 +117,22 @@ async def run_tabs(
         c.scene_updates_per_s = c.scene_updates / seconds
         c.frames_per_s = c.frames / seconds
     return counts
+
+
+def spawn(url: str, tabs: int, seconds: float, settle: float) -> subprocess.Popen:
+    """This module's tabs in a process of their own (their CPU is not the server's); read
+    their counts with :func:`counts_of`."""
+    return subprocess.Popen(
+        [sys.executable, "-m", __name__, url, "--tabs", str(tabs), "--seconds", str(seconds),
+         "--settle", str(settle)],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+
+
+def counts_of(process: subprocess.Popen, timeout: float) -> list[dict]:
+    """The per-tab counts (TabCount as dicts) the process of :func:`spawn` prints."""
+    out, _ = process.communicate(timeout=timeout)
+    return json.loads(out)
 
 
 def main() -> None:

@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
 import sys
 import time
 import urllib.request
@@ -30,6 +29,7 @@ import thread_cpu
 from stack_sampler import StackSampler
 
 from formation_playground import load_preset
+from formation_playground.app import load_clients
 from formation_playground.app.server import MAX_SESSIONS, Playground
 from formation_playground.app.workers import WorkerPool
 
@@ -58,11 +58,7 @@ def one_round(
         wait_for_curve(pg)
         time.sleep(1.0)
         rss0 = thread_cpu.rss_mb()
-        clients = subprocess.Popen(
-            [sys.executable, "-m", "formation_playground.app.load_clients", pg.url,
-             "--tabs", str(tabs), "--seconds", str(seconds), "--settle", str(settle)],
-            stdout=subprocess.PIPE, text=True,
-        )  # fmt: skip
+        clients = load_clients.spawn(pg.url, tabs, seconds, settle)
         time.sleep(settle)
         named = {pg.server._websock_server._server_thread: "viser event loop"}
         cpu0, groups0, wall0 = (
@@ -88,8 +84,7 @@ def one_round(
         frame_hz = pg.governor.frame_hz
         rss1 = thread_cpu.rss_mb()
         load = thread_cpu.load_average()
-        out, _ = clients.communicate(timeout=seconds + settle + 120)
-        counts = json.loads(out)
+        counts = load_clients.counts_of(clients, timeout=seconds + settle + 120)
     finally:
         pg.close()
     return {
@@ -152,11 +147,7 @@ def one_round_workers(tabs: int, workers: int, seconds: float, settle: float, ca
         pids = [p.pid for p in pool._processes.values()]
         time.sleep(2.0)  # the trade-off curves
         rss0 = sum(thread_cpu.rss_mb(pid) for pid in pids)
-        clients = subprocess.Popen(
-            [sys.executable, "-m", "formation_playground.app.load_clients", url,
-             "--tabs", str(tabs), "--seconds", str(seconds), "--settle", str(settle)],
-            stdout=subprocess.PIPE, text=True,
-        )  # fmt: skip
+        clients = load_clients.spawn(url, tabs, seconds, settle)
         time.sleep(settle)
         front = {pool.front._thread: "front"}
         cpu0 = [thread_cpu.process_seconds_of(pid) for pid in pids]
@@ -173,8 +164,7 @@ def one_round_workers(tabs: int, workers: int, seconds: float, settle: float, ca
         frame_hz = [w["frame_hz"] for w in status_of(url)]
         rss1 = sum(thread_cpu.rss_mb(pid) for pid in pids)
         load = thread_cpu.load_average()
-        out, _ = clients.communicate(timeout=seconds + settle + 120)
-        counts = json.loads(out)
+        counts = load_clients.counts_of(clients, timeout=seconds + settle + 120)
     finally:
         pool.close()
     groups = {f"worker {k + 1}": 100 * c for k, c in enumerate(per_worker)}

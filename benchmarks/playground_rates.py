@@ -26,7 +26,7 @@ import numpy as np
 import viser
 
 from formation_playground import Scenario, load_preset
-from formation_playground.app import edits
+from formation_playground.app import edits, load_clients
 from formation_playground.app.scene import FormationScene
 from formation_playground.app.session import Hooks, Session
 from formation_playground.graph import topology
@@ -43,8 +43,6 @@ def fleet(n: int, graph: str = "chain") -> Scenario:
 
 def live(n: int, seconds: float, settle: float) -> dict[str, float]:
     """One tab of the full playground with n UAVs (ring graph); see the module docstring."""
-    import json
-    import subprocess
     import sys
     from pathlib import Path
 
@@ -59,11 +57,7 @@ def live(n: int, seconds: float, settle: float) -> dict[str, float]:
 
         while has_curve(pg.scenario) and not pg.tradeoff.curve_known(pg.scenario):
             time.sleep(0.2)  # the curve's 30 background runs: measure after them
-        tab = subprocess.Popen(
-            [sys.executable, "-m", "formation_playground.app.load_clients", pg.url, "--tabs",
-             "1", "--seconds", str(seconds), "--settle", str(settle)],
-            stdout=subprocess.PIPE, text=True,
-        )  # fmt: skip
+        tab = load_clients.spawn(pg.url, 1, seconds, settle)
         time.sleep(settle)
         (view,) = pg.views.values()
         session = view.session
@@ -76,7 +70,7 @@ def live(n: int, seconds: float, settle: float) -> dict[str, float]:
         wall = time.monotonic() - w0
         g1, t1 = thread_cpu.by_group(named), session.clock
         load = thread_cpu.load_average()
-        (count,) = json.loads(tab.communicate(timeout=seconds + settle + 60)[0])
+        (count,) = load_clients.counts_of(tab, timeout=seconds + settle + 60)
     finally:
         pg.close()
     ms = {f"{k}_ms": 1e3 * v / wall for k, v in timers.items()}

@@ -15,13 +15,18 @@ from collections import defaultdict
 TICKS = os.sysconf("SC_CLK_TCK")
 
 
-def _thread_seconds(tid: int) -> float:
+def _stat_seconds(path: str) -> float:
+    """utime + stime (s) of a /proc .../stat file; 0 once the thread or process is gone."""
     try:
-        with open(f"/proc/self/task/{tid}/stat") as fh:
+        with open(path) as fh:
             fields = fh.read().rsplit(")", 1)[1].split()
     except OSError:
         return 0.0
-    return (int(fields[11]) + int(fields[12])) / TICKS  # utime + stime
+    return (int(fields[11]) + int(fields[12])) / TICKS
+
+
+def _thread_seconds(tid: int) -> float:
+    return _stat_seconds(f"/proc/self/task/{tid}/stat")
 
 
 def group_of(name: str) -> str:
@@ -57,12 +62,7 @@ def process_seconds() -> float:
 
 def process_seconds_of(pid: int) -> float:
     """CPU seconds (user + system) of another process so far; 0 once it is gone."""
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            fields = fh.read().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / TICKS
+    return _stat_seconds(f"/proc/{pid}/stat")
 
 
 def rss_mb(pid: int | str = "self") -> float:

@@ -8,8 +8,6 @@ from __future__ import annotations
 import asyncio
 import json
 import statistics
-import subprocess
-import sys
 import threading
 import time
 import urllib.request
@@ -23,6 +21,7 @@ from viser import _messages
 import support
 from formation_playground import load_preset
 from formation_playground.app import frame_governor as fg
+from formation_playground.app import load_clients
 from formation_playground.app.load_clients import run_tabs
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.scene_batch import FrameBatch
@@ -210,11 +209,7 @@ def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time(workers: int) -
 
         time.sleep(2.0)  # the workers' trade-off curves
     try:
-        clients = subprocess.Popen(
-            [sys.executable, "-m", "formation_playground.app.load_clients", url,
-             "--tabs", str(tabs), "--seconds", str(seconds), "--settle", str(settle)],
-            stdout=subprocess.PIPE, text=True,
-        )  # fmt: skip
+        clients = load_clients.spawn(url, tabs, seconds, settle)
         time.sleep(settle)
         start = clocks()
         assert len(start) == tabs
@@ -223,7 +218,7 @@ def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time(workers: int) -
         end = clocks()
         wall = time.monotonic() - wall0
         rtf = [(end[k] - start[k]) / wall for k in start]
-        counts = json.loads(clients.communicate(timeout=60)[0])
+        counts = load_clients.counts_of(clients, timeout=60)
     finally:
         stop()
     rates = [c["scene_updates_per_s"] for c in counts]
