@@ -133,7 +133,9 @@ class Front:
             return {w.name: w.tabs for w in self.workers}
 
     def close(self) -> None:
-        """Stop listening and end every connection passed on."""
+        """Stop listening and end every connection passed on (a second call does nothing)."""
+        if self._loop.is_closed():
+            return
         with contextlib.suppress(Exception):
             self._run(self._shutdown(), timeout=5.0)
         self._stop_loop()

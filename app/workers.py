@@ -5,7 +5,8 @@ Each worker is a whole playground server (server.Playground) on a loopback port,
 standard input; it answers with :data:`READY` and its port, then serves until its standard
 input closes (the parent stopped, or died). The parent (:class:`WorkerPool`) puts a front
 (front.py) on the address the tabs open, adds each worker to it once it is ready, passes the
-workers' own lines on with their names, and takes a worker that stops out of the front.
+workers' own lines on with their names, and takes a worker that stops out of the front and
+starts it again (at most :data:`MAX_RESTARTS` times).
 
 The first worker starts alone: it compiles the maths into numba's cache on a first start (or
 loads it), so the others load it instead of compiling it again side by side.
@@ -32,6 +33,8 @@ READY = "worker serving on port"
 START_TIMEOUT = 600.0
 #: How long a worker may take to stop once asked, s (then it is killed).
 STOP_TIMEOUT = 10.0
+#: A worker that stops on its own is started again, at most this many times.
+MAX_RESTARTS = 3
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,7 @@ class WorkerPool:
         self._processes: dict[str, subprocess.Popen] = {}
         self._lock = threading.Lock()
         self._closing = False
+        self._restarts: dict[str, int] = {}  # worker -> times it stopped on its own
         #: Set when no worker is left (each one stopped on its own).
         self.all_stopped = threading.Event()
 
@@ -95,11 +99,16 @@ class WorkerPool:
 
     def _start(self, names: list[str]) -> None:
         ready = {name: threading.Event() for name in names}
+        started: dict[str, subprocess.Popen] = {}
         for name in names:
+            with self._lock:
+                if self._closing:
+                    raise RuntimeError(f"{name} not started: the workers are stopping")
             process = subprocess.Popen(
                 [sys.executable, "-m", __name__], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                 text=True, bufsize=1, start_new_session=True,  # Ctrl-C reaches the parent only
             )  # fmt: skip
+            started[name] = process
             with self._lock:
                 self._processes[name] = process
             assert process.stdin is not None
@@ -110,7 +119,7 @@ class WorkerPool:
                 name=f"{name}-lines",
             ).start()  # fmt: skip
         for name, event in ready.items():
-            if not event.wait(START_TIMEOUT) or self._processes[name].poll() is not None:
+            if not event.wait(START_TIMEOUT) or started[name].poll() is not None:
                 raise RuntimeError(f"{name} did not start (see its lines above)")
 
     def _watch(self, name: str, process: subprocess.Popen, ready: threading.Event) -> None:
@@ -131,13 +140,28 @@ class WorkerPool:
             closing = self._closing
             self._processes.pop(name, None)
             left = len(self._processes)
-        if not closing:
-            self.say(
-                f"warning: {name} stopped (exit code {code}); its tabs lost their simulation, "
-                f"new tabs go to the {left} other workers"
-            )
-            if left == 0:
-                self.all_stopped.set()
+        if closing:
+            return
+        with self._lock:
+            self._restarts[name] = restarts = self._restarts.get(name, 0) + 1
+        again = restarts <= MAX_RESTARTS
+        self.say(
+            f"warning: {name} stopped (exit code {code}); its tabs lost their simulation and "
+            + (f"go to the other workers when they reconnect; starting {name} again"
+               if again else f"it stopped {restarts} times: not starting it again")
+        )  # fmt: skip
+        if again:
+            try:
+                self._start([name])
+                self.say(f"{name} serves again")
+                return
+            except RuntimeError as exc:
+                self.say(f"warning: {exc}")
+                return  # its own watcher has said so and counted it
+        with self._lock:
+            left = len(self._processes)
+        if left == 0:
+            self.all_stopped.set()
 
     def close(self) -> None:
         """Ask every worker to stop (its standard input closes), then stop the front."""

@@ -261,7 +261,7 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.slow
-def test_serve_with_workers_spreads_the_tabs_survives_a_worker_and_stops_on_ctrl_c() -> None:
+def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on_ctrl_c() -> None:
     proc = subprocess.Popen(
         [sys.executable, "-m", "formation_playground.cli", "serve", "--workers", "2",
          "--port", "0", "--single", "--host", "0.0.0.0"],
@@ -290,14 +290,26 @@ def test_serve_with_workers_spreads_the_tabs_survives_a_worker_and_stops_on_ctrl
         assert sorted(w["sessions"] for w in status["workers"]) == [1, 1]
         for c in clients:
             c.close()
-        # one worker dies: the other goes on, and the parent says so
+        # one worker dies: the other goes on, the parent says so and starts it again
         os.kill(workers[0], signal.SIGKILL)
         support.wait_until(lambda: "warning: worker1 stopped" in "".join(lines), "the warning", 30)
         with Closing(ProtocolClient(url)) as c:
             support.wait_until(lambda: c.frames > 30, "frames from the other worker", 60)
+        support.wait_until(lambda: "worker1 serves again" in "".join(lines), "worker1 again", 120)
+        again = [pid for pid in _children(proc.pid) if pid != workers[1]]
+        assert len(again) == 1 and again[0] != workers[0]
+        clients = [ProtocolClient(url) for _ in range(2)]  # one on each again
+        status_url = url.replace("/?", "/_status.json?")
+        support.wait_until(
+            lambda: sorted(w["sessions"] for w in json.loads(_get(status_url)[1])["workers"])
+            == [1, 1], "a tab on each worker", 60,
+        )  # fmt: skip
+        for c in clients:
+            c.close()
         proc.send_signal(signal.SIGINT)  # Ctrl-C
         assert proc.wait(timeout=30) == 0
-        support.wait_until(lambda: not _alive(workers[1]), "the other worker stopped", 30)
+        for pid in (workers[1], again[0]):
+            support.wait_until(lambda pid=pid: not _alive(pid), "every worker stopped", 30)
     finally:
         if proc.poll() is None:
             proc.kill()
