@@ -216,6 +216,8 @@ def test_a_worker_that_does_not_answer_is_a_bad_gateway(pair: Pair) -> None:
     assert status == 502 and "gone is not answering" in text
 
 
+@pytest.mark.slow  # 1000 UAVs to fill the buffers fast: 3 s (the same drop without a front is
+# in the fast tier, tests/app/test_security.py)
 def test_a_tab_that_stops_reading_is_dropped_through_the_front_and_its_session_freed() -> None:
     """The front copies with backpressure and a timeout of its own: a tab that reads nothing
     fills the buffers on its way, then the worker's guard (security.py) or the front drops
