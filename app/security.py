@@ -126,6 +126,10 @@ class WebSocketGuard:
     status_page: Callable[[], str] | None = None
     #: The same as JSON (``/_status.json``), for scripts and the front of worker processes.
     status_json: Callable[[], dict] | None = None
+    #: While it returns a text, a new tab is refused with HTTP 503 and that text: its page
+    #: (``/``) and its WebSocket upgrade. For ``--shared``, where every connected tab gets the
+    #: shared scene and panel, so a note inside the page would not keep it out.
+    busy: Callable[[], str | None] | None = None
 
     @property
     def cookie_name(self) -> str:
@@ -200,6 +204,13 @@ class WebSocketGuard:
             if refusal is not None:
                 return refusal
             path = urlsplit(request.path).path
+            upgrade = request.headers.get("Upgrade", "").lower() == "websocket"
+            if self.busy is not None and (upgrade or path in ("/", "/index.html")):
+                text = self.busy()
+                if text is not None:
+                    response = connection.respond(http.HTTPStatus.SERVICE_UNAVAILABLE, text)
+                    response.headers["Retry-After"] = "30"
+                    return response
             if self.status_page is not None and path == STATUS_PATH:
                 return connection.respond(http.HTTPStatus.OK, self.status_page() + "\n")
             if self.status_json is not None and path == STATUS_PATH + ".json":

@@ -49,6 +49,11 @@ def busy_note(sessions: int, cap: int) -> str:
     )
 
 
+def plain_busy_note(sessions: int, cap: int) -> str:
+    """The busy note as plain text (the HTTP page of a refused tab)."""
+    return busy_note(sessions, cap).replace("**", "").replace("`", "")
+
+
 def warm_up(scenario: Scenario, dt: float) -> None:
     """One step before anyone needs it, so a JIT backend compiles early."""
     try:
@@ -175,6 +180,8 @@ class Playground:
         )
         self.guard.status_page = self.status_text
         self.guard.status_json = self.status_json
+        if shared:
+            self.guard.busy = self._shared_full
         self._watchers: set[int] = set()  # --shared: the tabs watching
         #: One trade-off computation for every tab (they share the scenario). It starts now,
         #: so the first tab finds the curve of the starting scenario ready (or nearly).
@@ -248,6 +255,10 @@ class Playground:
             self.refused_busy += 1
         client.gui.configure_theme(show_share_button=False)
         client.gui.add_markdown(busy_note(taken, self.max_sessions))
+        self._log_busy(taken)
+        return False
+
+    def _log_busy(self, taken: int) -> None:
         now = time.monotonic()
         if now - self._busy_logged >= BUSY_LOG_PERIOD:  # a class reloading: one line, not 50
             self._busy_logged = now
@@ -256,7 +267,16 @@ class Playground:
                 f"({self.refused_busy} tabs told so since the start)",
                 flush=True,
             )
-        return False
+
+    def _shared_full(self) -> str | None:
+        """--shared: past the cap, a new tab's page and WebSocket are refused (HTTP 503)."""
+        with self._lock:
+            watching = len(self._watchers)
+            if watching < self.max_sessions:
+                return None
+            self.refused_busy += 1
+        self._log_busy(watching)
+        return f"formation-playground: {plain_busy_note(watching, self.max_sessions)}\n"
 
     def status_text(self) -> str:
         """The unlisted status page (``/_status``) and the periodic log line."""

@@ -105,7 +105,9 @@ def _tab_figures(tabs: int, counts: list[dict], seconds: float) -> dict:
     # A tab is served once it shows the loading note (its session is being built) or, in
     # --shared mode, moving bodies; told busy once it shows the busy note; a tab with neither
     # had no answer within settle + seconds.
-    busy = [c for c in counts if c["first_text"].startswith("**server busy")]
+    # (--shared refuses a busy tab's WebSocket with HTTP 503 instead: see server.py)
+    busy = [c for c in counts if c["first_text"].startswith("**server busy")
+            or "HTTP 503" in (c["refused"] or "")]  # fmt: skip
     served = [c for c in counts if c not in busy and
               ("loading the simulation" in c["first_text"] or c["scene_updates"] > 0)]  # fmt: skip
     failed = [c for c in counts if c["refused"] and c not in served and c not in busy]

@@ -142,6 +142,37 @@ def test_past_the_cap_a_new_tab_is_told_the_server_is_busy() -> None:
         pg.close()
 
 
+def test_in_shared_mode_a_tab_past_the_cap_gets_no_page_and_no_websocket() -> None:
+    """--shared: every connected tab receives the shared scene and panel (and could press its
+    buttons), so a note inside the page would not keep a busy tab out: the page and the
+    WebSocket upgrade are refused with HTTP 503 instead."""
+    from websockets.exceptions import InvalidStatus
+
+    pg = Playground(load_preset("paper-social"), port=0, shared=True, max_sessions=1)
+    watching = None
+    try:
+        assert _read(pg.url).lower().lstrip().startswith("<!doctype html")  # room: the page
+        watching = ProtocolClient(pg.url)
+        support.wait_until(lambda: pg.session_count == 1, "one watching tab", 60)
+        with pytest.raises(urllib.error.HTTPError) as page:
+            urllib.request.urlopen(pg.url, timeout=10)
+        with page.value as refused:
+            assert refused.code == 503 and refused.headers["Retry-After"] == "30"
+            assert "server busy: 1 sessions (at most 1 at once" in refused.read().decode()
+        with pytest.raises(InvalidStatus) as upgrade:
+            ProtocolClient(pg.url)
+        assert upgrade.value.response.status_code == 503
+        assert pg.session_count == 1 and pg.refused_busy == 2
+        watching.close()
+        watching = None
+        support.wait_until(lambda: pg.session_count == 0, "the tab gone", 30)
+        assert _read(pg.url).lower().lstrip().startswith("<!doctype html")  # room again
+    finally:
+        if watching is not None:
+            watching.close()
+        pg.close()
+
+
 def _read(url: str) -> str:
     with urllib.request.urlopen(url, timeout=10) as response:
         return response.read().decode()
