@@ -245,7 +245,10 @@ class Front:
                 return _response(status, "Forbidden" if status == 403 else "Error", body)
         json_page = head.path.endswith(".json")
         if json_page:
-            pages = [json.loads(body) for _, body in answers]
+            try:
+                pages = [json.loads(body) for _, body in answers]
+            except ValueError:
+                return _response(502, "Bad Gateway", "a worker answered no JSON\n")
             joined = json.dumps({"workers": [
                 {"worker": w.name, "tabs": w.tabs, **page}
                 for w, page in zip(workers, pages, strict=True)
