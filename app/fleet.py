@@ -56,6 +56,12 @@ LINKS_COMPARE_FLEETS = (
 )  # fmt: skip
 
 
+def compare_fleets(compare: bool | str) -> tuple[FleetSpec, ...] | None:
+    """The fleets of a compare mode (``serve --compare``: True; ``--compare-links``: "links");
+    None for one fleet."""
+    return LINKS_COMPARE_FLEETS if compare == "links" else COMPARE_FLEETS if compare else None
+
+
 def with_communication(draft: Draft, communication: tuple[tuple[str, Any], ...]) -> Draft:
     """The draft with that communication section (empty: ideal links, no section); links
     other than ideal need the rk4 integrator."""

@@ -102,6 +102,13 @@ def new_token() -> str:
     return secrets.token_urlsafe(24)
 
 
+def token_for(host: str, require_token: bool | None = None) -> str | None:
+    """A new token, or None: ``require_token`` None means exactly when ``host`` is not
+    loopback; False is ``serve --no-token``."""
+    wanted = is_exposed(host) if require_token is None else require_token
+    return new_token() if wanted else None
+
+
 def _url_host(host: str) -> str:
     """A host as it appears in a URL: IPv6 literals in brackets."""
     try:

@@ -12,7 +12,7 @@ import viser
 from formation_playground import Scenario, Simulation
 
 from . import inputs, viser_casts
-from .fleet import COMPARE_FLEETS, LINKS_COMPARE_FLEETS, FleetSpec
+from .fleet import FleetSpec, compare_fleets
 from .frame_governor import FrameGovernor
 from .security import (
     WebSocketGuard,
@@ -20,8 +20,7 @@ from .security import (
     disable_share_url,
     exposure_warning,
     guarded_viser_server,
-    is_exposed,
-    new_token,
+    token_for,
 )
 from .session import Session
 from .session_view import SessionView
@@ -147,9 +146,7 @@ class Playground:
         self._building: set[int] = set()  # tabs whose session is being built
         #: Compare mode: the lesson's fleets (non-social and social) on one clock; "links":
         #: ideal links against positions only with the observer (Remark 16).
-        self.fleets: tuple[FleetSpec, ...] | None = (
-            LINKS_COMPARE_FLEETS if compare == "links" else COMPARE_FLEETS if compare else None
-        )
+        self.fleets: tuple[FleetSpec, ...] | None = compare_fleets(compare)
         self.requested_port = port
         inputs.install()  # every GUI value is checked on the server before it is applied
         viser_casts.install()  # viser's property casts, without rebuilding type hints
@@ -157,8 +154,7 @@ class Playground:
         if behind is not None:
             port, token = 0, behind.token
         else:
-            wants_token = is_exposed(host) if require_token is None else require_token
-            token = new_token() if wants_token else None
+            token = token_for(host, require_token)
         check_bindable(bind, port)  # an address that cannot be bound fails now, not never
         self.guard = WebSocketGuard(host, token=token)
         # A JIT backend compiles on the first step (tens of seconds): do it now, in the
@@ -278,12 +274,19 @@ class Playground:
         self._log_busy(watching)
         return f"formation-playground: {plain_busy_note(watching, self.max_sessions)}\n"
 
+    def sessions(self) -> list[Session]:
+        """The sessions that run: the shared one, or one per tab."""
+        if self.shared_view is not None:
+            return [self.shared_view.session]
+        with self._lock:
+            return [v.session for v in self.views.values()]
+
     def status_text(self) -> str:
         """The unlisted status page (``/_status``) and the periodic log line."""
         g = self.governor
         with self._lock:
-            views = list(self.views.values())
-        sessions = [self.shared_view.session] if self.shared_view else [v.session for v in views]
+            views = list(self.views.values())  # a line per tab below (none in --shared)
+        sessions = self.sessions()
         rtf = [s.status.real_time_factor for s in sessions]
         measured = [r for r in rtf if r is not None]
         lines = [
@@ -308,9 +311,7 @@ class Playground:
     def status_json(self) -> dict:
         """``/_status.json``: what the status page says, as data (rates in frames/s, t in s)."""
         g = self.governor
-        with self._lock:
-            views = list(self.views.values())
-        sessions = [self.shared_view.session] if self.shared_view else [v.session for v in views]
+        sessions = self.sessions()
         return {
             "sessions": self.session_count,
             "shared": self.shared,

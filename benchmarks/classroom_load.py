@@ -34,13 +34,6 @@ from formation_playground.app.server import MAX_SESSIONS, Playground
 from formation_playground.app.workers import WorkerPool
 
 
-def sessions(pg: Playground) -> list:
-    if pg.shared_view is not None:
-        return [pg.shared_view.session]
-    with pg._lock:
-        return [v.session for v in pg.views.values()]
-
-
 def wait_for_curve(pg: Playground, timeout: float = 90.0) -> float:
     """The trade-off curve's 30 runs start with the server; measure after them."""
     start = time.monotonic()
@@ -66,7 +59,7 @@ def one_round(
             thread_cpu.by_group(named),
             time.monotonic(),
         )
-        live = sessions(pg)
+        live = pg.sessions()
         t0 = {id(s): s.clock for s in live}
         spent = dict.fromkeys(hook_timer.PARTS, 0.0)
         if profile:

@@ -79,6 +79,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _say(line: str) -> None:
+    """A console line: warnings to stderr, the rest to stdout."""
+    stream = sys.stderr if line.startswith("warning") else sys.stdout
+    print(line, file=stream, flush=True)
+
+
 def _plain_python_until_compiled() -> None:
     """Run the maths as plain Python while a child process compiles it, then switch to it.
 
@@ -89,11 +95,7 @@ def _plain_python_until_compiled() -> None:
     """
     from ..warm_up import compile_in_background
 
-    def report(message: str) -> None:
-        stream = sys.stderr if message.startswith("warning") else sys.stdout
-        print(message, file=stream, flush=True)
-
-    compile_in_background(report)
+    compile_in_background(_say)
 
 
 def compare_mode(args: argparse.Namespace) -> bool | str:
@@ -145,8 +147,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     for line in playground.messages():
-        stream = sys.stderr if line.startswith("warning") else sys.stdout
-        print(line, file=stream, flush=True)
+        _say(line)
     try:
         threading.Event().wait()
     except KeyboardInterrupt:
@@ -156,19 +157,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _say(line: str) -> None:
-    stream = sys.stderr if line.startswith("warning") else sys.stdout
-    print(line, file=stream, flush=True)
-
-
 def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool | str) -> int:
     """``--workers N``: the front on --host/--port, N worker servers behind it (workers.py)."""
-    from ..app.security import is_exposed, new_token
+    from ..app.fleet import compare_fleets
+    from ..app.security import token_for
     from ..app.server import MAX_SESSIONS, start_messages
     from ..app.workers import WorkerPool
 
-    wants_token = is_exposed(args.host) and not args.no_token
-    token = new_token() if wants_token else None
+    token = token_for(args.host, False if args.no_token else None)
     cap = MAX_SESSIONS if args.max_sessions is None else args.max_sessions
     try:
         pool = WorkerPool(
@@ -183,14 +179,9 @@ def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool |
         print(f"starting {args.workers} worker processes (the first start compiles the maths, "
               "a minute or two)", flush=True)  # fmt: skip
         pool.start()
-        fleets = None
-        if compare:
-            from ..app.fleet import COMPARE_FLEETS, LINKS_COMPARE_FLEETS
-
-            fleets = LINKS_COMPARE_FLEETS if compare == "links" else COMPARE_FLEETS
         for line in start_messages(
-            scenario.name, args.host, args.port, pool.front.port, token, False, fleets,
-            workers=args.workers,
+            scenario.name, args.host, args.port, pool.front.port, token, False,
+            compare_fleets(compare), workers=args.workers,
         ):  # fmt: skip
             _say(line)
         pool.all_stopped.wait()
