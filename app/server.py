@@ -36,8 +36,8 @@ MAX_SESSIONS = 50
 LOG_PERIOD = 60.0
 #: Seconds between two log lines on tabs told the server is busy.
 BUSY_LOG_PERIOD = 10.0
-#: The --workers hint: at least this many sessions, the frame rate below this (frames/s),
-#: checked every HINT_CHECK s.
+#: The --workers hint: at least this many sessions, the frame rate below this (frames/s), at
+#: two checks HINT_CHECK s apart.
 HINT_SESSIONS, HINT_FRAME_HZ, HINT_CHECK = 10, 20.0, 5.0
 
 
@@ -336,11 +336,15 @@ class Playground:
         is full and the machine has cores to spare, the flag that uses them."""
         check = min(period, HINT_CHECK)
         last, hinted = time.monotonic(), self.behind is not None or self.shared
+        full = 0  # checks in a row that found the process full (one can be a start's dip)
         while not self._closed.wait(check):
-            if not hinted and (hint := workers_hint(self.session_count, self.governor.frame_hz,
-                                                     os.cpu_count() or 1)):  # fmt: skip
-                print(hint, flush=True)
-                hinted = True
+            if not hinted:
+                hint = workers_hint(self.session_count, self.governor.frame_hz,
+                                    os.cpu_count() or 1)  # fmt: skip
+                full = full + 1 if hint else 0
+                if full >= 2:
+                    print(hint, flush=True)
+                    hinted = True
             if time.monotonic() - last >= period - 1e-3:
                 last = time.monotonic()
                 if self.session_count:
