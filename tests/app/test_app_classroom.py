@@ -213,10 +213,10 @@ def test_the_status_page_lists_the_sessions_behind_the_token(capsys) -> None:
 @pytest.mark.alone
 @pytest.mark.parametrize("workers", [1, 2])
 def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time(workers: int) -> None:
-    """Ten tabs in another process (so their CPU is not the server's) for 5 s after 6 s: on
+    """Ten tabs in another process (so their CPU is not the server's) for 4 s after 4 s: on
     one server process, and spread over two worker processes behind the front (serve
     --workers 2), where the clocks come from the status page."""
-    tabs, seconds, settle = 10, 5.0, 6.0
+    tabs, seconds, settle = 10, 4.0, 4.0
     if workers == 1:
         pg = Playground(load_preset("paper-social"), port=0)
         url, stop = pg.url, pg.close
