@@ -20,6 +20,7 @@ import json
 import subprocess
 import sys
 import time
+import urllib.request
 from dataclasses import asdict, dataclass
 
 import msgspec.msgpack
@@ -133,6 +134,15 @@ def counts_of(process: subprocess.Popen, timeout: float) -> list[dict]:
     """The per-tab counts (TabCount as dicts) the process of :func:`spawn` prints."""
     out, _ = process.communicate(timeout=timeout)
     return json.loads(out)
+
+
+def simulation_clocks(url: str) -> dict[str, float]:
+    """Every simulation's clock (s) from ``/_status.json`` at ``url`` (a front: every worker's,
+    named ``worker/session``)."""
+    with urllib.request.urlopen(url.rstrip("/") + "/_status.json", timeout=10) as response:
+        page = json.loads(response.read())
+    return {f"{w['worker']}/{s['name']}": s["t"] for w in page["workers"]
+            for s in w["simulations"]}  # fmt: skip
 
 
 def main() -> None:

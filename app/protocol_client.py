@@ -67,3 +67,9 @@ class ProtocolClient:
     def close(self) -> None:
         self.ws.close()
         self._thread.join(timeout=5)
+
+    def __enter__(self) -> ProtocolClient:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

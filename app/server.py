@@ -73,6 +73,11 @@ def workers_hint(sessions: int, frame_hz: float, cores: int) -> str | None:
     )
 
 
+def port_moved(requested_port: int, port: int) -> bool:
+    """The port asked for (0: any) was taken and another one is in use."""
+    return requested_port != 0 and port != requested_port
+
+
 def tab_url(host: str, port: int, token: str | None) -> str:
     """The URL a tab opens (with the token, if any)."""
     name = "localhost" if host in ("0.0.0.0", "::") else host
@@ -92,7 +97,7 @@ def start_messages(
 ) -> list[str]:
     """What ``serve`` prints at start: the URL, a moved port, an exposure warning, the mode."""
     out = [f"formation-playground: serving {scenario_name!r} at {tab_url(host, port, token)}"]
-    if requested_port != 0 and port != requested_port:
+    if port_moved(requested_port, port):
         out.append(f"warning: port {requested_port} is taken; using port {port} instead")
     warning = exposure_warning(host, token is not None)
     if warning:
@@ -213,7 +218,7 @@ class Playground:
 
     @property
     def port_moved(self) -> bool:
-        return self.requested_port != 0 and self.port != self.requested_port
+        return port_moved(self.requested_port, self.port)
 
     @property
     def url(self) -> str:

@@ -123,10 +123,6 @@ def status_of(url: str) -> list[dict]:
         return json.loads(response.read())["workers"]
 
 
-def simulation_clocks(url: str) -> dict[str, float]:
-    return {f"{w['worker']}/{s['name']}": s["t"] for w in status_of(url) for s in w["simulations"]}
-
-
 def one_round_workers(tabs: int, workers: int, seconds: float, settle: float, cap: int | None
                       ) -> dict:  # fmt: skip
     """As one_round, with the sessions in ``workers`` processes behind a front (serve
@@ -147,9 +143,9 @@ def one_round_workers(tabs: int, workers: int, seconds: float, settle: float, ca
         front = {pool.front._thread: "front"}
         cpu0 = [thread_cpu.process_seconds_of(pid) for pid in pids]
         front0, wall0 = thread_cpu.by_group(front).get("front", 0.0), time.monotonic()
-        t0 = simulation_clocks(url)
+        t0 = load_clients.simulation_clocks(url)
         time.sleep(seconds)
-        t1 = simulation_clocks(url)
+        t1 = load_clients.simulation_clocks(url)
         wall = time.monotonic() - wall0
         split = pool.front.tabs()
         per_worker = [(thread_cpu.process_seconds_of(pid) - c) / wall

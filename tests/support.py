@@ -192,6 +192,22 @@ def serve_cli(*args: str, until: tuple[str, ...], timeout: float = 90.0) -> str:
     return "".join(lines)
 
 
+def ws_status(url: str, origin: str | None, **headers: str) -> int:
+    """101 if a WebSocket upgrade to ``url`` (viser's subprotocol, the Origin header a browser
+    would send) was accepted, else the HTTP status the server answered."""
+    import viser
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    try:
+        with connect(url.replace("http://", "ws://"), subprotocols=[f"viser-v{viser.__version__}"],
+                     origin=origin, additional_headers=headers or None,
+                     open_timeout=10):  # type: ignore[arg-type]  # fmt: skip
+            return 101
+    except InvalidStatus as exc:
+        return exc.response.status_code
+
+
 class BehindAFront:
     """A front (app/front.py) and two worker Playgrounds behind it, in this process (as
     ``serve --workers 2`` runs them, but sharing one process)."""

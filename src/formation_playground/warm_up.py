@@ -88,19 +88,17 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
         )  # fmt: skip
         other: list[str] = []
         assert child.stdout is not None
+        stages = {ready: (warm, names, message) for ready, warm, names, message in _STAGES}
         for line in child.stdout:
-            if line.strip() == STEPPING_READY:
-                with closed_loop.compiled_in_this_thread():
-                    warm_up_stepping()  # loads what the child cached
-                closed_loop.compiled_for(closed_loop.STEPPING)
-                say("compiled maths ready for the live simulations")
-            elif line.strip() == RUNS_READY:
-                with closed_loop.compiled_in_this_thread():
-                    warm_up_runs()
-                closed_loop.compiled_for(closed_loop.WHOLE_RUNS)
-                say("compiled whole runs ready")
-            else:
+            stage = stages.get(line.strip())
+            if stage is None:
                 other.append(line)
+                continue
+            warm, names, message = stage
+            with closed_loop.compiled_in_this_thread():
+                warm()  # loads what the child cached
+            closed_loop.compiled_for(names)
+            say(message)
         if child.wait() != 0:
             say(f"warning: compiling failed, staying on plain Python: {''.join(other)[-2000:]}")
             return
@@ -114,9 +112,17 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
     return thread
 
 
+#: The first start's stages before the last, in order: (the child's line once it has cached
+#: them, what loads them, the entry points that then run compiled, what the console says).
+_STAGES = (
+    (STEPPING_READY, warm_up_stepping, closed_loop.STEPPING,
+     "compiled maths ready for the live simulations"),
+    (RUNS_READY, warm_up_runs, closed_loop.WHOLE_RUNS, "compiled whole runs ready"),
+)  # fmt: skip
+
+
 if __name__ == "__main__":
-    warm_up_stepping()
-    print(STEPPING_READY, flush=True)
-    warm_up_runs()
-    print(RUNS_READY, flush=True)
+    for ready, warm, _, _ in _STAGES:
+        warm()
+        print(ready, flush=True)
     warm_up_links()

@@ -6,7 +6,6 @@ benchmarks/classroom_load.py, not from here."""
 from __future__ import annotations
 
 import asyncio
-import json
 import statistics
 import threading
 import time
@@ -234,9 +233,7 @@ def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time(workers: int) -
         url, stop = f"http://127.0.0.1:{pool.front.port}", pool.close
 
         def clocks() -> dict[str, float]:
-            status = json.loads(_read(url + "/_status.json"))["workers"]
-            return {f"{w['worker']}/{s['name']}": s["t"] for w in status
-                    for s in w["simulations"]}  # fmt: skip
+            return load_clients.simulation_clocks(url)
 
         # (each worker's trade-off curve, about a second of runs, ends within the settle)
     try:

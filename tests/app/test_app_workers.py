@@ -23,7 +23,6 @@ from collections.abc import Iterator
 import msgspec.msgpack
 import pytest
 import viser
-from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 import support
@@ -32,6 +31,7 @@ from formation_playground.app.front import parse_head, with_connection_close
 from formation_playground.app.load_clients import CAMERA
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import workers_hint
+from support import ws_status
 
 Pair = support.BehindAFront  # a front and two workers, in this process
 
@@ -98,15 +98,6 @@ def _get(url: str) -> tuple[int, str, dict]:
             return exc.code, exc.read().decode(), dict(exc.headers)
 
 
-def _ws_status(url: str, origin: str | None) -> int:
-    try:
-        with connect(url.replace("http://", "ws://"), subprotocols=[SUBPROTOCOL], origin=origin,
-                     open_timeout=10):  # fmt: skip
-            return 101
-    except InvalidStatus as exc:
-        return exc.response.status_code
-
-
 def test_tabs_through_the_front_are_spread_evenly_and_each_one_moves(pair: Pair) -> None:
     status, page, _ = _get(pair.url)
     assert status == 200 and "<html" in page.lower()  # viser's page, through the front
@@ -126,19 +117,8 @@ def test_tabs_through_the_front_are_spread_evenly_and_each_one_moves(pair: Pair)
     support.wait_until(lambda: pair.front.tabs() == {"worker1": 0, "worker2": 0}, "tabs gone", 30)
     support.wait_until(lambda: not any(pg.views for pg in pair.workers), "sessions freed", 30)
     # a fifth tab after the four left: the workers are even again, so either one takes it
-    with Closing(ProtocolClient(pair.url)):
+    with ProtocolClient(pair.url):
         support.wait_until(lambda: sum(len(pg.views) for pg in pair.workers) == 1, "one", 60)
-
-
-class Closing:
-    def __init__(self, client: ProtocolClient) -> None:
-        self.client = client
-
-    def __enter__(self) -> ProtocolClient:
-        return self.client
-
-    def __exit__(self, *exc: object) -> None:
-        self.client.close()
 
 
 def test_behind_the_front_the_workers_check_the_token_and_origin_at_its_address(
@@ -151,12 +131,12 @@ def test_behind_the_front_the_workers_check_the_token_and_origin_at_its_address(
     assert status == 200
     # the cookie is named for the front's port: every worker accepts it
     assert f"formation_playground_token_{guarded.front.port}=s3cret-token" in headers["Set-Cookie"]
-    assert _ws_status(guarded.url, origin=front) == 101
-    assert _ws_status(guarded.url, origin="http://evil.example") == 403
-    assert _ws_status(front, origin=front) == 403  # no token
+    assert ws_status(guarded.url, origin=front) == 101
+    assert ws_status(guarded.url, origin="http://evil.example") == 403
+    assert ws_status(front, origin=front) == 403  # no token
     # a worker's own port is not the page's origin: tabs come through the front
     own = f"http://127.0.0.1:{guarded.workers[0].server.get_port()}"
-    assert _ws_status(guarded.url, origin=own) == 403
+    assert ws_status(guarded.url, origin=own) == 403
     refused = [r for pg in guarded.workers for r in pg.guard.refused]
     assert any("foreign origin 'http://evil.example'" in r for r in refused)
 
@@ -295,7 +275,7 @@ def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on
         # one worker dies: the other goes on, the parent says so and starts it again
         os.kill(workers[0], signal.SIGKILL)
         support.wait_until(lambda: "warning: worker1 stopped" in "".join(lines), "the warning", 30)
-        with Closing(ProtocolClient(url)) as c:
+        with ProtocolClient(url) as c:
             support.wait_until(lambda: c.frames > 30, "frames from the other worker", 60)
         support.wait_until(lambda: "worker1 serves again" in "".join(lines), "worker1 again", 120)
         again = [pid for pid in _children(proc.pid) if pid != workers[1]]

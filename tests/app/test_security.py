@@ -30,6 +30,7 @@ from formation_playground import Scenario, load_preset
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.security import MAX_MESSAGE_BYTES, WebSocketGuard
 from formation_playground.app.server import Playground
+from support import ws_status
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 
@@ -47,16 +48,6 @@ def exposed() -> Iterator[Playground]:
     pg = Playground(load_preset("paper-social"), host="0.0.0.0", port=0)
     yield pg
     pg.close()
-
-
-def ws_status(url: str, origin: str | None, **headers: str) -> int:
-    """101 if the upgrade was accepted, else the HTTP status the server answered."""
-    try:
-        with connect(url.replace("http://", "ws://"), subprotocols=[SUBPROTOCOL], origin=origin,
-                     additional_headers=headers or None, open_timeout=10):  # fmt: skip
-            return 101
-    except InvalidStatus as exc:
-        return exc.response.status_code
 
 
 def test_foreign_origins_are_refused_with_403(local: Playground) -> None:
