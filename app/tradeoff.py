@@ -230,10 +230,10 @@ class TradeoffService:
 
     def _curve(self, key: str, base: Scenario) -> Curve | None:
         # As plain Python (a first start, while numba compiles) the 30 runs would take minutes
-        # and starve the live simulations: wait for the compiled whole runs (once; with links
-        # other than ideal, for all of the compiled maths).
-        ideal = base.communication is None
-        needs = closed_loop.WHOLE_RUNS if ideal else closed_loop.Kernels._fields
+        # and starve the live simulations: wait for the compiled whole runs (once): DOP853's
+        # with ideal links come second, the rest (RKMK4's, links other than ideal) last.
+        adaptive = base.communication is None and base.integrator.method == "dop853"
+        needs = closed_loop.ADAPTIVE_RUNS if adaptive else closed_loop.Kernels._fields
         while not closed_loop.wait_until_compiled(timeout=0.5, names=needs):
             with self._cond:
                 if self._stop or key not in self._curve_jobs:

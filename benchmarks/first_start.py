@@ -37,8 +37,8 @@ def page(cache: str) -> None:
     from formation_playground.app.server import Playground
     from formation_playground.warm_up import compile_in_background
 
-    ready: list[float] = []  # the stepping path, then everything
-    compile_in_background(lambda message: ready.append(time.perf_counter()))
+    ready: list[tuple[float, str]] = []  # each stage: when, and what the console says
+    compile_in_background(lambda message: ready.append((time.perf_counter(), message)))
     pg = Playground(load_preset("paper-social"), port=0, compare=True)
     url_at = time.perf_counter()
     print(f"URL after {url_at - t0:.1f} s (imports, plain-Python set-up, server)")
@@ -48,22 +48,29 @@ def page(cache: str) -> None:
     session = next(iter(pg.views.values())).session
     session.set_stop_at_end(False)  # keep flying past the preset's 30 s
     plain, compiled = [], []
-    t_prev, w_prev = session.status.t, time.perf_counter()
-    while len(compiled) < 5 and time.perf_counter() - url_at < 600:
+    curve_at = None
+    t_prev, w_prev = session.clock, time.perf_counter()
+    while (len(compiled) < 5 or len(ready) < 3 or curve_at is None) and (
+        time.perf_counter() - url_at < 600
+    ):
         time.sleep(1.0)
-        t_now, w_now = session.status.t, time.perf_counter()
+        t_now, w_now = session.clock, time.perf_counter()
         factor = (t_now - t_prev) / (w_now - w_prev)
         t_prev, w_prev = t_now, w_now
         k = closed_loop.kernels()
         on = "plain" if k is closed_loop.plain() else "compiled"  # the stepping path at least
         (compiled if on == "compiled" else plain).append(factor)
         print(f"t = {w_now - url_at:6.1f} s after the URL  {on:8s} real-time factor {factor:5.2f}")
+        if curve_at is None and pg.tradeoff.curve_known(session.scenario):
+            curve_at = w_now
+    for at, message in ready:
+        print(f"{at - url_at:5.1f} s after the URL: {message}")
+    if curve_at is not None:
+        print(f"{curve_at - url_at:5.1f} s after the URL: the trade-off curve is drawn (1 s steps)")
     slow = sum(f < 0.95 for f in plain)
-    stages = " and ".join(f"{r - url_at:.1f} s" for r in ready)
     print(
-        f"compiled stepping path in use, then everything: {stages} after the URL; plain "
-        f"Python meanwhile: median {statistics.median(plain):.2f}x real time (min "
-        f"{min(plain):.2f}x, {slow} of {len(plain)} one-second windows below 0.95x); "
+        f"plain Python until the stepping path: median {statistics.median(plain):.2f}x real time "
+        f"(min {min(plain):.2f}x, {slow} of {len(plain)} one-second windows below 0.95x); "
         f"compiled: median {statistics.median(compiled):.2f}x"
     )
     client.close()
@@ -76,8 +83,8 @@ def stepping(cache: str) -> None:
     from formation_playground import Simulation, closed_loop, load_preset
     from formation_playground.warm_up import compile_in_background
 
-    ready: list[float] = []
-    compile_in_background(lambda message: ready.append(time.perf_counter() - t0))
+    ready: list[tuple[float, str]] = []
+    compile_in_background(lambda message: ready.append((time.perf_counter() - t0, message)))
     scenario = load_preset("paper-social")
     sim = Simulation(scenario, dt=0.02)
     print(f"import + plain-Python set-up + load_preset: {time.perf_counter() - t0:.2f} s")
@@ -89,13 +96,18 @@ def stepping(cache: str) -> None:
             sim.step(5)
             simulated += 5 * sim.dt
         factor = simulated / (time.perf_counter() - w0)
-        on = "compiled" if closed_loop.kernels() is closed_loop.COMPILED else "plain"
+        k = closed_loop.kernels()
+        on = "compiled" if k.rkmk4_advance is closed_loop.COMPILED.rkmk4_advance else "plain"
         (compiled if on == "compiled" else plain).append(factor)
         print(f"t = {time.perf_counter() - t0:6.1f} s  {on:8s} real-time factor {factor:8.2f}")
+    while len(ready) < 3:
+        time.sleep(0.2)
+    for at, message in ready:
+        print(f"{at:5.1f} s after start: {message}")
     print(
-        f"compiled maths in use {ready[0]:.1f} s after start; plain Python meanwhile: median "
-        f"{statistics.median(plain):.2f}x real time (min {min(plain):.2f}x, "
-        f"{len(plain)} one-second windows); compiled: median {statistics.median(compiled):.0f}x"
+        f"plain Python until the stepping path: median {statistics.median(plain):.2f}x real "
+        f"time (min {min(plain):.2f}x, {len(plain)} one-second windows); compiled: median "
+        f"{statistics.median(compiled):.0f}x"
     )
 
 
@@ -115,7 +127,13 @@ def main() -> None:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         t0 = time.perf_counter()
         before = os.times()
-        subprocess.run([sys.executable, "-m", "formation_playground.warm_up"], check=True, env=env)
+        child = subprocess.Popen([sys.executable, "-m", "formation_playground.warm_up"],
+                                 env=env, stdout=subprocess.PIPE, text=True)  # fmt: skip
+        assert child.stdout is not None
+        for line in child.stdout:
+            print(f"{time.perf_counter() - t0:5.1f} s: {line.strip()}")
+        if child.wait() != 0:
+            raise SystemExit("the compile failed")
         after = os.times()
         cpu = after.children_user + after.children_system
         cpu -= before.children_user + before.children_system

@@ -109,10 +109,11 @@ def kernels() -> Kernels:
 
 
 #: The entry points a first start compiles first, in stages: what the playground steps
-#: (evaluations, references, RKMK4 steps), then the whole runs with ideal links (simulate,
-#: the trade-off curve); the closed loop with messages comes last.
-STEPPING = ("evaluate_into", "references", "reference_extrema", "rkmk4_step", "rkmk4_advance")
-WHOLE_RUNS = (*STEPPING, "rkmk4_run", "dop853_run")
+#: (evaluations, references, RKMK4 steps), then DOP853's whole runs with ideal links (the
+#: trade-off curve, simulate's default); the rest (RKMK4's whole runs, a single step, the
+#: closed loop with messages) comes last.
+STEPPING = ("evaluate_into", "references", "reference_extrema", "rkmk4_advance")
+ADAPTIVE_RUNS = (*STEPPING, "dop853_run")
 #: Some entry points compiled, the others still plain: what a first start uses from the
 #: moment the compile has got that far (None: all plain).
 _staged: Kernels | None = None

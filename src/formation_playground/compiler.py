@@ -24,6 +24,7 @@ from typing import Any
 import numba
 from numba.core import caching
 from numba.core.dispatcher import Dispatcher
+from numba.core.registry import CPUDispatcher
 
 PACKAGE = Path(__file__).resolve().parent
 
@@ -74,8 +75,34 @@ jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 # without, benchmarks/classroom_load.py). Whole runs (a sweep, the trade-off curve) release it.
 jit_holding_gil = numba.njit(cache=True, error_model="numpy")
 # Small functions that take tuples of arrays are inlined where they are called: passing a tuple
-# of arrays to a compiled call costs a reference-count update per array.
+# of arrays to a compiled call costs a reference-count update per array. So are the steps that
+# call the closed loop (an integrator's stage, say): each compiled function of its own is a
+# library into which numba links, optimises and translates to machine code the whole closed
+# loop again (about 2 s of a first start each).
 inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+
+
+class _Inner(CPUDispatcher):
+    """A compiled function that only compiled code calls: numba builds no Python entry for it
+    (a Python call would jump into nothing, so this refuses it)."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        raise TypeError(
+            f"{self.py_func.__module__}.{self.__name__} has no Python entry (compiled callers "
+            "only): call it through closed_loop, or call its .py_func"
+        )
+
+
+def inner(f: Callable[..., Any]) -> CPUDispatcher:
+    """:data:`jit` without the Python entry, for functions that take the model, an evaluation
+    or an integrator's work arrays and are called only from compiled code. The Python entry of
+    such a function unpacks every array of those tuples from Python objects; numba builds and
+    optimises it with every compile, and nothing calls it (about 4 s of a first start)."""
+    options = dict(nopython=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
+                   no_cfunc_wrapper=True)  # fmt: skip
+    dispatcher = _Inner(py_func=f, locals={}, targetoptions=options)
+    dispatcher.enable_caching()
+    return dispatcher
 
 
 def plain_python(modules: Iterable[types.ModuleType]) -> dict[str, Callable[..., Any]]:

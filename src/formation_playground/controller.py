@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from . import tilt
-from .compiler import inline, jit
+from .compiler import inline, inner, jit
 from .links import add_link_sums
 from .model import Control, Model, Reference, Sigma
 from .saturation import sigma, sigma_acceleration, sigma_rate
@@ -84,7 +84,7 @@ def own_terms(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
             out[i, a] = -(out[i, a] + model.alpha[i] * own_p[a] + model.beta[i] * own_v[a])
 
 
-@jit
+@inner
 def virtual_input(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
     """Derivative ``order`` of u_e (14) into out (n, 3), from the jets of p_e and v_e:
     u_e,i = -sum_j [a_ij s_pij(p_e,i - p_e,j) + b_ij s_vij(v_e,i - v_e,j)]
@@ -95,7 +95,7 @@ def virtual_input(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None
     own_terms(model, order, p0, p1, p2, v0, v1, v2, out)
 
 
-@jit
+@inner
 def received_input(model: Model, rx, order: int, w_f, dw_f, p0, p1, p2, v0, v1, v2, out) -> None:
     """Derivative ``order`` of u_e (14) where each UAV reads its received messages (links.py)
     for its neighbours' values."""

@@ -15,11 +15,22 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiler import inline, jit
+from .compiler import inline, inner, jit
 from .jets import Array
 from .loop import BUDGET, OK, STEP_TOO_SMALL, STOPPED, divergence, evaluate_into
 from .model import Evaluation, Model, Recording, record
-from .vec3 import add, cross, hat, mat_mul, matrix, scale, store_matrix, transpose, vector
+from .vec3 import (
+    add,
+    copy_into,
+    cross,
+    hat,
+    mat_mul,
+    matrix,
+    scale,
+    store_matrix,
+    transpose,
+    vector,
+)
 
 
 class Tableau(NamedTuple):
@@ -58,7 +69,7 @@ def solver(size: int) -> Solver:
     return Solver(e(size), e(size), e(size), e((16, size)), e((7, size)), e(size), e(size), scalars)
 
 
-@jit
+@inner
 def split(y, n: int):
     """Views (rho, rho', R, omega) of a flat state."""
     return (
@@ -76,9 +87,9 @@ def rhs(model: Model, t: float, y, out, ev: Evaluation):
     pos, vel, att, omg = split(y, n)
     evaluate_into(model, t, pos, vel, att, omg, ev)
     d_pos, d_vel, d_att, d_omg = split(out, n)
-    d_pos[:] = vel
-    d_vel[:] = ev.rate.acceleration
-    d_omg[:] = ev.rate.angular_acceleration
+    copy_into(d_pos, vel)
+    copy_into(d_vel, ev.rate.acceleration)
+    copy_into(d_omg, ev.rate.angular_acceleration)
     for i in range(n):
         store_matrix(d_att, i, mat_mul(matrix(att, i), hat(vector(omg, i))))
 
@@ -91,7 +102,7 @@ def rms(x, scale_: Array) -> float:
     return math.sqrt(acc) / math.sqrt(len(x))
 
 
-@jit
+@inline
 def start(
     model: Model, ev: Evaluation, sol: Solver, t0: float, t_bound: float, rtol: float, atol: float
 ) -> None:
@@ -115,7 +126,7 @@ def start(
     sc[STEPS], sc[EVALS], sc[DRIFT], sc[DENSE] = 0.0, 2.0, 0.0, 0.0
 
 
-@jit
+@inner
 def stage(sol: Solver, tab: Tableau, s: int, h: float, y, out) -> None:
     """out = y + h sum_{j<s} A[s, j] K[j]."""
     for a in range(len(y)):
@@ -125,7 +136,7 @@ def stage(sol: Solver, tab: Tableau, s: int, h: float, y, out) -> None:
         out[a] = y[a] + h * acc
 
 
-@jit
+@inline
 def step(
     model: Model, ev: Evaluation, sol: Solver, tab: Tableau, t_bound: float, rtol: float,
     atol: float,
@@ -144,7 +155,7 @@ def step(
         t_new = min(t + h_abs, t_bound)
         h = t_new - t
         h_abs = abs(h)
-        sol.K[0] = sol.f
+        copy_into(sol.K[0], sol.f)
         for s in range(1, 12):
             stage(sol, tab, s, h, y, sol.y_new)
             rhs(model, t + tab.C[s] * h, sol.y_new, sol.K[s], ev)
@@ -178,15 +189,15 @@ def step(
         h_abs *= max(MIN_FACTOR, SAFETY * error**ERROR_EXPONENT)
         rejected = True
     sc[H_PREV], sc[T_OLD], sc[T], sc[H_ABS] = h, t, t_new, h_abs
-    sol.y_old[:] = y
-    y[:] = sol.y_new
-    sol.f[:] = sol.K[12]
+    copy_into(sol.y_old, y)
+    copy_into(y, sol.y_new)
+    copy_into(sol.f, sol.K[12])
     sc[STEPS] += 1.0
     sc[DENSE] = 0.0
     return True
 
 
-@jit
+@inline
 def dense_output(model: Model, ev: Evaluation, sol: Solver, tab: Tableau) -> None:
     """The interpolant of the last step (scipy's DOP853._dense_output_impl): 3 more stages."""
     sc = sol.scalars
@@ -196,7 +207,7 @@ def dense_output(model: Model, ev: Evaluation, sol: Solver, tab: Tableau) -> Non
         rhs(model, t_old + tab.C[s] * h, sol.y_new, sol.K[s], ev)
     sc[EVALS] += 3.0
     dy = sol.y - sol.y_old
-    sol.F[0] = dy
+    copy_into(sol.F[0], dy)
     sol.F[1] = h * sol.K[0] - dy
     sol.F[2] = 2.0 * dy - h * (sol.f + sol.K[0])
     for r in range(4):
@@ -253,7 +264,7 @@ def run(
         while index < i1 and times[index] <= sc[T]:
             ts = times[index]
             if np.isnan(sc[T_OLD]):
-                sol.sample[:] = sol.y
+                copy_into(sol.sample, sol.y)
             else:
                 if sc[DENSE] == 0.0:
                     dense_output(model, ev, sol, tab)

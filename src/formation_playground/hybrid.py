@@ -21,17 +21,18 @@ import math
 
 import numpy as np
 
-from .compiler import jit
+from .compiler import inline, jit
 from .links import POSITION, Inbox, Network, Received, broadcast, deliver
 from .loop import OK, divergence, evaluate_received
 from .model import Evaluation, Model, Recording, record
 from .rkmk4 import Stages, combine, keep_rates, stage_rotation, stage_state, stages
+from .vec3 import copy_into
 
 # the kinds of a breakpoint (bits)
 BROADCAST, ARRIVAL, OUTPUT = 1, 2, 4
 
 
-@jit
+@inline
 def step(
     model: Model, net: Network, inbox: Inbox, t: float, dt: float, pos, vel, att, omg,
     st: Stages, obs_st, obs_k, ev: Evaluation,
@@ -40,8 +41,8 @@ def step(
     ev and inbox.observer_rate must hold the evaluation at the state (stage 1)."""
     observer = inbox.observer
     keep_rates(0, vel, omg, ev, st)
-    obs_k[0] = inbox.observer_rate
-    st.d[0] = omg
+    copy_into(obs_k[0], inbox.observer_rate)
+    copy_into(st.d[0], omg)
     for s, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
         stage_state(h, s - 1, pos, vel, att, omg, st)
         for link in range(len(observer)):
@@ -50,7 +51,7 @@ def step(
         rx = Received(net, inbox, obs_st, inbox.observer_rate)
         evaluate_received(model, rx, t + h, st.pos, st.vel, st.att, st.omg, ev)
         keep_rates(s, st.vel, st.omg, ev, st)
-        obs_k[s] = inbox.observer_rate
+        copy_into(obs_k[s], inbox.observer_rate)
         stage_rotation(s, h, st)
     combine(dt, pos, vel, att, omg, st)
     for link in range(len(observer)):

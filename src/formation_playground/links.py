@@ -61,11 +61,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiler import inline, jit
+from .compiler import inline, inner, jit
 from .jets import Array
 from .model import I64, Model
 from .saturation import sigma, sigma_acceleration, sigma_rate
-from .vec3 import add, cross, dot, neg, scale, sub, vector
+from .vec3 import add, copy_into, cross, dot, neg, scale, sub, vector
 
 STATE, POSITION = 0, 1  # message contents
 ZERO_ORDER, TAYLOR = 0, 1  # holds
@@ -236,7 +236,7 @@ def deliver(net: Network, inbox: Inbox, k: int) -> None:
             continue
         for link, sender in ((2 * p, net.pairs[p, 1]), (2 * p + 1, net.pairs[p, 0])):
             if inbox.accepted[slot, link] == 1:
-                inbox.held[link] = inbox.outbox[slot, sender]
+                copy_into(inbox.held[link], inbox.outbox[slot, sender])
                 inbox.stamp[link] = k * net.period
                 inbox.counters[DELIVERED] += 1
 
@@ -268,10 +268,10 @@ def hold(net: Network, inbox: Inbox, t: float) -> None:
                     now[link, base + 1, a] = x1 + tau * x2
                     now[link, base + 2, a] = x2
         else:
-            now[link] = held[link]
+            copy_into(now[link], held[link])
 
 
-@jit
+@inner
 def observe(net: Network, rx: Received, w_f, dw_f, p_e) -> None:
     """POSITION messages: the neighbour's jet from the received position y and the observer's
     v^ (module doc), and the observer's rate, on every link."""
@@ -326,7 +326,7 @@ def link_sigma_jet(order: int, x0, x1, x2, i: int, now, link: int, base: int, k0
     return sigma_acceleration(d0, d1, d2, k0, c)
 
 
-@jit
+@inner
 def add_link_sums(
     model: Model, rx: Received, order: int, w_f, dw_f, p0, p1, p2, v0, v1, v2, out
 ) -> None:

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiler import inline, jit
+from .compiler import inline, inner, jit
 from .controller import control
 from .dynamics import acceleration, angular_acceleration
 from .formation import frame_rates
 from .links import STATE, Received, hold
 from .model import Evaluation, Model
 from .reference import references
-from .vec3 import matrix, store_vector, vector
+from .vec3 import copy_into, matrix, store_vector, vector
 
 # Codes the compiled runs return (closed_loop.raise_divergence turns them into exceptions).
 OK, STATE_NOT_FINITE, THRUST_DIRECTION, STEP_TOO_SMALL, STOPPED = 0, 1, 2, 3, 4
@@ -33,8 +33,8 @@ def evaluate_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation, r
     r_f = matrix(frame.rotation, 0)
     w_f, dw_f = frame_rates(r_f, matrix(frame.rotation, 1), matrix(frame.rotation, 2))
     control(model, r_f, w_f, dw_f, ref, pos, vel, att, omg, c, rx)
-    rate.velocity[:] = vel
-    rate.body_rate[:] = omg
+    copy_into(rate.velocity, vel)
+    copy_into(rate.body_rate, omg)
     for i in range(len(model.mass)):
         store_vector(
             rate.acceleration, i,
@@ -49,7 +49,7 @@ def evaluate_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation, r
         )  # fmt: skip
 
 
-@jit
+@inline
 def evaluate_received(model: Model, rx: Received, t: float, pos, vel, att, omg, out) -> None:
     """One closed-loop evaluation where each UAV computes from its received messages
     (links.py): the held messages at t first, then the closed loop."""
@@ -59,7 +59,7 @@ def evaluate_received(model: Model, rx: Received, t: float, pos, vel, att, omg, 
     evaluate_into(model, t, pos, vel, att, omg, out, rx)
 
 
-@inline
+@inner
 def divergence(pos, vel, att, omg, ev: Evaluation | None) -> tuple[int, int, float]:
     """(OK, -1, 0) if fine; (STATE_NOT_FINITE, uav, 0) for a non-finite state;
     (THRUST_DIRECTION, uav, f_d3) for a thrust direction with f_d3 <= 0 or a non-finite torque

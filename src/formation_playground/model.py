@@ -9,8 +9,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from .compiler import inline
+from .compiler import inner
 from .jets import Array
+from .vec3 import copy_into
 
 I64 = NDArray[np.int64]
 
@@ -169,21 +170,21 @@ def recording(samples: int, n: int) -> Recording:
     )  # fmt: skip
 
 
-@inline
+@inner
 def record(rec: Recording, row: int, t: float, pos, vel, att, omg, ev: Evaluation) -> None:
     """Write the state and its evaluation as sample ``row``."""
     c, ref = ev.control, ev.reference
     rec.t[row] = t
-    rec.position[row] = pos
-    rec.velocity[row] = vel
-    rec.attitude[row] = att
-    rec.angular_velocity[row] = omg
-    rec.attitude_error[row] = c.attitude_error
-    rec.thrust[row] = c.thrust
-    rec.torque[row] = c.torque
-    rec.p_e[row] = c.p_e
-    rec.v_e[row] = c.v_e
-    rec.reference_position[row] = ref.position
-    rec.reference_attitude[row] = ref.attitude
-    rec.formation_position[row] = ev.frame.position[0]
-    rec.formation_attitude[row] = ev.frame.rotation[0]
+    copy_into(rec.position[row], pos)
+    copy_into(rec.velocity[row], vel)
+    copy_into(rec.attitude[row], att)
+    copy_into(rec.angular_velocity[row], omg)
+    copy_into(rec.attitude_error[row], c.attitude_error)
+    copy_into(rec.thrust[row], c.thrust)
+    copy_into(rec.torque[row], c.torque)
+    copy_into(rec.p_e[row], c.p_e)
+    copy_into(rec.v_e[row], c.v_e)
+    copy_into(rec.reference_position[row], ref.position)
+    copy_into(rec.reference_attitude[row], ref.attitude)
+    copy_into(rec.formation_position[row], ev.frame.position[0])
+    copy_into(rec.formation_attitude[row], ev.frame.rotation[0])

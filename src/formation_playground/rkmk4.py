@@ -16,11 +16,22 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiler import jit, jit_holding_gil
+from .compiler import inline, inner, jit, jit_holding_gil
 from .jets import Array
 from .loop import OK, divergence, evaluate_into
 from .model import Evaluation, Model, Recording, record
-from .vec3 import add, cross, exp_so3, mat_mul, matrix, scale, store_matrix, store_vector, vector
+from .vec3 import (
+    add,
+    copy_into,
+    cross,
+    exp_so3,
+    mat_mul,
+    matrix,
+    scale,
+    store_matrix,
+    store_vector,
+    vector,
+)
 
 
 class Stages(NamedTuple):
@@ -52,15 +63,15 @@ def dexpinv(theta, omega):
     return add(add(omega, scale(0.5, tw)), scale(1.0 / 12.0, cross(theta, tw)))
 
 
-@jit
+@inline
 def keep_rates(s: int, vel, omg, ev: Evaluation, st: Stages) -> None:
-    st.k_vel[s] = vel
-    st.k_acc[s] = ev.rate.acceleration
-    st.k_omg[s] = omg
-    st.k_dom[s] = ev.rate.angular_acceleration
+    copy_into(st.k_vel[s], vel)
+    copy_into(st.k_acc[s], ev.rate.acceleration)
+    copy_into(st.k_omg[s], omg)
+    copy_into(st.k_dom[s], ev.rate.angular_acceleration)
 
 
-@jit
+@inner
 def stage_state(h: float, s: int, pos, vel, att, omg, st: Stages) -> None:
     """The state advanced by h with the rates of stage s and Theta = h d_s."""
     for i in range(len(pos)):
@@ -77,14 +88,14 @@ def rk4_mean(k, i: int, a: int) -> float:
     return (k[0, i, a] + 2.0 * k[1, i, a] + 2.0 * k[2, i, a] + k[3, i, a]) / 6.0
 
 
-@jit
+@inner
 def stage_rotation(s: int, h: float, st: Stages) -> None:
     """d_s = dexp^-1_{h d_(s-1)}(omega of stage s): the Lie-algebra rate of stage s."""
     for i in range(len(st.d[s])):
         store_vector(st.d[s], i, dexpinv(scale(h, vector(st.d[s - 1], i)), vector(st.k_omg[s], i)))
 
 
-@jit
+@inner
 def combine(dt: float, pos, vel, att, omg, st: Stages) -> None:
     """The step from the four stages: RK4 weights on the vector parts, R <- R exp(dt d)."""
     for i in range(len(pos)):
@@ -96,11 +107,11 @@ def combine(dt: float, pos, vel, att, omg, st: Stages) -> None:
         store_matrix(att, i, mat_mul(matrix(att, i), exp_so3(theta)))
 
 
-@jit
+@inline
 def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: Evaluation) -> None:
     """One step in place; ev must hold the evaluation at the state (stage 1)."""
     keep_rates(0, vel, omg, ev, st)
-    st.d[0] = omg
+    copy_into(st.d[0], omg)
     for s, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
         stage_state(h, s - 1, pos, vel, att, omg, st)
         evaluate_into(model, t + h, st.pos, st.vel, st.att, st.omg, ev)
@@ -131,12 +142,18 @@ def advance(
         if j > 0 and every > 0 and (phase + j) % every == 0:
             record(rec, rows, t, pos, vel, att, omg, ev)
             rows += 1
-        new[0][:], new[1][:], new[2][:], new[3][:] = pos, vel, att, omg
+        copy_into(new[0], pos)
+        copy_into(new[1], vel)
+        copy_into(new[2], att)
+        copy_into(new[3], omg)
         step(model, t, dt, new[0], new[1], new[2], new[3], st, ev)
         code, uav, value = divergence(new[0], new[1], new[2], new[3], None)
         if code != OK:
             return code, t, t + dt, uav, value, rows
-        pos[:], vel[:], att[:], omg[:] = new[0], new[1], new[2], new[3]
+        copy_into(pos, new[0])
+        copy_into(vel, new[1])
+        copy_into(att, new[2])
+        copy_into(omg, new[3])
         t = t + dt
     if steps > 0 and every > 0 and (phase + steps) % every == 0:
         evaluate_into(model, t, pos, vel, att, omg, ev)

@@ -151,3 +151,12 @@ def store_vector(a, i, v):
 def store_matrix(a, i, m):
     for r in range(3):
         a[i, r, 0], a[i, r, 1], a[i, r, 2] = m[r][0], m[r][1], m[r][2]
+
+
+@jit
+def copy_into(dst, src) -> None:
+    """dst[...] = src for two arrays of one shape. numba compiles its broadcasting assignment
+    with an error path that formats the shapes, once per pair of ranks (about half a second of
+    a first start each); this loop has neither."""
+    for k in range(src.size):
+        dst.flat[k] = src.flat[k]

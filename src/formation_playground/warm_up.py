@@ -21,7 +21,7 @@ from .presets import load_preset
 #: The lines the compiling child prints when the stepping path, then the whole runs, are in
 #: the cache.
 STEPPING_READY = "stepping path compiled"
-RUNS_READY = "whole runs compiled"
+RUNS_READY = "adaptive runs compiled"
 
 
 def _small() -> tuple:
@@ -31,25 +31,27 @@ def _small() -> tuple:
 
 
 def warm_up_stepping() -> None:
-    """What the playground steps: evaluations, references and RKMK4 steps (about half of the
+    """What the playground steps: evaluations, references and RKMK4 steps (about 40 % of the
     compile; a first start switches to it as soon as it is ready)."""
     model, state = _small()
     closed_loop.evaluate(model, state)
     closed_loop.reference_extrema(model, np.array([0.0, 0.01]))
     closed_loop.step(model, state, 0.01, 2)
-    closed_loop.rkmk4_step(model, state, 0.01)
 
 
 def warm_up_runs() -> None:
-    """Whole runs: fixed-step RKMK4 and adaptive DOP853 (simulate, sweeps, the trade-off)."""
+    """DOP853's whole runs (simulate's default integrator, sweeps, the trade-off curve)."""
     model, state = _small()
-    closed_loop.run_fixed(model, state, 0.01, 2, 1)
     closed_loop.run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
 
 
-def warm_up_links() -> None:
-    """The closed loop with messages (links.py, hybrid.py): a run, the stepping API's windows
-    and an evaluation from the inbox (one set of types whatever the links' settings)."""
+def warm_up_rest() -> None:
+    """RKMK4's whole runs and single step, and the closed loop with messages (links.py,
+    hybrid.py): a run, the stepping API's windows and an evaluation from the inbox (one set of
+    types whatever the links' settings)."""
+    model, state = _small()
+    closed_loop.run_fixed(model, state, 0.01, 2, 1)
+    closed_loop.rkmk4_step(model, state, 0.01)
     scenario = load_preset("range-wander")
     model = scenario.model()
     state = scenario.initial_state(model)
@@ -64,15 +66,15 @@ def warm_up() -> None:
     """Call every entry point once on a small scenario (compiles them, or loads the cache)."""
     warm_up_stepping()
     warm_up_runs()
-    warm_up_links()
+    warm_up_rest()
 
 
 def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
     """Use the plain-Python maths until a child process has compiled the maths into numba's
     cache, and load it in three stages, each as soon as the child has cached it: the stepping
-    path (the live simulations switch then), the whole runs with ideal links (the trade-off
-    curve starts), and, when the child ends, the closed loop with messages. ``on_ready`` gets
-    a one-line message at each stage."""
+    path (the live simulations switch then), DOP853's whole runs with ideal links (the
+    trade-off curve starts), and, when the child ends, the rest. ``on_ready`` gets a one-line
+    message at each stage."""
     done = threading.Event()
     closed_loop.plain()  # built now, before any request needs it
     closed_loop.plain_until(done)
@@ -117,7 +119,7 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
 _STAGES = (
     (STEPPING_READY, warm_up_stepping, closed_loop.STEPPING,
      "compiled maths ready for the live simulations"),
-    (RUNS_READY, warm_up_runs, closed_loop.WHOLE_RUNS, "compiled whole runs ready"),
+    (RUNS_READY, warm_up_runs, closed_loop.ADAPTIVE_RUNS, "compiled DOP853 runs ready"),
 )  # fmt: skip
 
 
@@ -125,4 +127,4 @@ if __name__ == "__main__":
     for ready, warm, _, _ in _STAGES:
         warm()
         print(ready, flush=True)
-    warm_up_links()
+    warm_up_rest()

@@ -257,12 +257,12 @@ def test_the_tradeoff_curve_waits_for_the_compiled_whole_runs_on_a_first_start(m
     from formation_playground.app import tradeoff
 
     compiled = closed_loop.COMPILED
-    runs_on: list[tuple[bool, bool]] = []  # per curve run: (whole runs, links) compiled?
+    runs_on: list[tuple[bool, bool, bool]] = []  # per curve run: DOP853, RKMK4, links compiled?
 
     def run_point(scenario: Scenario) -> tradeoff.Point:
         k = closed_loop.kernels()
-        whole = k.rkmk4_run is compiled.rkmk4_run and k.dop853_run is compiled.dop853_run
-        runs_on.append((whole, k.hybrid_run is compiled.hybrid_run))
+        runs_on.append((k.dop853_run is compiled.dop853_run, k.rkmk4_run is compiled.rkmk4_run,
+                        k.hybrid_run is compiled.hybrid_run))  # fmt: skip
         return tradeoff.Point(1.0, 1.0, "ok", 0.1, 1.0, 2.0)
 
     monkeypatch.setattr(tradeoff, "run_point", run_point)
@@ -270,22 +270,25 @@ def test_the_tradeoff_curve_waits_for_the_compiled_whole_runs_on_a_first_start(m
     closed_loop.plain_until(done)  # as serve does while numba compiles in a child process
     service = tradeoff.TradeoffService(gains=(0.5, 2.0), name="test-tradeoff")
     ideal: list[tradeoff.Curve] = []
+    rk4: list[tradeoff.Curve] = []
     links: list[tradeoff.Curve] = []
     try:
         service.request_curve(load_preset("paper-social"), object(), ideal.append)
         closed_loop.compiled_for(closed_loop.STEPPING)  # the child's first stage
         time.sleep(1.0)
         assert runs_on == [] and ideal == []  # nothing run as plain Python meanwhile
-        closed_loop.compiled_for(closed_loop.WHOLE_RUNS)  # the second: the curve starts
-        support.wait_until(lambda: ideal, "the curve once the whole runs are compiled", 60)
-        assert runs_on == [(True, False)] * 2 and len(ideal[0].points) == 2
-        # With links other than ideal the curve's runs need the closed loop with messages.
+        closed_loop.compiled_for(closed_loop.ADAPTIVE_RUNS)  # the second: the curve starts
+        support.wait_until(lambda: ideal, "the curve once DOP853's runs are compiled", 60)
+        assert runs_on == [(True, False, False)] * 2 and len(ideal[0].points) == 2
+        # RKMK4's whole runs, and the closed loop with messages, come with the last stage.
+        fixed = support.with_changes(load_preset("paper-social"), integrator={"method": "rk4"})
+        service.request_curve(fixed, object(), rk4.append)
         service.request_curve(load_preset("range-wander"), object(), links.append)
         time.sleep(1.0)
-        assert links == [] and len(runs_on) == 2
+        assert rk4 == [] and links == [] and len(runs_on) == 2
         done.set()
-        support.wait_until(lambda: links, "the links curve once everything is compiled", 60)
-        assert runs_on[2:] == [(True, True)] * 2
+        support.wait_until(lambda: rk4 and links, "both curves once everything is compiled", 60)
+        assert runs_on[2:] == [(True, True, True)] * 4
     finally:
         closed_loop.plain_until(None)
         service.close()

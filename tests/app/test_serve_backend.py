@@ -46,8 +46,8 @@ def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
 
     assert first == "compiled maths ready for the live simulations"
     assert compiled_ones(stepping) == {"evaluate_into", "references", "reference_extrema",
-                                       "rkmk4_step", "rkmk4_advance"}  # fmt: skip
-    assert second == "compiled whole runs ready"
-    assert compiled_ones(runs) == compiled_ones(stepping) | {"rkmk4_run", "dop853_run"}
+                                       "rkmk4_advance"}  # fmt: skip
+    assert second == "compiled DOP853 runs ready"
+    assert compiled_ones(runs) == compiled_ones(stepping) | {"dop853_run"}
     assert third == "compiled maths ready"
     assert after is compiled

@@ -273,6 +273,21 @@ def test_every_module_with_compiled_maths_is_in_the_cache_stamp():
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom) and node.module == "compiler":
-                if any(a.name in ("jit", "inline") for a in node.names):
+                if any(a.name in ("jit", "inline", "inner") for a in node.names):
                     compiling.add(path.stem)
     assert compiling == set(MODULES)
+
+
+def test_a_function_without_a_python_entry_refuses_a_python_call():
+    """compiler.inner builds no Python entry (numba would jump into nothing and crash the
+    process): a Python call is refused and says the way round; py_func runs the same code."""
+    from formation_playground import compiler, rkmk4
+
+    st, pos = rkmk4.stages(2), np.zeros((2, 3))
+    vel, omg, att = pos.copy(), pos.copy(), np.broadcast_to(np.eye(3), (2, 3, 3)).copy()
+    assert isinstance(rkmk4.combine, compiler.CPUDispatcher)  # numba still compiles its callers
+    with pytest.raises(TypeError, match=r"rkmk4\.combine has no Python entry"):
+        rkmk4.combine(0.01, pos, vel, att, omg, st)
+    st.k_vel[:], st.k_acc[:], st.k_dom[:], st.d[:] = 1.0, 0.0, 0.0, 0.0
+    rkmk4.combine.py_func(0.01, pos, vel, att, omg, st)
+    assert np.array_equal(pos, np.full((2, 3), 0.01)) and np.array_equal(att[1], np.eye(3))
