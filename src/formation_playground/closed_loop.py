@@ -50,7 +50,6 @@ class Kernels(NamedTuple):
     evaluate_into: Callable[..., Any]
     references: Callable[..., Any]
     reference_extrema: Callable[..., Any]
-    rkmk4_step: Callable[..., Any]
     rkmk4_advance: Callable[..., Any]
     rkmk4_run: Callable[..., Any]
     dop853_run: Callable[..., Any]
@@ -63,7 +62,6 @@ COMPILED = Kernels(
     loop.evaluate_into,
     reference.references,
     reference.reference_extrema,
-    rkmk4.step,
     rkmk4.advance,
     rkmk4.run,
     dop853.run,
@@ -82,7 +80,6 @@ def plain() -> Kernels:
         f["loop.evaluate_into"],
         f["reference.references"],
         f["reference.reference_extrema"],
-        f["rkmk4.step"],
         f["rkmk4.advance"],
         f["rkmk4.run"],
         f["dop853.run"],
@@ -110,8 +107,8 @@ def kernels() -> Kernels:
 
 #: The entry points a first start compiles first, in stages: what the playground steps
 #: (evaluations, references, RKMK4 steps), then DOP853's whole runs with ideal links (the
-#: trade-off curve, simulate's default); the rest (RKMK4's whole runs, a single step, the
-#: closed loop with messages) comes last.
+#: trade-off curve, simulate's default); the rest (RKMK4's whole runs, the closed loop with
+#: messages) comes last.
 STEPPING = ("evaluate_into", "references", "reference_extrema", "rkmk4_advance")
 ADAPTIVE_RUNS = (*STEPPING, "dop853_run")
 #: Some entry points compiled, the others still plain: what a first start uses from the
@@ -206,17 +203,6 @@ def raise_divergence(code: int, t: float, uav: int, value: float) -> None:
         raise DivergenceError(t, -1, STEP_TOO_SMALL_REASON)
     if code == loop.STOPPED:
         raise RuntimeError(f"DOP853 stopped at t = {t:.4f} s before the end")
-
-
-def rkmk4_step(model: Model, state: State, dt: float) -> State:
-    """One RKMK4 step from ``state`` (no divergence check)."""
-    pos, vel, att, omg = _arrays(state)
-    ev, k = evaluation(model.n), kernels()
-    with np.errstate(all="ignore"):
-        k.evaluate_into(model, float(state.t), pos, vel, att, omg, ev)
-        k.rkmk4_step(model, float(state.t), float(dt), pos, vel, att, omg,
-                     rkmk4.stages(model.n), ev)  # fmt: skip
-    return State(state.t + dt, pos, vel, att, omg)
 
 
 def step(

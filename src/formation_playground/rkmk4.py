@@ -133,7 +133,7 @@ def advance(
     arrays hold the last good state."""
     st = stages(len(pos))
     new = (pos.copy(), vel.copy(), att.copy(), omg.copy())
-    rows = 0
+    rows = np.int64(0)  # not the literal 0: numba would compile record() once more for it
     for j in range(steps):
         evaluate_into(model, t, pos, vel, att, omg, ev)
         code, uav, value = divergence(pos, vel, att, omg, ev)

@@ -46,12 +46,11 @@ def warm_up_runs() -> None:
 
 
 def warm_up_rest() -> None:
-    """RKMK4's whole runs and single step, and the closed loop with messages (links.py,
+    """RKMK4's whole runs, and the closed loop with messages (links.py,
     hybrid.py): a run, the stepping API's windows and an evaluation from the inbox (one set of
     types whatever the links' settings)."""
     model, state = _small()
     closed_loop.run_fixed(model, state, 0.01, 2, 1)
-    closed_loop.rkmk4_step(model, state, 0.01)
     scenario = load_preset("range-wander")
     model = scenario.model()
     state = scenario.initial_state(model)

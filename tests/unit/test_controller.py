@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from formation_playground import DivergenceError, Simulation, certify, load_preset, simulate
-from formation_playground.closed_loop import evaluate, rkmk4_step
+from formation_playground.closed_loop import evaluate, step
 from formation_playground.so3 import random_rotations
 from support import aligned, scenario, vee, with_changes
 from support import rotation as exp
@@ -119,7 +119,7 @@ def _around(model, state, h, substeps=20):
     for direction in (-1, 1):
         x = state
         for _ in range(substeps):
-            x = rkmk4_step(model, x, direction * h / substeps)
+            x = step(model, x, direction * h / substeps, 1)
         out.append(x)
     return out[0], state, out[1]
 

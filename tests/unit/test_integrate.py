@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from formation_playground import simulate
-from formation_playground.closed_loop import evaluate, rkmk4_step
+from formation_playground.closed_loop import evaluate, step
 from formation_playground.so3 import orthogonality_error, random_rotations
 from support import scenario, with_changes
 
@@ -42,7 +42,7 @@ def run_rkmk4(s, dt, t_end):
     model = s.model()
     st = s.initial_state(model)
     for _ in range(round(t_end / dt)):
-        st = rkmk4_step(model, st, dt)
+        st = step(model, st, dt, 1)
     return st
 
 
