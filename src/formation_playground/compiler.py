@@ -1,8 +1,9 @@
 """How the maths runs: compiled by numba, or the same functions executed as plain Python.
 
 Every function of the closed loop and the integrators is written once, UAV by UAV, on small
-tuples (``vec3``), and decorated with :data:`jit`. numba compiles it on first use and caches the
-machine code on disk (``cache=True``), so the compile (tens of seconds) is paid once per machine.
+tuples (``vec3``), and decorated with :data:`jit` (callable from Python), :data:`inner` (called
+only from compiled code) or :data:`inline` (part of its caller). numba compiles it on first use
+and caches the machine code on disk, so the compile (tens of seconds) is paid once per machine.
 :func:`plain_python` gives the same functions as ordinary Python (numba's ``py_func``, with every
 call between them rebound to the plain version): identical operations in the same order, about
 100 times slower, available at once. The playground runs on it while the compile runs in a
