@@ -129,7 +129,9 @@ def _tabs(url: str, tabs: int, seconds: float, settle: float) -> list:
 def test_past_the_cap_a_new_tab_is_told_the_server_is_busy() -> None:
     pg = Playground(load_preset("paper-social"), port=0, max_sessions=2)
     try:
-        counts = _tabs(pg.url, 3, seconds=1.0, settle=1.5)
+        # Each tab's session is built in turn: under CI's load the third tab's note came after
+        # 2.5 s once (the text was still empty), so the window is as long as it was before.
+        counts = _tabs(pg.url, 3, seconds=1.0, settle=4.0)
         texts = sorted(c.first_text for c in counts)
         assert texts[-1].startswith("**server busy: 2 sessions** (at most 2 at once"), texts
         assert all("loading the simulation" in t for t in texts[:2]), texts
