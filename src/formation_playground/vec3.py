@@ -157,6 +157,9 @@ def store_matrix(a, i, m):
 def copy_into(dst, src) -> None:
     """dst[...] = src for two arrays of one shape. numba compiles its broadcasting assignment
     with an error path that formats the shapes, once per pair of ranks (about half a second of
-    a first start each); this loop has neither."""
+    a first start each); this loop has neither, and one check of the sizes (numba does not
+    check indices)."""
+    if dst.size != src.size:
+        raise ValueError("copy_into: the arrays differ in size")
     for k in range(src.size):
         dst.flat[k] = src.flat[k]

@@ -68,3 +68,18 @@ def test_angle_of_a_rotation_is_the_length_of_its_axis_angle(scale):
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     rotations = np.stack([expm(skew(scale * a)) for a in axis])  # scipy, not so3.exp
     assert np.allclose(so3.angle(rotations), scale, rtol=1e-9, atol=1e-15)
+
+
+def test_copy_into_copies_any_layout_and_refuses_another_size():
+    """vec3.copy_into, numba's ``dst[...] = src`` without its compiled shape formatting:
+    element by element in C order, from a strided view too; a size mismatch is an error
+    (numba checks no index, so a short destination would be written past its end)."""
+    src = np.arange(24.0).reshape(2, 3, 4)
+    dst = np.zeros((2, 3, 4))
+    vec3.copy_into(dst, src)
+    assert np.array_equal(dst, src)
+    column = np.zeros(3)
+    vec3.copy_into(column, src[1, :, 2])  # a strided view
+    assert np.array_equal(column, [14.0, 18.0, 22.0])
+    with pytest.raises(ValueError, match="differ in size"):
+        vec3.copy_into(np.zeros(5), np.zeros(6))
