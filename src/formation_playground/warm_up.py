@@ -46,9 +46,9 @@ def warm_up_runs() -> None:
 
 
 def warm_up_rest() -> None:
-    """RKMK4's whole runs, and the closed loop with messages (links.py,
-    hybrid.py): a run, the stepping API's windows and an evaluation from the inbox (one set of
-    types whatever the links' settings)."""
+    """RKMK4's whole runs, and the closed loop with messages (links.py, hybrid.py): a run, the
+    stepping API's windows and an evaluation from the inbox (one set of types whatever the
+    links' settings)."""
     model, state = _small()
     closed_loop.run_fixed(model, state, 0.01, 2, 1)
     scenario = load_preset("range-wander")
