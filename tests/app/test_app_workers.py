@@ -276,7 +276,12 @@ def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on
         os.kill(workers[0], signal.SIGKILL)
         support.wait_until(lambda: "warning: worker1 stopped" in "".join(lines), "the warning", 30)
         with ProtocolClient(url) as c:
-            support.wait_until(lambda: c.frames > 30, "frames from the other worker", 60)
+            try:
+                support.wait_until(lambda: c.frames > 30, "frames from the other worker", 60)
+            except AssertionError as exc:  # (seen once in CI, not reproduced: say what was)
+                said = "".join(lines)[-3000:]
+                raise AssertionError(f"{exc}; the tab got {c.frames} frames, closed: {c.closed}; "
+                                     f"serve said:\n{said}") from None  # fmt: skip
         support.wait_until(lambda: "worker1 serves again" in "".join(lines), "worker1 again", 120)
         again = [pid for pid in _children(proc.pid) if pid != workers[1]]
         assert len(again) == 1 and again[0] != workers[0]
