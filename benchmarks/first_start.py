@@ -27,6 +27,10 @@ import time
 
 CHILD = "child"
 PAGE = "page"
+#: Every stage one after the other, in one process.
+EVERY_ENTRY_POINT = [
+    sys.executable, "-c", "from formation_playground.warm_up import warm_up; warm_up()"
+]  # fmt: skip
 
 
 def page(cache: str) -> None:
@@ -127,13 +131,7 @@ def main() -> None:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
         t0 = time.perf_counter()
         before = os.times()
-        child = subprocess.Popen([sys.executable, "-m", "formation_playground.warm_up"],
-                                 env=env, stdout=subprocess.PIPE, text=True)  # fmt: skip
-        assert child.stdout is not None
-        for line in child.stdout:
-            print(f"{time.perf_counter() - t0:5.1f} s: {line.strip()}")
-        if child.wait() != 0:
-            raise SystemExit("the compile failed")
+        subprocess.run(EVERY_ENTRY_POINT, check=True, env=env)
         after = os.times()
         cpu = after.children_user + after.children_system
         cpu -= before.children_user + before.children_system
@@ -142,7 +140,7 @@ def main() -> None:
             f"wall, {cpu:.1f} s CPU"
         )
         t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "formation_playground.warm_up"], check=True, env=env)
+        subprocess.run(EVERY_ENTRY_POINT, check=True, env=env)
         print(f"the same from the warm cache (import + load): {time.perf_counter() - t0:.1f} s")
 
 

@@ -16,9 +16,11 @@ editing any one recompiles every function that may inline it.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import types
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +70,38 @@ def _stamp(self: Any) -> object:
 
 
 caching._SourceFileBackedLocatorMixin.get_source_stamp = _stamp  # type: ignore[method-assign]
+
+# numba saves a version into its cache by reading the function's index, adding a data file
+# and writing the index back, with no lock: two processes compiling at once (a first start
+# compiles in two) could each number a different version 1, and one would load the other's
+# code. An exclusive lock on the index, around each save and load, makes that one step.
+_save, _load = caching.IndexDataCacheFile.save, caching.IndexDataCacheFile.load
+
+
+@contextlib.contextmanager
+def _index_locked(cache_file: caching.IndexDataCacheFile) -> Iterator[None]:
+    try:
+        lock = open(cache_file._index_path + ".lock", "a")
+    except OSError:  # no cache folder yet, or one this process may only read: nothing to race
+        yield
+        return
+    with lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+def _locked_save(self: caching.IndexDataCacheFile, key: object, data: object) -> None:
+    with _index_locked(self):
+        _save(self, key, data)
+
+
+def _locked_load(self: caching.IndexDataCacheFile, key: object) -> object:
+    with _index_locked(self):
+        return _load(self, key)
+
+
+caching.IndexDataCacheFile.save = _locked_save  # type: ignore[method-assign]
+caching.IndexDataCacheFile.load = _locked_load  # type: ignore[method-assign]
 
 jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 # The stepping call (rkmk4.advance) keeps the GIL: the playground makes hundreds of these short

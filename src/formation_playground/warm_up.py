@@ -1,13 +1,15 @@
 """The first start: compile the maths into numba's cache, in a child process if asked.
 
-``python -m formation_playground.warm_up`` calls every entry point once on a small scenario,
-which compiles them into the cache (or loads them from it). :func:`compile_in_background` runs
-that in a child process, which uses another core and does not hold this process's GIL, while
-this process runs the same functions as plain Python; then it loads the compiled code here.
+:func:`warm_up` calls every entry point once on a small scenario, which compiles them into the
+cache (or loads them from it). :func:`compile_in_background` does that in child processes
+(``python -m formation_playground.warm_up``: the first two stages; with ``rest``: the last),
+which use the other core and do not hold this process's GIL, while this process runs the same
+functions as plain Python; then it loads the compiled code here.
 """
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import threading
@@ -22,6 +24,8 @@ from .presets import load_preset
 #: the cache.
 STEPPING_READY = "stepping path compiled"
 RUNS_READY = "adaptive runs compiled"
+#: The argument that makes ``python -m formation_playground.warm_up`` compile the last stage.
+REST = "rest"
 
 
 def _small() -> tuple:
@@ -70,10 +74,13 @@ def warm_up() -> None:
 
 def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
     """Use the plain-Python maths until a child process has compiled the maths into numba's
-    cache, and load it in three stages, each as soon as the child has cached it: the stepping
-    path (the live simulations switch then), DOP853's whole runs with ideal links (the
-    trade-off curve starts), and, when the child ends, the rest. ``on_ready`` gets a one-line
-    message at each stage."""
+    cache, and load it in three stages, each as soon as it is cached: the stepping path (the
+    live simulations switch then), DOP853's whole runs with ideal links (the trade-off curve
+    starts), and the rest. The rest compiles in a second child, at the lowest priority, from
+    the moment the page runs compiled: on a 2-core machine it then finishes about 10 s sooner
+    (41.7 s against 51 s, from an empty cache) and the second stage no later. numba's cache
+    saves are locked (compiler.py), so the two children can share it. ``on_ready`` gets a
+    one-line message at each stage."""
     done = threading.Event()
     closed_loop.plain()  # built now, before any request needs it
     closed_loop.plain_until(done)
@@ -82,11 +89,14 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
         if on_ready is not None:
             on_ready(message)
 
-    def work() -> None:
-        child = subprocess.Popen(
-            [sys.executable, "-m", __name__], stdout=subprocess.PIPE,
+    def compiling(*args: str) -> subprocess.Popen:
+        return subprocess.Popen(
+            [sys.executable, "-m", __name__, *args], stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True,
         )  # fmt: skip
+
+    def work() -> None:
+        child, rest = compiling(), None
         other: list[str] = []
         assert child.stdout is not None
         stages = {ready: (warm, names, message) for ready, warm, names, message in _STAGES}
@@ -95,12 +105,18 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
             if stage is None:
                 other.append(line)
                 continue
+            if rest is None:  # the stepping path is in: the page no longer needs a core
+                rest = compiling(REST)
             warm, names, message = stage
             with closed_loop.compiled_in_this_thread():
                 warm()  # loads what the child cached
             closed_loop.compiled_for(names)
             say(message)
-        if child.wait() != 0:
+        failed = child.wait() != 0
+        if rest is not None:
+            other.append(rest.communicate()[0])
+            failed = failed or rest.returncode != 0
+        if failed or rest is None:
             say(f"warning: compiling failed, staying on plain Python: {''.join(other)[-2000:]}")
             return
         with closed_loop.compiled_in_this_thread():
@@ -123,7 +139,10 @@ _STAGES = (
 
 
 if __name__ == "__main__":
-    for ready, warm, _, _ in _STAGES:
-        warm()
-        print(ready, flush=True)
-    warm_up_rest()
+    if sys.argv[1:] == [REST]:
+        os.nice(19)  # it takes what the page and the first child leave of the cores
+        warm_up_rest()
+    else:
+        for ready, warm, _, _ in _STAGES:
+            warm()
+            print(ready, flush=True)

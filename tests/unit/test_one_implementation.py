@@ -291,3 +291,27 @@ def test_a_function_without_a_python_entry_refuses_a_python_call():
     st.k_vel[:], st.k_acc[:], st.k_dom[:], st.d[:] = 1.0, 0.0, 0.0, 0.0
     rkmk4.combine.py_func(0.01, pos, vel, att, omg, st)
     assert np.array_equal(pos, np.full((2, 3), 0.01)) and np.array_equal(att[1], np.eye(3))
+
+
+def test_numbas_cache_saves_and_loads_wait_for_the_index_lock(tmp_path):
+    """A first start compiles in two processes into one cache; numba reads, extends and
+    writes a function's index with no lock of its own, so compiler.py holds one around each
+    save and load: here a save waits while another holder has the lock, then lands."""
+    import fcntl
+    import threading
+    import time
+
+    from numba.core import caching
+
+    from formation_playground import compiler  # noqa: F401 (installs the lock)
+
+    cache = caching.IndexDataCacheFile(str(tmp_path), "f-1.py311", "stamp")
+    saved = threading.Event()
+    with open(cache._index_path + ".lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # as the other process would hold it
+        writer = threading.Thread(target=lambda: (cache.save("key", "data"), saved.set()))
+        writer.start()
+        time.sleep(0.3)
+        assert not saved.is_set()
+    writer.join(10)
+    assert saved.is_set() and cache.load("key") == "data"
