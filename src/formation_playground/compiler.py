@@ -103,7 +103,10 @@ def _locked_load(self: caching.IndexDataCacheFile, key: object) -> object:
 caching.IndexDataCacheFile.save = _locked_save  # type: ignore[method-assign]
 caching.IndexDataCacheFile.load = _locked_load  # type: ignore[method-assign]
 
-jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+#: What every compiled function of the maths is compiled with (numpy's float semantics:
+#: a division by zero gives inf or nan, as in the plain execution).
+_OPTIONS = {"nogil": True, "error_model": "numpy"}
+jit = numba.njit(cache=True, **_OPTIONS)
 # The stepping call (rkmk4.advance) keeps the GIL: the playground makes hundreds of these short
 # calls a second from one thread, and each release let viser's event loop take the GIL, the
 # call then waiting for it to come back (40 tabs: about 13.5 frames/s with the release, 14.7
@@ -114,7 +117,7 @@ jit_holding_gil = numba.njit(cache=True, error_model="numpy")
 # call the closed loop (an integrator's stage, say): each compiled function of its own is a
 # library into which numba links, optimises and translates to machine code the whole closed
 # loop again (about 2 s of a first start each).
-inline = numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+inline = numba.njit(cache=True, inline="always", **_OPTIONS)
 
 
 class _Inner(CPUDispatcher):
@@ -133,8 +136,7 @@ def inner(f: Callable[..., Any]) -> CPUDispatcher:
     or an integrator's work arrays and are called only from compiled code. The Python entry of
     such a function unpacks every array of those tuples from Python objects; numba builds and
     optimises it with every compile, and nothing calls it (about 4 s of a first start)."""
-    options = dict(nopython=True, nogil=True, error_model="numpy", no_cpython_wrapper=True,
-                   no_cfunc_wrapper=True)  # fmt: skip
+    options = dict(nopython=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, **_OPTIONS)
     dispatcher = _Inner(py_func=f, locals={}, targetoptions=options)
     dispatcher.enable_caching()
     return dispatcher
