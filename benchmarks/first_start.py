@@ -27,6 +27,8 @@ import time
 
 CHILD = "child"
 PAGE = "page"
+#: The entry points whose stages the console does not name (RK4's runs, the links).
+SILENT_STAGES = ("rkmk4_run", "hybrid_run")
 #: Every stage one after the other, in one process.
 EVERY_ENTRY_POINT = [
     sys.executable, "-c", "from formation_playground.warm_up import warm_up; warm_up()"
@@ -53,6 +55,7 @@ def page(cache: str) -> None:
     session.set_stop_at_end(False)  # keep flying past the preset's 30 s
     plain, compiled = [], []
     curve_at = None
+    entry_at: dict[str, float] = {}  # the stages the console does not name: when they switched
     t_prev, w_prev = session.clock, time.perf_counter()
     while (len(compiled) < 5 or len(ready) < 3 or curve_at is None) and (
         time.perf_counter() - url_at < 600
@@ -65,10 +68,15 @@ def page(cache: str) -> None:
         on = "plain" if k is closed_loop.plain() else "compiled"  # the stepping path at least
         (compiled if on == "compiled" else plain).append(factor)
         print(f"t = {w_now - url_at:6.1f} s after the URL  {on:8s} real-time factor {factor:5.2f}")
+        for name in SILENT_STAGES:
+            if name not in entry_at and getattr(k, name) is getattr(closed_loop.COMPILED, name):
+                entry_at[name] = w_now
         if curve_at is None and pg.tradeoff.curve_known(session.scenario):
             curve_at = w_now
     for at, message in ready:
         print(f"{at - url_at:5.1f} s after the URL: {message}")
+    for name, at in entry_at.items():
+        print(f"{at - url_at:5.1f} s after the URL: {name} compiled (1 s steps)")
     if curve_at is not None:
         print(f"{curve_at - url_at:5.1f} s after the URL: the trade-off curve is drawn (1 s steps)")
     slow = sum(f < 0.95 for f in plain)

@@ -105,12 +105,13 @@ def kernels() -> Kernels:
     return plain() if _staged is None else _staged
 
 
-#: The entry points a first start compiles first, in stages: what the playground steps
-#: (evaluations, references, RKMK4 steps), then DOP853's whole runs with ideal links (the
-#: trade-off curve, simulate's default); the rest (RKMK4's whole runs, the closed loop with
-#: messages) comes last.
+#: The entry points a first start compiles, in stages: what the playground steps (evaluations,
+#: references, RKMK4 steps), then DOP853's whole runs with ideal links (the trade-off curve,
+#: simulate's default), then RKMK4's whole runs; beside them, the closed loop with messages.
 STEPPING = ("evaluate_into", "references", "reference_extrema", "rkmk4_advance")
 ADAPTIVE_RUNS = (*STEPPING, "dop853_run")
+FIXED_RUNS = ("rkmk4_run",)
+LINKS = ("hybrid_run", "hybrid_start_observer", "hybrid_evaluate")
 #: Some entry points compiled, the others still plain: what a first start uses from the
 #: moment the compile has got that far (None: all plain).
 _staged: Kernels | None = None
@@ -125,13 +126,15 @@ def compiled_for(names: tuple[str, ...]) -> None:
 
 
 @contextlib.contextmanager
-def compiled_in_this_thread() -> Iterator[None]:
-    """Run the body on the compiled maths in this thread, whatever the others use."""
-    _this_thread.kernels = COMPILED
+def compiled_in_this_thread(compiled: bool = True) -> Iterator[None]:
+    """Run the body on the compiled maths (``compiled=False``: the plain Python) in this
+    thread, whatever the others use."""
+    before = getattr(_this_thread, "kernels", None)
+    _this_thread.kernels = COMPILED if compiled else plain()
     try:
         yield
     finally:
-        _this_thread.kernels = None
+        _this_thread.kernels = before
 
 
 def plain_until(done: threading.Event | None) -> None:

@@ -25,7 +25,8 @@ from pathlib import Path
 from typing import Any
 
 import numba
-from numba.core import caching
+from numba.core import caching, sigutils
+from numba.core.compiler_lock import global_compiler_lock
 from numba.core.dispatcher import Dispatcher
 from numba.core.registry import CPUDispatcher
 
@@ -103,21 +104,67 @@ def _locked_load(self: caching.IndexDataCacheFile, key: object) -> object:
 caching.IndexDataCacheFile.save = _locked_save  # type: ignore[method-assign]
 caching.IndexDataCacheFile.load = _locked_load  # type: ignore[method-assign]
 
-#: What every compiled function of the maths is compiled with (numpy's float semantics:
-#: a division by zero gives inf or nan, as in the plain execution).
-_OPTIONS = {"nogil": True, "error_model": "numpy"}
-jit = numba.njit(cache=True, **_OPTIONS)
+# Two processes that start on an empty cache at once (a first start's two children, or the
+# test workers, serve's workers) would each compile the functions they share. An exclusive
+# lock per version of a function, held while it compiles, makes the second wait and then load
+# the first one's code from the cache. Locks are taken in call order (a version's lock, then
+# its callees' as they compile); none of the maths is recursive, so two processes cannot each
+# hold what the other waits for. In a process, numba's own compiler lock lets one thread
+# compile at a time, and a version's lock is taken once however deep its compile re-enters.
+_compile = Dispatcher.compile
+_held: set[str] = set()
+
+
+def version_lock(dispatcher: Dispatcher, sig: Any) -> str | None:
+    """The file whose lock a compile of ``dispatcher``'s version ``sig`` holds (None if numba
+    does not cache it on disk: there is nothing to share)."""
+    cache_file = getattr(dispatcher._cache, "_cache_file", None)
+    if not isinstance(cache_file, caching.IndexDataCacheFile):
+        return None
+    args, _ = sigutils.normalize_signature(sig)
+    version = hashlib.sha256(str(tuple(args)).encode()).hexdigest()[:16]
+    return f"{cache_file._index_path}.{version}.lock"
+
+
+def _compile_once(self: Dispatcher, sig: Any) -> Any:
+    path = version_lock(self, sig)
+    if path is None:
+        return _compile(self, sig)
+    with global_compiler_lock:
+        if path in _held:
+            return _compile(self, sig)
+        try:
+            lock = open(path, "a")
+        except OSError:  # a cache this process may only read: it compiles alone
+            return _compile(self, sig)
+        with lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            _held.add(path)
+            try:
+                return _compile(self, sig)  # loads from the cache if another process compiled it
+            finally:
+                _held.discard(path)
+
+
+Dispatcher.compile = _compile_once  # type: ignore[method-assign]
+
+#: What every compiled function of the maths is compiled with: numpy's float semantics (a
+#: division by zero gives inf or nan, as in the plain execution), and no C entry point. numba
+#: builds one for each version, for passing the function as a value, which the maths never
+#: does (about 1.6 s of a first start's stepping path and DOP853 runs).
+_OPTIONS = {"error_model": "numpy", "no_cfunc_wrapper": True}
+jit = numba.njit(cache=True, nogil=True, **_OPTIONS)
 # The stepping call (rkmk4.advance) keeps the GIL: the playground makes hundreds of these short
 # calls a second from one thread, and each release let viser's event loop take the GIL, the
 # call then waiting for it to come back (40 tabs: about 13.5 frames/s with the release, 14.7
 # without, benchmarks/classroom_load.py). Whole runs (a sweep, the trade-off curve) release it.
-jit_holding_gil = numba.njit(cache=True, error_model="numpy")
+jit_holding_gil = numba.njit(cache=True, **_OPTIONS)
 # Small functions that take tuples of arrays are inlined where they are called: passing a tuple
 # of arrays to a compiled call costs a reference-count update per array. So are the steps that
 # call the closed loop (an integrator's stage, say): each compiled function of its own is a
 # library into which numba links, optimises and translates to machine code the whole closed
 # loop again (about 2 s of a first start each).
-inline = numba.njit(cache=True, inline="always", **_OPTIONS)
+inline = numba.njit(cache=True, nogil=True, inline="always", **_OPTIONS)
 
 
 class _Inner(CPUDispatcher):
@@ -136,7 +183,7 @@ def inner(f: Callable[..., Any]) -> CPUDispatcher:
     or an integrator's work arrays and are called only from compiled code. The Python entry of
     such a function unpacks every array of those tuples from Python objects; numba builds and
     optimises it with every compile, and nothing calls it (about 4 s of a first start)."""
-    options = dict(nopython=True, no_cpython_wrapper=True, no_cfunc_wrapper=True, **_OPTIONS)
+    options = {**_OPTIONS, "nopython": True, "nogil": True, "no_cpython_wrapper": True}
     dispatcher = _Inner(py_func=f, locals={}, targetoptions=options)
     dispatcher.enable_caching()
     return dispatcher

@@ -1,15 +1,17 @@
-"""The first start: compile the maths into numba's cache, in a child process if asked.
+"""The first start: compile the maths into numba's cache, in child processes if asked.
 
 :func:`warm_up` calls every entry point once on a small scenario, which compiles them into the
-cache (or loads them from it). :func:`compile_in_background` does that in child processes
-(``python -m formation_playground.warm_up``: the first two stages; with ``rest``: the last),
-which use the other core and do not hold this process's GIL, while this process runs the same
-functions as plain Python; then it loads the compiled code here.
+cache (or loads them from it). :func:`compile_in_background` does that in two child processes
+(``python -m formation_playground.warm_up``: the stepping path, then the whole runs; with
+``links``: the closed loop with messages), which use the cores this process leaves and do not
+hold its GIL, while it runs the same functions as plain Python; then it loads the compiled code
+here, stage by stage.
 """
 
 from __future__ import annotations
 
 import os
+import queue
 import subprocess
 import sys
 import threading
@@ -17,15 +19,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from . import closed_loop
+from . import closed_loop, links
 from .presets import load_preset
 
-#: The lines the compiling child prints when the stepping path, then the whole runs, are in
-#: the cache.
+#: The lines the compiling children print when a stage is in the cache.
 STEPPING_READY = "stepping path compiled"
 RUNS_READY = "adaptive runs compiled"
-#: The argument that makes ``python -m formation_playground.warm_up`` compile the last stage.
-REST = "rest"
+FIXED_READY = "fixed-step runs compiled"
+LINKS_READY = "links compiled"
+#: The argument that makes ``python -m formation_playground.warm_up`` compile the links.
+LINKS = "links"
 
 
 def _small() -> tuple:
@@ -49,78 +52,107 @@ def warm_up_runs() -> None:
     closed_loop.run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
 
 
-def warm_up_rest() -> None:
-    """RKMK4's whole runs, and the closed loop with messages (links.py, hybrid.py): a run, the
-    stepping API's windows and an evaluation from the inbox (one set of types whatever the
-    links' settings)."""
+def warm_up_fixed_runs() -> None:
+    """RKMK4's whole runs (simulate with ``rk4``)."""
     model, state = _small()
     closed_loop.run_fixed(model, state, 0.01, 2, 1)
-    scenario = load_preset("range-wander")
-    model = scenario.model()
-    state = scenario.initial_state(model)
-    net = scenario.network(model)
-    closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
-    box = closed_loop.start_inbox(model, net, state)
-    closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
+
+
+def warm_up_links() -> None:
+    """The closed loop with messages (links.py, hybrid.py): a run, the stepping API's windows
+    and an evaluation from the inbox (one set of types whatever the links' settings).
+
+    In the order that leaves the least to wait for when the first child compiles beside it:
+    the scenario is set up on plain Python (its checks sample the references, which the first
+    child compiles first); what only the links use comes next, then the closed loop from the
+    messages, whose shared parts the first child has cached by then."""
+    with closed_loop.compiled_in_this_thread(False):
+        scenario = load_preset("range-wander")
+        model = scenario.model()
+        state = scenario.initial_state(model)
+        net = scenario.network(model)
+        box = closed_loop.start_inbox(model, net, state)
+        control = closed_loop.evaluate(model, state).control
+    links.broadcast(net, box, 0, state.t, state.position, control)
+    links.deliver(net, box, 0)
+    links.hold(net, box, state.t)
+    closed_loop.COMPILED.hybrid_start_observer(net, box, control.p_e)
     closed_loop.evaluate_received(model, net, box, state)
+    closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
+    closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
 
 
 def warm_up() -> None:
     """Call every entry point once on a small scenario (compiles them, or loads the cache)."""
     warm_up_stepping()
     warm_up_runs()
-    warm_up_rest()
+    warm_up_fixed_runs()
+    warm_up_links()
 
 
 def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
-    """Use the plain-Python maths until a child process has compiled the maths into numba's
-    cache, and load it in three stages, each as soon as it is cached: the stepping path (the
-    live simulations switch then), DOP853's whole runs with ideal links (the trade-off curve
-    starts), and the rest. The rest compiles in a second child, at the lowest priority, from
-    the moment the page runs compiled: on a 2-core machine it then finishes about 10 s sooner
-    (41.7 s against 51 s, from an empty cache) and the second stage no later. numba's cache
-    saves are locked (compiler.py), so the two children can share it. ``on_ready`` gets a
-    one-line message at each stage."""
+    """Use the plain-Python maths until two child processes have compiled the maths into
+    numba's cache, and load each stage as soon as it is cached.
+
+    One child compiles the stepping path (the live simulations switch then), DOP853's whole
+    runs (the trade-off curve starts) and RKMK4's. The other compiles the closed loop with
+    messages beside it, at the lowest priority, so that the page keeps its share of a core.
+    compiler.py locks each version of a function while it compiles: what both need is compiled
+    once, by whichever comes first, and loaded by the other (from an empty cache on 2 cores,
+    everything is in about 34 s after the URL, against 43 s when the second child started once
+    the page ran compiled). ``on_ready`` gets a one-line message at the first two stages and
+    when everything is in."""
     done = threading.Event()
     closed_loop.plain()  # built now, before any request needs it
     closed_loop.plain_until(done)
+    lines: queue.Queue[str | None] = queue.Queue()
 
     def say(message: str) -> None:
         if on_ready is not None:
             on_ready(message)
 
     def compiling(*args: str) -> subprocess.Popen:
-        return subprocess.Popen(
+        child = subprocess.Popen(
             [sys.executable, "-m", __name__, *args], stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True,
         )  # fmt: skip
 
+        def read() -> None:
+            assert child.stdout is not None
+            for line in child.stdout:
+                lines.put(line)
+            lines.put(None)
+
+        threading.Thread(target=read, daemon=True, name="compile-output").start()
+        return child
+
     def work() -> None:
-        child, rest = compiling(), None
-        other: list[str] = []
-        assert child.stdout is not None
+        children = (compiling(), compiling(LINKS))
         stages = {ready: (warm, names, message) for ready, warm, names, message in _STAGES}
-        for line in child.stdout:
+        compiled: set[str] = set()
+        other: list[str] = []
+        open_pipes = len(children)
+        while open_pipes:
+            line = lines.get()
+            if line is None:
+                open_pipes -= 1
+                continue
             stage = stages.get(line.strip())
             if stage is None:
                 other.append(line)
                 continue
-            if rest is None:  # the stepping path is in: the page no longer needs a core
-                rest = compiling(REST)
             warm, names, message = stage
             with closed_loop.compiled_in_this_thread():
                 warm()  # loads what the child cached
-            closed_loop.compiled_for(names)
-            say(message)
-        failed = child.wait() != 0
-        if rest is not None:
-            other.append(rest.communicate()[0])
-            failed = failed or rest.returncode != 0
-        if failed or rest is None:
+            compiled.update(names)
+            closed_loop.compiled_for(tuple(compiled))
+            if message:
+                say(message)
+        if any(child.wait() != 0 for child in children):
             say(f"warning: compiling failed, staying on plain Python: {''.join(other)[-2000:]}")
             return
         with closed_loop.compiled_in_this_thread():
-            warm_up()  # loads the rest, while the others still run as before
+            warm_up()  # loads anything left, while the others still run as before
         done.set()
         say("compiled maths ready")
 
@@ -129,20 +161,23 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
     return thread
 
 
-#: The first start's stages before the last, in order: (the child's line once it has cached
-#: them, what loads them, the entry points that then run compiled, what the console says).
+#: The first start's stages: (the child's line once it has cached them, what loads them, the
+#: entry points that then run compiled, what the console says then, if anything).
 _STAGES = (
     (STEPPING_READY, warm_up_stepping, closed_loop.STEPPING,
      "compiled maths ready for the live simulations"),
     (RUNS_READY, warm_up_runs, closed_loop.ADAPTIVE_RUNS, "compiled DOP853 runs ready"),
+    (FIXED_READY, warm_up_fixed_runs, closed_loop.FIXED_RUNS, ""),
+    (LINKS_READY, warm_up_links, closed_loop.LINKS, ""),
 )  # fmt: skip
+#: What each child compiles, in order.
+_FIRST_CHILD, _LINKS_CHILD = _STAGES[:3], _STAGES[3:]
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == [REST]:
+    links_child = sys.argv[1:] == [LINKS]
+    if links_child:
         os.nice(19)  # it takes what the page and the first child leave of the cores
-        warm_up_rest()
-    else:
-        for ready, warm, _, _ in _STAGES:
-            warm()
-            print(ready, flush=True)
+    for ready, warm, _, _ in _LINKS_CHILD if links_child else _FIRST_CHILD:
+        warm()
+        print(ready, flush=True)

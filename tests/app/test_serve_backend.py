@@ -28,6 +28,8 @@ def test_plain_python_first_then_compiled(restore):
 
 
 def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
+    """The console's stages, each with what then runs compiled. The links compile in the other
+    child, beside these stages, so they may already be in at either of the first two."""
     from formation_playground.warm_up import compile_in_background
 
     seen: list[tuple[str, closed_loop.Kernels]] = []
@@ -44,10 +46,11 @@ def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
         assert slow == every - ready  # each entry point is one or the other
         return ready
 
+    links = set(closed_loop.LINKS)
     assert first == "compiled maths ready for the live simulations"
-    assert compiled_ones(stepping) == {"evaluate_into", "references", "reference_extrema",
-                                       "rkmk4_advance"}  # fmt: skip
+    assert compiled_ones(stepping) - links == {"evaluate_into", "references",
+                                               "reference_extrema", "rkmk4_advance"}  # fmt: skip
     assert second == "compiled DOP853 runs ready"
-    assert compiled_ones(runs) == compiled_ones(stepping) | {"dop853_run"}
+    assert compiled_ones(runs) - links == compiled_ones(stepping) - links | {"dop853_run"}
     assert third == "compiled maths ready"
     assert after is compiled

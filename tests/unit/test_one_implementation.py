@@ -315,3 +315,55 @@ def test_numbas_cache_saves_and_loads_wait_for_the_index_lock(tmp_path):
         assert not saved.is_set()
     writer.join(10)
     assert saved.is_set() and cache.load("key") == "data"
+
+
+def test_a_version_another_process_is_compiling_is_waited_for_then_loaded(tmp_path):
+    """Two processes on an empty cache (a first start's two children, the test workers) share
+    the compile: while one holds a version's compile lock, the other's compile of it waits,
+    then loads the first one's code from the cache instead of compiling it again. Without the
+    lock the other process compiles it itself (a cache miss)."""
+    import fcntl
+    import importlib
+    import json
+    import subprocess
+    import sys
+    import time
+
+    import numba
+
+    from formation_playground import compiler
+
+    (tmp_path / "shared_maths.py").write_text(
+        "from formation_playground.compiler import jit\n\n\n"
+        "@jit\ndef twice(x):\n    return 2.0 * x\n"
+    )
+    sys.path.insert(0, str(tmp_path))
+    try:
+        twice = importlib.import_module("shared_maths").twice
+    finally:
+        sys.path.remove(str(tmp_path))
+    sig = (numba.float64,)
+    path = compiler.version_lock(twice, sig)
+    assert path is not None
+    other = subprocess.Popen(
+        [sys.executable, "-c",
+         "import json, sys; sys.path.insert(0, sys.argv[1]); import shared_maths as m;"
+         " print('calling', flush=True); assert m.twice(1.5) == 3.0;"
+         " print(json.dumps([sum(m.twice.stats.cache_hits.values()),"
+         " sum(m.twice.stats.cache_misses.values())]))",
+         str(tmp_path)],
+        stdout=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert other.stdout is not None
+    with open(path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # this process compiles the version, as the first would
+        compiler._held.add(path)
+        try:
+            assert other.stdout.readline().strip() == "calling"
+            time.sleep(1.0)  # the other is at the lock now (without it: compiling its own)
+            twice.compile(sig)
+        finally:
+            compiler._held.discard(path)
+    out, _ = other.communicate(timeout=120)
+    assert other.returncode == 0
+    assert json.loads(out) == [1, 0]  # one version loaded from the cache, none compiled
