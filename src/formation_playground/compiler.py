@@ -80,24 +80,34 @@ _save, _load = caching.IndexDataCacheFile.save, caching.IndexDataCacheFile.load
 
 
 @contextlib.contextmanager
-def _index_locked(cache_file: caching.IndexDataCacheFile) -> Iterator[None]:
+def _exclusive(path: str) -> Iterator[None]:
+    """Hold an exclusive lock on the file ``path`` for the body. Where there can be none (no
+    cache folder yet, one this process may only read, a file system without locks) the body
+    runs unlocked, as numba alone would run it."""
     try:
-        lock = open(cache_file._index_path + ".lock", "a")
-    except OSError:  # no cache folder yet, or one this process may only read: nothing to race
+        lock = open(path, "a")
+    except OSError:
+        lock = None
+    if lock is not None:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        except OSError:
+            lock.close()
+            lock = None
+    try:
         yield
-        return
-    with lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        yield
+    finally:
+        if lock is not None:
+            lock.close()  # releases the lock
 
 
 def _locked_save(self: caching.IndexDataCacheFile, key: object, data: object) -> None:
-    with _index_locked(self):
+    with _exclusive(self._index_path + ".lock"):
         _save(self, key, data)
 
 
 def _locked_load(self: caching.IndexDataCacheFile, key: object) -> object:
-    with _index_locked(self):
+    with _exclusive(self._index_path + ".lock"):
         return _load(self, key)
 
 
@@ -133,12 +143,7 @@ def _compile_once(self: Dispatcher, sig: Any) -> Any:
     with global_compiler_lock:
         if path in _held:
             return _compile(self, sig)
-        try:
-            lock = open(path, "a")
-        except OSError:  # a cache this process may only read: it compiles alone
-            return _compile(self, sig)
-        with lock:
-            fcntl.flock(lock, fcntl.LOCK_EX)
+        with _exclusive(path):
             _held.add(path)
             try:
                 return _compile(self, sig)  # loads from the cache if another process compiled it

@@ -367,3 +367,21 @@ def test_a_version_another_process_is_compiling_is_waited_for_then_loaded(tmp_pa
     out, _ = other.communicate(timeout=120)
     assert other.returncode == 0
     assert json.loads(out) == [1, 0]  # one version loaded from the cache, none compiled
+
+
+def test_where_no_lock_can_be_taken_numbas_cache_works_unlocked(tmp_path, monkeypatch):
+    """A file system without locks (flock fails) runs the cache as numba alone would: a save
+    lands and loads back, rather than the compile failing."""
+    import errno
+
+    from numba.core import caching
+
+    from formation_playground import compiler
+
+    def no_locks(*_: object) -> None:
+        raise OSError(errno.ENOLCK, "no locks here")
+
+    monkeypatch.setattr(compiler.fcntl, "flock", no_locks)
+    cache = caching.IndexDataCacheFile(str(tmp_path), "f-1.py311", "stamp")
+    cache.save("key", "data")
+    assert cache.load("key") == "data"
