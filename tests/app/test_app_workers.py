@@ -249,6 +249,9 @@ def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on
          "--port", "0", "--single", "--host", "0.0.0.0"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        # Ctrl-C as from a terminal: a suite started in the background (`.ci/run &`) passes on
+        # an ignored SIGINT, and Python then keeps ignoring it (as test_limits.py does)
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")))  # type: ignore[union-attr]
