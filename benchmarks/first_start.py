@@ -5,10 +5,10 @@
 Points NUMBA_CACHE_DIR at a new temporary folder and does what `formation-playground serve` does:
 ``warm_up.compile_in_background`` (two child processes compile every entry point of the maths
 into the cache; this process runs the same functions as plain Python meanwhile, then loads the
-compiled code, stage by stage). Meanwhile it steps paper-social at dt = 0.02 s as fast as it can and prints the
-real-time factor it reaches in each wall-clock second (what the playground can run: it needs
-1.0), the time until the compiled maths is in use, and the factor after. Last, the compile alone
-in one process (no plain execution beside it), for comparison.
+compiled code, stage by stage). Meanwhile it steps paper-social at dt = 0.02 s as fast as it
+can and prints the real-time factor it reaches in each wall-clock second (what the playground
+can run: it needs 1.0), the time until the compiled maths is in use, and the factor after.
+Last, the compile alone in one process (no plain execution beside it), for comparison.
 
 ``--page`` measures what a new user gets instead: the default ``serve`` (compare mode, two fleets
 of paper-social, scene and plots at their rates) from an empty cache, one headless tab open
