@@ -165,10 +165,13 @@ jit = numba.njit(cache=True, nogil=True, **_OPTIONS)
 # without, benchmarks/classroom_load.py). Whole runs (a sweep, the trade-off curve) release it.
 jit_holding_gil = numba.njit(cache=True, **_OPTIONS)
 # Small functions that take tuples of arrays are inlined where they are called: passing a tuple
-# of arrays to a compiled call costs a reference-count update per array. So are the steps that
-# call the closed loop (an integrator's stage, say): each compiled function of its own is a
-# library into which numba links, optimises and translates to machine code the whole closed
-# loop again (about 2 s of a first start each).
+# of arrays to a compiled call costs a reference-count update per array. So are most steps
+# that call the closed loop (an integrator's stage, say): each compiled function of its own is
+# a library into which numba links, optimises and translates to machine code the whole closed
+# loop again (about 0.5 s of a first start each, measured with a function that only calls it).
+# Against that, every inlined copy counts the references of the model's and the evaluation's
+# arrays again, so a step called from several places can be cheaper compiled once
+# (dop853.rhs); which one wins is measured, not assumed.
 inline = numba.njit(cache=True, nogil=True, inline="always", **_OPTIONS)
 
 
