@@ -171,7 +171,8 @@ jit_holding_gil = numba.njit(cache=True, **_OPTIONS)
 # loop again (about 0.5 s of a first start each, measured with a function that only calls it).
 # Against that, every inlined copy counts the references of the model's and the evaluation's
 # arrays again, so a step called from several places can be cheaper compiled once
-# (dop853.rhs); which one wins is measured, not assumed.
+# (dop853.rhs; rkmk4.step, called by advance and run: 1 to 2 s less of a first start, a step
+# at n = 5 about 2 % slower); which one wins is measured, not assumed.
 inline = numba.njit(cache=True, nogil=True, inline="always", **_OPTIONS)
 
 

@@ -108,17 +108,25 @@ def rms(x, scale_: Array) -> float:
 def start(
     model: Model, ev: Evaluation, sol: Solver, t0: float, t_bound: float, rtol: float, atol: float
 ) -> None:
-    """f(t0, y0) and scipy's select_initial_step; sol.y must hold y0."""
+    """f(t0, y0) and scipy's select_initial_step; sol.y must hold y0. (Loops over the
+    elements, not numpy's array expressions: the same operations, and array expressions cost
+    numba seconds of compile, a slice assignment another 2 s of building its error message.)"""
     sc = sol.scalars
-    rhs(model, t0, sol.y, sol.f, ev)
-    tol = atol + np.abs(sol.y) * rtol
-    d0, d1 = rms(sol.y, tol), rms(sol.f, tol)
+    y, f, size = sol.y, sol.f, len(sol.y)
+    rhs(model, t0, y, f, ev)
+    tol, y1 = np.empty(size), np.empty(size)
+    for a in range(size):
+        tol[a] = atol + abs(y[a]) * rtol
+    d0, d1 = rms(y, tol), rms(f, tol)
     interval = abs(t_bound - t0)
     h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
     h0 = min(h0, interval)
-    y1 = sol.y + h0 * sol.f
+    for a in range(size):
+        y1[a] = y[a] + h0 * f[a]
     rhs(model, t0 + h0, y1, sol.y_new, ev)
-    d2 = rms(sol.y_new - sol.f, tol) / h0
+    for a in range(size):
+        y1[a] = sol.y_new[a] - f[a]
+    d2 = rms(y1, tol) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
     else:
@@ -208,12 +216,13 @@ def dense_output(model: Model, ev: Evaluation, sol: Solver, tab: Tableau) -> Non
         stage(sol, tab, s, h, sol.y_old, sol.y_new)
         rhs(model, t_old + tab.C[s] * h, sol.y_new, sol.K[s], ev)
     sc[EVALS] += 3.0
-    dy = sol.y - sol.y_old
-    copy_into(sol.F[0], dy)
-    sol.F[1] = h * sol.K[0] - dy
-    sol.F[2] = 2.0 * dy - h * (sol.f + sol.K[0])
+    for a in range(len(sol.y)):  # element by element, as in start()
+        dy = sol.y[a] - sol.y_old[a]
+        sol.F[0, a] = dy
+        sol.F[1, a] = h * sol.K[0, a] - dy
+        sol.F[2, a] = 2.0 * dy - h * (sol.f[a] + sol.K[0, a])
     for r in range(4):
-        for a in range(len(dy)):
+        for a in range(len(sol.y)):
             acc = 0.0
             for j in range(16):
                 acc += tab.D[r, j] * sol.K[j, a]

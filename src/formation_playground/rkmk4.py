@@ -107,9 +107,10 @@ def combine(dt: float, pos, vel, att, omg, st: Stages) -> None:
         store_matrix(att, i, mat_mul(matrix(att, i), exp_so3(theta)))
 
 
-@inline
+@inner
 def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: Evaluation) -> None:
-    """One step in place; ev must hold the evaluation at the state (stage 1)."""
+    """One step in place; ev must hold the evaluation at the state (stage 1). Compiled once
+    for advance and run, not inlined in both (see compiler.inline)."""
     keep_rates(0, vel, omg, ev, st)
     copy_into(st.d[0], omg)
     for s, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):
