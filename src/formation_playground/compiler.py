@@ -24,8 +24,8 @@ from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-import numba
 from numba.core import caching, sigutils
+from numba.core import types as numba_types
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.dispatcher import Dispatcher
 from numba.core.registry import CPUDispatcher
@@ -157,13 +157,53 @@ Dispatcher.compile = _compile_once  # type: ignore[method-assign]
 #: division by zero gives inf or nan, as in the plain execution), and no C entry point. numba
 #: builds one for each version, for passing the function as a value, which the maths never
 #: does (about 1.6 s of a first start's stepping path and DOP853 runs).
-_OPTIONS = {"error_model": "numpy", "no_cfunc_wrapper": True}
-jit = numba.njit(cache=True, nogil=True, **_OPTIONS)
+_OPTIONS = {"error_model": "numpy", "no_cfunc_wrapper": True, "nopython": True}
+
+
+class _Dispatcher(CPUDispatcher):
+    """A compiled function of the maths: one version per set of argument types.
+
+    numba compiles a function called from compiled code once per literal argument it is given
+    (``matrix(frame.rotation, 1)``, ``received_input(model, rx, 2, ...)``), to fold the
+    constant. LLVM folds it anyway where it inlines a small callee, and the maths passes row
+    numbers and derivative orders as literals everywhere: 87 versions instead of 115, about
+    4 s less of a first start's compile, most of it in the closed loop with messages (whose
+    whole runs at n = 5 are then 5 to 8 % slower; at n = 1000 no slower). Calls from Python
+    carry no literals."""
+
+    #: Keep numba's version per literal argument (:func:`per_literal`).
+    literal_versions = False
+
+    def get_call_template(self, args: Any, kws: Any) -> Any:
+        if not self.literal_versions:
+            args = tuple(numba_types.unliteral(a) for a in args)
+            kws = {k: numba_types.unliteral(v) for k, v in kws.items()}
+        return super().get_call_template(args, kws)
+
+
+def per_literal(dispatcher: _Dispatcher) -> _Dispatcher:
+    """Compile ``dispatcher`` once per literal argument, as numba does by default: where that
+    is measured to pay at run time (a derivative order whose other branches numba then prunes
+    from the body)."""
+    dispatcher.literal_versions = True
+    return dispatcher
+
+
+def _compiled(**options: Any) -> Callable[[Callable[..., Any]], _Dispatcher]:
+    def decorate(f: Callable[..., Any]) -> _Dispatcher:
+        dispatcher = _Dispatcher(py_func=f, locals={}, targetoptions={**_OPTIONS, **options})
+        dispatcher.enable_caching()
+        return dispatcher
+
+    return decorate
+
+
+jit = _compiled(nogil=True)
 # The stepping call (rkmk4.advance) keeps the GIL: the playground makes hundreds of these short
 # calls a second from one thread, and each release let viser's event loop take the GIL, the
 # call then waiting for it to come back (40 tabs: about 13.5 frames/s with the release, 14.7
 # without, benchmarks/classroom_load.py). Whole runs (a sweep, the trade-off curve) release it.
-jit_holding_gil = numba.njit(cache=True, **_OPTIONS)
+jit_holding_gil = _compiled()
 # Small functions that take tuples of arrays are inlined where they are called: passing a tuple
 # of arrays to a compiled call costs a reference-count update per array. So are most steps
 # that call the closed loop (an integrator's stage, say): each compiled function of its own is
@@ -173,10 +213,10 @@ jit_holding_gil = numba.njit(cache=True, **_OPTIONS)
 # arrays again, so a step called from several places can be cheaper compiled once
 # (dop853.rhs; rkmk4.step, called by advance and run: 1 to 2 s less of a first start, a step
 # at n = 5 about 2 % slower); which one wins is measured, not assumed.
-inline = numba.njit(cache=True, nogil=True, inline="always", **_OPTIONS)
+inline = _compiled(nogil=True, inline="always")
 
 
-class _Inner(CPUDispatcher):
+class _Inner(_Dispatcher):
     """A compiled function that only compiled code calls: numba builds no Python entry for it
     (a Python call would jump into nothing, so this refuses it)."""
 
@@ -187,12 +227,12 @@ class _Inner(CPUDispatcher):
         )
 
 
-def inner(f: Callable[..., Any]) -> CPUDispatcher:
+def inner(f: Callable[..., Any]) -> _Dispatcher:
     """:data:`jit` without the Python entry, for functions that take the model, an evaluation
     or an integrator's work arrays and are called only from compiled code. The Python entry of
     such a function unpacks every array of those tuples from Python objects; numba builds and
     optimises it with every compile, and nothing calls it (about 4 s of a first start)."""
-    options = {**_OPTIONS, "nopython": True, "nogil": True, "no_cpython_wrapper": True}
+    options = {**_OPTIONS, "nogil": True, "no_cpython_wrapper": True}
     dispatcher = _Inner(py_func=f, locals={}, targetoptions=options)
     dispatcher.enable_caching()
     return dispatcher

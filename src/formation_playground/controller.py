@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 
 from . import tilt
-from .compiler import inline, inner, jit
+from .compiler import inline, inner, jit, per_literal
 from .links import add_link_sums
 from .model import Control, Model, Reference, Sigma
 from .saturation import sigma, sigma_acceleration, sigma_rate
@@ -59,6 +59,7 @@ def sigma_jet(order: int, x0, x1, x2, i: int, j: int, k0: float, c: float):
     return sigma_acceleration(d0, d1, d2, k0, c)
 
 
+@per_literal  # the three orders apart: 16 % of a step at n = 5 with the order a variable
 @jit
 def add_edge_sums(order: int, x0, x1, x2, edges, s: Sigma, out) -> None:
     """Add sum_j sigma_ij(x_i - x_j) (derivative ``order``) to out: edge (i, j) adds
@@ -84,6 +85,7 @@ def own_terms(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
             out[i, a] = -(out[i, a] + model.alpha[i] * own_p[a] + model.beta[i] * own_v[a])
 
 
+@per_literal
 @inner
 def virtual_input(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
     """Derivative ``order`` of u_e (14) into out (n, 3), from the jets of p_e and v_e:

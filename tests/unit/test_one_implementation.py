@@ -293,6 +293,31 @@ def test_a_function_without_a_python_entry_refuses_a_python_call():
     assert np.array_equal(pos, np.full((2, 3), 0.01)) and np.array_equal(att[1], np.eye(3))
 
 
+def test_a_function_called_with_literals_is_compiled_once_unless_per_literal(tmp_path):
+    """numba would compile a callee once per literal argument (row 0, row 1, ...); the maths'
+    dispatchers compile one version per argument type, and per_literal keeps numba's way."""
+    import importlib.util
+
+    source = tmp_path / "literal_calls.py"
+    source.write_text(
+        "from formation_playground.compiler import jit, per_literal\n"
+        "@jit\ndef row(x, i):\n    return x[i]\n"
+        "@per_literal\n@jit\ndef row_per_literal(x, i):\n    return x[i]\n"
+        "@jit\ndef caller(x):\n"
+        "    return row(x, 0) + 10 * row(x, 1) + 100 * row_per_literal(x, 0)"
+        " + 1000 * row_per_literal(x, 1)\n"
+    )
+    spec = importlib.util.spec_from_file_location("literal_calls", source)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.caller(np.array([1.0, 2.0])) == 1.0 + 20.0 + 100.0 + 2000.0
+    assert [str(sig[1]) for sig in module.row.signatures] == ["int64"]
+    assert sorted(str(sig[1]) for sig in module.row_per_literal.signatures) == [
+        "Literal[int](0)", "Literal[int](1)"
+    ]  # fmt: skip
+
+
 def test_numbas_cache_saves_and_loads_wait_for_the_index_lock(tmp_path):
     """A first start compiles in two processes into one cache; numba reads, extends and
     writes a function's index with no lock of its own, so compiler.py holds one around each
