@@ -93,8 +93,9 @@ def evaluation_cost(s: Scenario, repeats: int, count: int = 200) -> float:
         box = closed_loop.start_inbox(model, net, state)
         if not net.continuous:  # one broadcast at t = 0, delivered: every link holds a message
             loop.evaluate_into(model, 0.0, pos, vel, att, omg, ev)
-            links.broadcast(net, box, 0, 0.0, pos, ev.control)
-            links.deliver(net, box, 0)
+            # compiled callers only (compiler.inner): once, as plain Python
+            links.broadcast.py_func(net, box, 0, 0.0, pos, ev.control)
+            links.deliver.py_func(net, box, 0)
         run = lambda: _message_evaluations(model, net, box, pos, vel, att, omg, ev, count)  # noqa: E731
     run()
     return best(run, repeats) / (count * model.n)

@@ -182,7 +182,7 @@ def lost(kind: int, q, seed: int, channel, link: int, k: int) -> bool:
 
 
 # ---- events ---------------------------------------------------------------------------------
-@jit
+@inner
 def broadcast(net: Network, inbox: Inbox, k: int, t: float, pos, c) -> None:
     """Broadcast k at t: every UAV puts its jet on the air (from its controller's evaluation
     ``c`` at t); each pair's range state moves with its hysteresis; each link decides whether it
@@ -227,7 +227,7 @@ def broadcast(net: Network, inbox: Inbox, k: int, t: float, pos, c) -> None:
                 inbox.accepted[slot, link] = 1
 
 
-@jit
+@inner
 def deliver(net: Network, inbox: Inbox, k: int) -> None:
     """Broadcast k arrives (at t_k + delay) on every link that accepted it and is still up."""
     slot = k % net.in_flight

@@ -65,7 +65,8 @@ def warm_up_links() -> None:
     In the order that leaves the least to wait for when the first child compiles beside it:
     the scenario is set up on plain Python (its checks sample the references, which the first
     child compiles first); what only the links use comes next, then the closed loop from the
-    messages, whose shared parts the first child has cached by then."""
+    messages, whose shared parts the first child has cached by then. (The broadcast and the
+    delivery have no Python entry, compiler.inner: they are compiled with the run.)"""
     with closed_loop.compiled_in_this_thread(False):
         scenario = load_preset("range-wander")
         model = scenario.model()
@@ -73,8 +74,6 @@ def warm_up_links() -> None:
         net = scenario.network(model)
         box = closed_loop.start_inbox(model, net, state)
         control = closed_loop.evaluate(model, state).control
-    links.broadcast(net, box, 0, state.t, state.position, control)
-    links.deliver(net, box, 0)
     links.hold(net, box, state.t)
     closed_loop.COMPILED.hybrid_start_observer(net, box, control.p_e)
     closed_loop.evaluate_received(model, net, box, state)
