@@ -78,7 +78,7 @@ def _ideal_evaluations(model, pos, vel, att, omg, ev, count):
 @numba.njit
 def _message_evaluations(model, net, box, pos, vel, att, omg, ev, count):
     for _ in range(count):
-        hybrid.evaluate(model, net, box, 0.1, pos, vel, att, omg, ev)
+        hybrid.evaluate_now(model, net, box, 0.1, pos, vel, att, omg, ev)
 
 
 def evaluation_cost(s: Scenario, repeats: int, count: int = 200) -> float:

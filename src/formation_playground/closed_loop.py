@@ -67,7 +67,7 @@ COMPILED = Kernels(
     dop853.run,
     hybrid.run,
     hybrid.start_observer,
-    hybrid.evaluate,
+    hybrid.evaluate_now,
 )
 
 
@@ -85,7 +85,7 @@ def plain() -> Kernels:
         f["dop853.run"],
         f["hybrid.run"],
         f["hybrid.start_observer"],
-        f["hybrid.evaluate"],
+        f["hybrid.evaluate_now"],
     )
 
 

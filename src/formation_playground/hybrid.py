@@ -62,19 +62,11 @@ def step(
             ) / 6.0  # fmt: skip
 
 
-@inline
+@jit
 def evaluate_now(model: Model, net: Network, inbox: Inbox, t: float, pos, vel, att, omg, ev):
     """The evaluation at the state with the inbox as it is (and the observer's rate)."""
     rx = Received(net, inbox, inbox.observer, inbox.observer_rate)
     evaluate_received(model, rx, t, pos, vel, att, omg, ev)
-
-
-@jit
-def evaluate(model: Model, net: Network, inbox: Inbox, t: float, pos, vel, att, omg, ev):
-    """:func:`evaluate_now` for Python (closed_loop.evaluate_received). :func:`run` inlines
-    its own copy, so that neither waits for the other: a first start compiles the two in
-    parallel (warm_up.py)."""
-    evaluate_now(model, net, inbox, t, pos, vel, att, omg, ev)
 
 
 @jit

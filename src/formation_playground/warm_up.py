@@ -58,15 +58,15 @@ def warm_up_fixed_runs() -> None:
     closed_loop.run_fixed(model, state, 0.01, 2, 1)
 
 
-def warm_up_links(evaluation_first: bool = False) -> None:
+def warm_up_links() -> None:
     """The closed loop with messages (links.py, hybrid.py): a run, the stepping API's windows
     and an evaluation from the inbox (one set of types whatever the links' settings).
 
-    The links child compiles the run first; the first child, once its own stages are done,
-    comes here with ``evaluation_first``: it compiles the evaluation (hybrid.evaluate) while
-    the other compiles the run (hybrid.run), and each then loads the other's from the cache.
-    The scenario is set up on plain Python (its checks sample the references, which the first
-    child compiles first); then the observer's start, which only the links use."""
+    In the order that leaves the least to wait for when the first child compiles beside it:
+    the scenario is set up on plain Python (its checks sample the references, which the first
+    child compiles first); what only the links use comes next, then the closed loop from the
+    messages, whose shared parts the first child has cached by then. (The broadcast and the
+    delivery have no Python entry, compiler.inner: they are compiled with the run.)"""
     with closed_loop.compiled_in_this_thread(False):
         scenario = load_preset("range-wander")
         model = scenario.model()
@@ -76,13 +76,9 @@ def warm_up_links(evaluation_first: bool = False) -> None:
         control = closed_loop.evaluate(model, state).control
     links.hold(net, box, state.t)
     closed_loop.COMPILED.hybrid_start_observer(net, box, control.p_e)
-    if evaluation_first:
-        closed_loop.evaluate_received(model, net, box, state)
-    # hybrid.run from this inbox: run_hybrid would start its own with an exact evaluation,
-    # which the first child compiles for its first stage
-    closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
-    closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
     closed_loop.evaluate_received(model, net, box, state)
+    closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
+    closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
 
 
 def warm_up() -> None:
@@ -133,7 +129,7 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
         children = (compiling(), compiling(LINKS))
         stages = {ready: (warm, names, message) for ready, warm, names, message in _STAGES}
         compiled: set[str] = set()
-        loaded: set[str] = set()
+        loaded: set[str] = set()  # the stages' lines
         other: list[str] = []
         open_pipes = len(children)
         while open_pipes:
@@ -144,8 +140,6 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
             stage = stages.get(line.strip())
             if stage is None:
                 other.append(line)
-                continue
-            if line.strip() in loaded:  # the links: whichever child has them first
                 continue
             loaded.add(line.strip())
             warm, names, message = stage
@@ -178,12 +172,8 @@ _STAGES = (
     (FIXED_READY, warm_up_fixed_runs, closed_loop.FIXED_RUNS, ""),
     (LINKS_READY, warm_up_links, closed_loop.LINKS, ""),
 )  # fmt: skip
-#: What each child compiles, in order: both end with the links (see warm_up_links); the
-#: first of them to have them cached says so.
-_FIRST_CHILD = (
-    *_STAGES[:3], (LINKS_READY, lambda: warm_up_links(evaluation_first=True), (), "")
-)  # fmt: skip
-_LINKS_CHILD = _STAGES[3:]
+#: What each child compiles, in order.
+_FIRST_CHILD, _LINKS_CHILD = _STAGES[:3], _STAGES[3:]
 
 
 if __name__ == "__main__":
