@@ -98,9 +98,8 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
     messages beside it, at the lowest priority, so that the page keeps its share of a core.
     compiler.py locks each version of a function while it compiles: what both need is compiled
     once, by whichever comes first, and loaded by the other (from an empty cache on 2 cores,
-    everything is in about 35 s after the URL, against 44 s when the second child started once
-    the page ran compiled). ``on_ready`` gets a one-line message at the first two stages and
-    when everything is in."""
+    everything is in about 30 s after the URL, README: Performance). ``on_ready`` gets a
+    one-line message at the first two stages and when everything is in."""
     done = threading.Event()
     closed_loop.plain()  # built now, before any request needs it
     closed_loop.plain_until(done)
