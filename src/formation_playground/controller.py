@@ -59,7 +59,7 @@ def sigma_jet(order: int, x0, x1, x2, i: int, j: int, k0: float, c: float):
     return sigma_acceleration(d0, d1, d2, k0, c)
 
 
-@per_literal  # the three orders apart: 16 % of a step at n = 5 with the order a variable
+@per_literal  # orders apart: a step at n = 5 is 16-18 % slower with the order a variable
 @jit
 def add_edge_sums(order: int, x0, x1, x2, edges, s: Sigma, out) -> None:
     """Add sum_j sigma_ij(x_i - x_j) (derivative ``order``) to out: edge (i, j) adds
