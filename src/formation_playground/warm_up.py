@@ -127,8 +127,7 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
     def work() -> None:
         children = (compiling(), compiling(LINKS))
         stages = {ready: (warm, names, message) for ready, warm, names, message in _STAGES}
-        compiled: set[str] = set()
-        loaded: set[str] = set()  # the stages' lines
+        loaded: list[str] = []  # the stages' lines, as they came
         other: list[str] = []
         open_pipes = len(children)
         while open_pipes:
@@ -140,18 +139,17 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
             if stage is None:
                 other.append(line)
                 continue
-            loaded.add(line.strip())
-            warm, names, message = stage
+            loaded.append(line.strip())
+            warm, _, message = stage
             with closed_loop.compiled_in_this_thread():
                 warm()  # loads what the child cached
-            compiled.update(names)
-            closed_loop.compiled_for(tuple(compiled))
+            closed_loop.compiled_for(tuple(name for ready in loaded for name in stages[ready][1]))
             if message:
                 say(message)
         if any(child.wait() != 0 for child in children):
             say(f"warning: compiling failed, staying on plain Python: {''.join(other)[-2000:]}")
             return
-        if loaded != set(stages):  # a stage's line went missing: load what it had cached
+        if set(loaded) != set(stages):  # a stage's line went missing: load what it had cached
             with closed_loop.compiled_in_this_thread():
                 warm_up()
         done.set()
