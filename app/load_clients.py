@@ -21,6 +21,7 @@ import subprocess
 import sys
 import time
 import urllib.request
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 import msgspec.msgpack
@@ -104,8 +105,17 @@ async def run_tab(url: str, count: TabCount, start: float, stop: float, origin: 
 
 
 async def run_tabs(
-    url: str, tabs: int, seconds: float, settle: float, origin: str | None, stagger: float
+    url: str,
+    tabs: int,
+    seconds: float,
+    settle: float,
+    origin: str | None,
+    stagger: float,
+    enough: Callable[[list[TabCount]], bool] | None = None,
 ) -> list[TabCount]:
+    """The tabs' counts after ``settle + seconds``, or as soon as ``enough(counts)`` holds (a
+    test that waits for an event, not a rate; the rates are then per ``seconds`` all the
+    same, so leave them unread)."""
     counts = [TabCount(k) for k in range(tabs)]
     t0 = time.monotonic()
     start, stop = t0 + settle, t0 + settle + seconds
@@ -113,7 +123,12 @@ async def run_tabs(
     for c in counts:
         tasks.append(asyncio.create_task(run_tab(url, c, start, stop, origin)))
         await asyncio.sleep(stagger)
-    await asyncio.gather(*tasks)
+    if enough is not None:
+        while not all(t.done() for t in tasks) and not enough(counts):
+            await asyncio.sleep(0.05)
+        for t in tasks:
+            t.cancel()  # leaves its connection through ``async with``: closed cleanly
+    await asyncio.gather(*tasks, return_exceptions=True)
     for c in counts:
         c.scene_updates_per_s = c.scene_updates / seconds
         c.frames_per_s = c.frames / seconds

@@ -168,6 +168,16 @@ def slider(page: object, label: str) -> object:
     return page.locator(f'[id="{container}"] [role="slider"]').first  # type: ignore[attr-defined]
 
 
+def press_keys(page: object, handle: object, key: str, times: int) -> None:
+    """Focus ``handle`` and press ``key`` ``times`` times, as a person at the keyboard does.
+    The page's keyboard sends to the focused element at once; a locator's ``press`` waits for
+    animation frames before each key, and software WebGL draws a running scene at about 2
+    frames/s here, so ten locator presses took 11 s."""
+    handle.focus()  # type: ignore[attr-defined]
+    for _ in range(times):
+        page.keyboard.press(key)  # type: ignore[attr-defined]
+
+
 def serve_cli(*args: str, until: tuple[str, ...], timeout: float = 90.0) -> str:
     """Run ``formation-playground serve *args`` until every string in ``until`` was printed
     (or it exits); its output."""

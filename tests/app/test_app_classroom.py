@@ -118,20 +118,27 @@ def test_one_message_per_node_carries_every_property_of_the_frame() -> None:
         server.stop()
 
 
-def _tabs(url: str, tabs: int, seconds: float, settle: float) -> list:
+def _tabs(url: str, tabs: int, seconds: float, settle: float, enough=None) -> list:
     # The sessions' first step would compile the stepping path (half a minute from an empty
     # cache, as in CI's first test module): compile or load it now, so that the measured
     # window sees the simulations as a user of a warmed-up server does.
     warm_up_stepping()
-    return asyncio.run(run_tabs(url, tabs, seconds, settle, origin=None, stagger=0.05))
+    return asyncio.run(run_tabs(url, tabs, seconds, settle, None, 0.05, enough))
+
+
+def _each_told_and_the_loaded_ones_moving(counts: list) -> bool:
+    return all(c.first_text for c in counts) and all(
+        c.scene_updates > 0 for c in counts if "loading" in c.first_text
+    )
 
 
 def test_past_the_cap_a_new_tab_is_told_the_server_is_busy() -> None:
     pg = Playground(load_preset("paper-social"), port=0, max_sessions=2)
     try:
         # Each tab's session is built in turn: under CI's load the third tab's note came after
-        # 2.5 s once (the text was still empty), so the window is as long as it was before.
-        counts = _tabs(pg.url, 3, seconds=1.0, settle=4.0)
+        # 2.5 s once, so the tabs have 5 s to be told and to move; they stop once they are.
+        counts = _tabs(pg.url, 3, seconds=5.0, settle=0.0,
+                       enough=_each_told_and_the_loaded_ones_moving)  # fmt: skip
         texts = sorted(c.first_text for c in counts)
         assert texts[-1].startswith("**server busy: 2 sessions** (at most 2 at once"), texts
         assert all("loading the simulation" in t for t in texts[:2]), texts

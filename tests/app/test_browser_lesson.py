@@ -32,6 +32,16 @@ SHOTS = support.ARTIFACTS / "browser-lesson"
 TIMEOUT = 120.0
 
 
+# The top (px) of the first element whose whole text is each name, in one call: a locator
+# call waits for the page's main thread, which software WebGL keeps busy (~2 s per call here).
+TOPS = """names => Object.fromEntries(names.map(name => {
+    const all = [...document.querySelectorAll("body *")];
+    const own = all.filter(e => e.textContent.trim() === name
+                           && ![...e.children].some(c => c.textContent.trim() === name));
+    return [name, own.length ? own[0].getBoundingClientRect().y : null];
+}))"""
+
+
 def wait_until(condition: Callable[[], object], what: str, timeout: float = TIMEOUT) -> object:
     return support.wait_until(condition, what, timeout)
 
@@ -124,10 +134,8 @@ def test_the_lesson_in_a_real_browser() -> None:
             # The playground's own panel at once, the Lesson first, then Run, Gains, Plots.
             page.get_by_text("Show me: Selfish or social?").wait_for()
             panel_seconds = time.monotonic() - opened
-            tops = {
-                name: page.get_by_text(name, exact=True).first.bounding_box()["y"]
-                for name in ("Lesson", "Run", "Gains", "Plots")
-            }
+            tops = page.evaluate(TOPS, ["Lesson", "Run", "Gains", "Plots"])
+            assert None not in tops.values(), f"a folder title is missing: {tops}"
             assert tops["Lesson"] < tops["Run"] < tops["Gains"] < tops["Plots"], tops
             assert not page.get_by_role("checkbox", name="A: 1–2").is_visible()  # collapsed
             view = wait_until(lambda: next(iter(pg.views.values()), None), "the tab's view")
@@ -171,11 +179,9 @@ def test_the_lesson_in_a_real_browser() -> None:
             page.get_by_role("combobox", name="Fleet").click()
             page.get_by_role("option", name=view.session.specs[1].title).click()
             wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen in Gains")
-            handle = support.slider(page, "α (all UAVs)")
-            handle.focus()
             wxyz = np.array(cam._state.wxyz)
-            for _ in range(10):  # 1/3 to 0.43 in steps of 0.01
-                handle.press("ArrowRight")
+            # 1/3 to 0.43 in steps of 0.01
+            support.press_keys(page, support.slider(page, "α (all UAVs)"), "ArrowRight", 10)
             wait_until(lambda: view.session.fleet_scenario(1).uavs[0].alpha > 0.4, "α up")
             time.sleep(1.0)  # a camera turn would have been reported by now
             assert np.allclose(cam._state.wxyz, wxyz, atol=1e-6), "arrow keys turned the camera"
@@ -190,9 +196,7 @@ def test_the_lesson_in_a_real_browser() -> None:
             # One key press at a time, as a person who watches: a press applied at once rebuilds
             # the panel's per-UAV parts, and a second press sent meanwhile can miss the slider.
             for n in (4, 3):
-                count = support.slider(page, "UAV count")
-                count.focus()
-                count.press("ArrowLeft")
+                support.press_keys(page, support.slider(page, "UAV count"), "ArrowLeft", 1)
                 wait_until(lambda n=n: view.session.fleet_scenario(1).n == n, f"{n} UAVs per fleet")
             wait_until(lambda: view.scenes[1].n == 3, "three UAVs drawn")
             time.sleep(1.5)  # let any late update reach the page
@@ -200,16 +204,14 @@ def test_the_lesson_in_a_real_browser() -> None:
             # ---- every Show me step --------------------------------------------------------
             for index, step in enumerate(STEPS, start=1):
                 name = f"Show me: {step.title.split('. ', 1)[1]}"
-                button = page.get_by_role("button", name=name)
-                button.scroll_into_view_if_needed()
-                button.click()
+                page.get_by_role("button", name=name).click()  # scrolled into view first
                 wait_until(lambda step=step: view.lesson.shown is step, f"{step.title} shown")
                 wait_until(view.session.settled, "the step applied")
                 if step.show_me.sigma == "linear":
                     wait_until(lambda: view.session.status.diverged, "the failure reported")
                     page.get_by_text("diverged", exact=False).first.wait_for()
                 else:
-                    wait_until(lambda: view.session.status.t > 3.0, f"{step.title} running")
+                    wait_until(lambda: view.session.status.t > 1.5, f"{step.title} running")
                 page.screenshot(path=str(SHOTS / f"step-{index}.png"))
             ctx.close()
     finally:

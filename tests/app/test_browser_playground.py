@@ -70,10 +70,7 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
             wait_until(lambda: session.status.t > 0.2, "the simulation to run")
 
             # alpha slider: arrow keys move it one step (0.01) from 1/3.
-            handle = support.slider(page, "α (all UAVs)")
-            handle.focus()
-            for _ in range(10):  # to 0.43 (a press costs 0.4 s of a busy software-GL page)
-                handle.press("ArrowRight")
+            support.press_keys(page, support.slider(page, "α (all UAVs)"), "ArrowRight", 10)
             wait_until(lambda: session.scenario.uavs[0].alpha > 0.4, "alpha to rise")
             assert all(u.alpha > 0.4 for u in session.scenario.uavs)
 

@@ -92,30 +92,29 @@ def test_constant_delay_is_monotone_on_the_paper_run():
     assert np.all(np.diff(social) < 0), social
 
 
-def _observer_oracle(result, model, sender: int, lam: float) -> np.ndarray:
-    """The observer's ODE (links.py's doc) integrated by scipy from the recorded p_e of the
-    sender, omega_f from the frame's jet: (p^, v^) at the end."""
-    y = CubicSpline(result.t, result.p_e[:, sender])
-
-    def omega_f(t):
-        frame, _ = closed_loop.reference_at(model, t)
-        w = frame.rotation[0].T @ frame.rotation[1]
-        return np.array([w[2, 1], w[0, 2], w[1, 0]])
+def _observer_oracle(t, p_e, model, senders: list[int], lam: float) -> np.ndarray:
+    """The observer's ODE (links.py's doc) integrated by scipy from the recorded p_e (samples
+    at ``t``) of each sender, with S(omega_f) = R_f^T dR_f/dt from the frame's jet: (p^, v^)
+    per sender at t[-1], one row each (solved as one system: one jet per time)."""
+    y = CubicSpline(t, p_e[:, senders])  # (time, sender, 3)
+    count = len(senders)
 
     def rhs(t, x):
-        p, v = x[:3], x[3:]
-        w = omega_f(t)
+        frame, _ = closed_loop.reference_at(model, t)
+        skew = frame.rotation[0].T @ frame.rotation[1]  # S(omega_f), exactly
+        p, v = x.reshape(count, 2, 3).transpose(1, 0, 2)
         innovation = y(t) - p
-        return np.r_[-np.cross(w, p) + v + 2 * lam * innovation,
-                     -np.cross(w, v) + lam**2 * innovation]  # fmt: skip
+        dp = -p @ skew.T + v + 2 * lam * innovation
+        dv = -v @ skew.T + lam**2 * innovation
+        return np.stack([dp, dv], axis=1).ravel()
 
-    x0 = np.r_[result.p_e[0, sender], 0.0, 0.0, 0.0]
-    sol = solve_ivp(rhs, (result.t[0], result.t[-1]), x0, method="DOP853", rtol=1e-11,
+    x0 = np.stack([p_e[0, senders], np.zeros((count, 3))], axis=1).ravel()
+    sol = solve_ivp(rhs, (t[0], t[-1]), x0, method="DOP853", rtol=1e-11,
                     atol=1e-12)  # fmt: skip
-    return sol.y[:, -1]
+    return sol.y[:, -1].reshape(count, 6)
 
 
-@pytest.mark.slow  # four flights up to 40 s at dt = 2 ms, twice: outside the fast tier
+@pytest.mark.slow  # five flights up to 40 s at dt = 2 ms: outside the fast tier
 @pytest.mark.parametrize("name", ["paper-social", "circle"])
 def test_observer_error_tends_to_zero_with_ideal_links_and_matches_scipy(name):
     """Position-only messages (Remark 16) over continuous links: the estimate of each
@@ -123,21 +122,23 @@ def test_observer_error_tends_to_zero_with_ideal_links_and_matches_scipy(name):
     observer's ODE (scipy, from the recorded positions)."""
     lam = 30.0
     comm = {"messages": "position", "observer": {"bandwidth": lam}}
+    s = Scenario.model_validate(_data(name, 40.0, 0.002, comm))
+    model = s.model()
+    net = s.network(model)
+    whole = simulate(s)  # the public path; each shorter run below is a prefix of it
+    links = np.arange(2 * len(net.pairs))
+    senders = net.pairs[links // 2, 1 - links % 2]
     errors = []
     for duration in (3.0, 10.0, 20.0, 40.0):
-        s = Scenario.model_validate(_data(name, duration, 0.002, comm))
-        model = s.model()
-        r = simulate(s)
-        rec, _, box = closed_loop.run_hybrid(model, s.network(model), s.initial_state(model),
-                                             r.t, 0.002)  # fmt: skip
-        assert np.array_equal(rec.position, r.position)
-        links = np.arange(len(box.observer))
-        senders = s.network(model).pairs[links // 2, 1 - links % 2]
+        k = int(np.searchsorted(whole.t, duration + 1e-9))
+        rec, _, box = closed_loop.run_hybrid(model, net, s.initial_state(model),
+                                             whole.t[:k], 0.002)  # fmt: skip
+        assert np.array_equal(rec.position, whole.position[:k])
         errors.append(np.abs(box.observer[:, 3:] - rec.v_e[-1, senders]).max())
         if duration == 10.0:
-            for link in (0, 3):
-                want = _observer_oracle(r, model, int(senders[link]), lam)
-                assert np.allclose(box.observer[link], want, atol=1e-6)
+            want = _observer_oracle(whole.t[:k], whole.p_e[:k], model,
+                                    [int(senders[0]), int(senders[3])], lam)  # fmt: skip
+            assert np.allclose(box.observer[[0, 3]], want, atol=1e-6)
     assert max(errors) > 1e-2  # the estimate does err while the UAVs manoeuvre
     assert np.all(np.diff(errors[1:]) < 0), errors
     assert errors[-1] < 0.15 * max(errors), errors
