@@ -168,6 +168,25 @@ def slider(page: object, label: str) -> object:
     return page.locator(f'[id="{container}"] [role="slider"]').first  # type: ignore[attr-defined]
 
 
+def processes_with(variable: str) -> list[int]:
+    """The running processes whose environment holds ``variable`` (Linux's /proc; a process
+    started with it passes it to its children)."""
+    from pathlib import Path
+
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            environ = (entry / "environ").read_bytes().split(b"\0")
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:  # gone meanwhile, or not ours to read
+            continue
+        if state != "Z" and any(v.startswith(variable.encode() + b"=") for v in environ):
+            found.append(int(entry.name))
+    return found
+
+
 def press_keys(page: object, handle: object, key: str, times: int) -> None:
     """Focus ``handle`` and press ``key`` ``times`` times, as a person at the keyboard does.
     The page's keyboard sends to the focused element at once; a locator's ``press`` waits for
@@ -178,13 +197,15 @@ def press_keys(page: object, handle: object, key: str, times: int) -> None:
         page.keyboard.press(key)  # type: ignore[attr-defined]
 
 
-def serve_cli(*args: str, until: tuple[str, ...], timeout: float = 90.0) -> str:
-    """Run ``formation-playground serve *args`` until every string in ``until`` was printed
-    (or it exits); its output."""
+def serve_cli(
+    *args: str, until: tuple[str, ...], timeout: float = 90.0, env: dict[str, str] | None = None
+) -> str:
+    """Run ``formation-playground serve *args`` (``env``: variables added to this process's)
+    until every string in ``until`` was printed (or it exits); its output."""
     cmd = [sys.executable, "-m", "formation_playground.cli", "serve", *args]
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},
     )  # fmt: skip
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")))  # type: ignore[union-attr]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import queue
+import stat
 import subprocess
 import sys
 import threading
@@ -110,9 +111,11 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
             on_ready(message)
 
     def compiling(*args: str) -> subprocess.Popen:
+        # Its standard input is a pipe from this process: it closes when this process ends,
+        # however it ends, and the child then stops (_exit_with_parent).
         child = subprocess.Popen(
-            [sys.executable, "-m", __name__, *args], stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, text=True,
+            [sys.executable, "-m", __name__, *args], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         )  # fmt: skip
 
         def read() -> None:
@@ -173,7 +176,22 @@ _STAGES = (
 _FIRST_CHILD, _LINKS_CHILD = _STAGES[:3], _STAGES[3:]
 
 
+def _exit_with_parent() -> None:
+    """A compiling child stops when its parent ends (its standard input, a pipe from the
+    parent, closes): a serve that exits at once, e.g. on an address it cannot bind, leaves no
+    process compiling for half a minute behind it."""
+
+    def wait_for_eof() -> None:
+        sys.stdin.read()
+        os._exit(1)
+
+    if not stat.S_ISFIFO(os.fstat(0).st_mode):  # run by hand (a terminal, /dev/null): no parent
+        return
+    threading.Thread(target=wait_for_eof, daemon=True, name="parent-watch").start()
+
+
 if __name__ == "__main__":
+    _exit_with_parent()
     links_child = sys.argv[1:] == [LINKS]
     if links_child:
         os.nice(19)  # it takes what the page and the first child leave of the cores

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import time
+import uuid
 
 import pytest
 
+import support
 from formation_playground.cli import main
 from support import serve_cli as serve
 
@@ -26,11 +28,16 @@ def test_serve_no_token_is_an_explicit_choice_with_a_warning() -> None:
     assert "?token=" not in out
 
 
-def test_serve_fails_fast_on_an_address_it_cannot_bind() -> None:
+def test_serve_fails_fast_on_an_address_it_cannot_bind(tmp_path) -> None:
+    """It says why and exits, and leaves nothing behind: from an empty numba cache its two
+    compiling children would go on for half a minute; they stop with it."""
+    tag = f"FORMATION_PLAYGROUND_TEST_{uuid.uuid4().hex}"
     start = time.monotonic()
-    out = serve("--port", "0", "--host", "192.0.2.1", until=("error",), timeout=60)
+    out = serve("--port", "0", "--host", "192.0.2.1", until=("error",), timeout=60,
+                env={"NUMBA_CACHE_DIR": str(tmp_path / "cache"), tag: "1"})  # fmt: skip
     assert "error: cannot listen on 192.0.2.1" in out
     assert time.monotonic() - start < 30  # it used to hang with no message
+    support.wait_until(lambda: not support.processes_with(tag), "no compiling child left", 10)
 
 
 # The refusals come before any server or compile starts: the same main, in this process.
