@@ -108,6 +108,7 @@ def compare_mode(args: argparse.Namespace) -> bool | str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from .. import closed_loop
     from ..presets import load_preset
     from ..scenario import Scenario, ScenarioError
 
@@ -118,10 +119,14 @@ def run(args: argparse.Namespace) -> int:
         print("error: --port must be in [0, 65535]", file=sys.stderr)
         return 2
     try:
-        if args.file:
-            scenario = Scenario.from_file(args.file)
-        else:
-            scenario = load_preset(args.preset or "paper-social")
+        # The checks sample the reference. On plain Python: from an empty cache the compiled
+        # sampling would first compile (5 s, before the compiling children even start and the
+        # URL is printed); plain, it takes 0.2-0.4 s.
+        with closed_loop.compiled_in_this_thread(False):
+            if args.file:
+                scenario = Scenario.from_file(args.file)
+            else:
+                scenario = load_preset(args.preset or "paper-social")
     except (ScenarioError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
