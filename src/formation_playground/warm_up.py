@@ -179,7 +179,7 @@ _FIRST_CHILD, _LINKS_CHILD = _STAGES[:3], _STAGES[3:]
 def _exit_with_parent() -> None:
     """A compiling child stops when its parent ends (its standard input, a pipe from the
     parent, closes): a serve that exits at once, e.g. on an address it cannot bind, leaves no
-    process compiling for half a minute behind it."""
+    process compiling behind it (from an empty cache one went on for about 20 s)."""
 
     def wait_for_eof() -> None:
         sys.stdin.read()

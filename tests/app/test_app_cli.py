@@ -30,7 +30,7 @@ def test_serve_no_token_is_an_explicit_choice_with_a_warning() -> None:
 
 def test_serve_fails_fast_on_an_address_it_cannot_bind(tmp_path) -> None:
     """It says why and exits, and leaves nothing behind: from an empty numba cache its two
-    compiling children would go on for half a minute; they stop with it."""
+    compiling children would go on for about 20 s; they stop with it."""
     tag = f"FORMATION_PLAYGROUND_TEST_{uuid.uuid4().hex}"
     start = time.monotonic()
     out = serve("--port", "0", "--host", "192.0.2.1", until=("error",), timeout=60,
