@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
+import threading
 import types
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -136,7 +137,54 @@ def version_lock(dispatcher: Dispatcher, sig: Any) -> str | None:
     return f"{cache_file._index_path}.{version}.lock"
 
 
+def has_cache_index(dispatcher: Dispatcher) -> bool:
+    """numba's cache holds some version of ``dispatcher`` (its index file exists): where it
+    does not, nothing of it can load."""
+    cache_file = getattr(dispatcher._cache, "_cache_file", None)
+    return (
+        isinstance(cache_file, caching.IndexDataCacheFile) and Path(cache_file._index_path).exists()
+    )
+
+
+class NotCachedError(Exception):
+    """A version :func:`loading_only` did not find in numba's cache."""
+
+
+_loading = threading.local()  # .only: this thread's compiles load from the cache or raise
+
+
+@contextlib.contextmanager
+def loading_only() -> Iterator[None]:
+    """In the body, this thread compiles nothing: each version it needs is loaded from numba's
+    cache, and one that is not there raises :class:`NotCachedError` (a warm start can then load
+    everything where it runs, with no compiling process)."""
+    before = getattr(_loading, "only", False)
+    _loading.only = True
+    try:
+        yield
+    finally:
+        _loading.only = before
+
+
+def _load_cached(self: Dispatcher, sig: Any) -> Any:
+    """numba's ``Dispatcher.compile`` on a cache hit, and NotCachedError where it would compile."""
+    args, _ = sigutils.normalize_signature(sig)
+    with global_compiler_lock:
+        existing = self.overloads.get(tuple(args))
+        if existing is not None:
+            return existing.entry_point
+        cres = self._cache.load_overload(sig, self.targetctx)
+        if cres is None:
+            raise NotCachedError(f"{self.py_func.__module__}.{self.py_func.__qualname__}{args}")
+        self._cache_hits[sig] += 1
+        self.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+        self.add_overload(cres)
+        return cres.entry_point
+
+
 def _compile_once(self: Dispatcher, sig: Any) -> Any:
+    if getattr(_loading, "only", False):
+        return _load_cached(self, sig)
     path = version_lock(self, sig)
     if path is None:
         return _compile(self, sig)

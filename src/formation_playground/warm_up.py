@@ -5,7 +5,8 @@ cache (or loads them from it). :func:`compile_in_background` does that in two ch
 (``python -m formation_playground.warm_up``: the stepping path, then the whole runs; with
 ``links``: the closed loop with messages), which use the cores this process leaves and do not
 hold its GIL, while it runs the same functions as plain Python; then it loads the compiled code
-here, stage by stage.
+here, stage by stage. From a warm cache (:func:`load_cached`) it loads everything here instead,
+in about a second, and starts no child.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from . import closed_loop, links
+from . import closed_loop, compiler, links
 from .presets import load_preset
 
 #: The lines the compiling children print when a stage is in the cache.
@@ -90,9 +91,28 @@ def warm_up() -> None:
     warm_up_links()
 
 
-def compile_in_background(on_ready: Callable[[str], None] | None = None) -> threading.Thread:
+def load_cached() -> bool:
+    """Load every entry point from numba's cache into this process, compiling nothing: True if
+    the cache held them all (a warm start), False at the first one it lacks (at once where an
+    entry point has no index in the cache: a first start)."""
+    entries = [getattr(closed_loop.COMPILED, name) for name in closed_loop.Kernels._fields]
+    if not all(compiler.has_cache_index(entry) for entry in entries):
+        return False
+    try:
+        with compiler.loading_only(), closed_loop.compiled_in_this_thread():
+            warm_up()
+    except compiler.NotCachedError:
+        return False
+    return True
+
+
+def compile_in_background(
+    on_ready: Callable[[str], None] | None = None, cached_first: bool = True
+) -> threading.Thread:
     """Use the plain-Python maths until two child processes have compiled the maths into
-    numba's cache, and load each stage as soon as it is cached.
+    numba's cache, and load each stage as soon as it is cached. With ``cached_first``, first
+    load what is cached here: on a warm start that is everything (about 1.5 s), and no child
+    starts.
 
     One child compiles the stepping path (the live simulations switch then), DOP853's whole
     runs (the trade-off curve starts) and RKMK4's. The other compiles the closed loop with
@@ -128,6 +148,10 @@ def compile_in_background(on_ready: Callable[[str], None] | None = None) -> thre
         return child
 
     def work() -> None:
+        if cached_first and load_cached():
+            done.set()
+            say("compiled maths ready")
+            return
         children = (compiling(), compiling(LINKS))
         stages = {ready: (warm, names, message) for ready, warm, names, message in _STAGES}
         loaded: list[str] = []  # the stages' lines, as they came

@@ -33,7 +33,9 @@ def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
     from formation_playground.warm_up import compile_in_background
 
     seen: list[tuple[str, closed_loop.Kernels]] = []
-    compile_in_background(lambda message: seen.append((message, closed_loop.kernels())))
+    # the children's stages, as from an empty cache (from a warm one nothing would be staged)
+    compile_in_background(lambda message: seen.append((message, closed_loop.kernels())),
+                          cached_first=False)  # fmt: skip
     assert closed_loop.kernels() is closed_loop.plain()
     support.wait_until(lambda: len(seen) == 3, "the three stages", 600.0)
     (first, stepping), (second, runs), (third, after) = seen
@@ -54,3 +56,24 @@ def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
     assert compiled_ones(runs) - links == compiled_ones(stepping) - links | {"dop853_run"}
     assert third == "compiled maths ready"
     assert after is compiled
+
+
+def test_a_warm_start_loads_the_cache_here_and_starts_no_compiling_process(restore, monkeypatch):
+    """Everything in numba's cache: it is loaded in this process (about a second), the plain
+    execution runs meanwhile, and no child process starts."""
+    from formation_playground import warm_up
+
+    warm_up.warm_up()  # compiles into the cache or loads from it: the cache is warm now
+
+    def no_child(*args: object, **kwargs: object) -> None:
+        raise AssertionError(f"a compiling process was started: {args}")
+
+    monkeypatch.setattr(warm_up.subprocess, "Popen", no_child)
+    said: list[str] = []
+    warm_up.compile_in_background(said.append)
+    assert closed_loop.kernels() is closed_loop.plain()  # at once: the load runs meanwhile
+    support.wait_until(
+        lambda: closed_loop.kernels() is closed_loop.COMPILED, "the compiled maths", 60.0
+    )
+    support.wait_until(lambda: said, "the console's line", 10.0)
+    assert said == ["compiled maths ready"]

@@ -318,6 +318,41 @@ def test_a_function_called_with_literals_is_compiled_once_unless_per_literal(tmp
     ]  # fmt: skip
 
 
+def test_loading_only_loads_a_cached_version_and_refuses_to_compile(tmp_path):
+    """A warm start loads from numba's cache and compiles nothing: under loading_only a
+    version that is not cached raises NotCachedError (nothing compiled, nothing added), and once
+    it is cached a fresh dispatcher loads it (a cache hit, no miss)."""
+    import importlib.util
+
+    import pytest
+
+    from formation_playground import compiler
+
+    source = tmp_path / "cached_maths.py"
+    source.write_text("from formation_playground.compiler import jit\n\n\n"
+                      "@jit\ndef thrice(x):\n    return 3.0 * x\n")  # fmt: skip
+
+    def fresh() -> object:
+        spec = importlib.util.spec_from_file_location("cached_maths", source)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module.thrice
+
+    thrice = fresh()
+    assert not compiler.has_cache_index(thrice)
+    with compiler.loading_only(), pytest.raises(compiler.NotCachedError, match="thrice"):
+        thrice(1.5)
+    assert thrice.signatures == [] and sum(thrice.stats.cache_misses.values()) == 0
+    assert thrice(1.5) == 4.5  # outside: compiled, and saved into the cache
+    assert compiler.has_cache_index(thrice)
+    again = fresh()
+    with compiler.loading_only():
+        assert again(2.0) == 6.0
+    assert sum(again.stats.cache_hits.values()) == 1
+    assert sum(again.stats.cache_misses.values()) == 0
+
+
 def test_numbas_cache_saves_and_loads_wait_for_the_index_lock(tmp_path):
     """A first start compiles in two processes into one cache; numba reads, extends and
     writes a function's index with no lock of its own, so compiler.py holds one around each

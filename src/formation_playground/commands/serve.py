@@ -89,9 +89,10 @@ def _plain_python_until_compiled() -> None:
     """Run the maths as plain Python while a child process compiles it, then switch to it.
 
     After a fresh install numba compiles the maths on first use (tens of seconds; from its cache
-    later it loads in about a second). The plain-Python execution of the same functions keeps
-    the paper's presets at real time meanwhile, so the page moves at once; the compile runs in
-    another process, so it does not compete for this one's GIL.
+    later it loads in about a second, in this process, with no child). The plain-Python
+    execution of the same functions keeps the paper's presets at real time meanwhile, so the
+    page moves at once; the compile runs in another process, so it does not compete for this
+    one's GIL.
     """
     from ..warm_up import compile_in_background
 
