@@ -126,24 +126,30 @@ _compile = Dispatcher.compile
 _held: set[str] = set()
 
 
-def version_lock(dispatcher: Dispatcher, sig: Any) -> str | None:
-    """The file whose lock a compile of ``dispatcher``'s version ``sig`` holds (None if numba
-    does not cache it on disk: there is nothing to share)."""
+def _index_path(dispatcher: Dispatcher) -> str | None:
+    """The file of numba's cache index for ``dispatcher`` (None if it is not cached on disk)."""
     cache_file = getattr(dispatcher._cache, "_cache_file", None)
     if not isinstance(cache_file, caching.IndexDataCacheFile):
         return None
+    return cache_file._index_path
+
+
+def version_lock(dispatcher: Dispatcher, sig: Any) -> str | None:
+    """The file whose lock a compile of ``dispatcher``'s version ``sig`` holds (None if numba
+    does not cache it on disk: there is nothing to share)."""
+    index = _index_path(dispatcher)
+    if index is None:
+        return None
     args, _ = sigutils.normalize_signature(sig)
     version = hashlib.sha256(str(tuple(args)).encode()).hexdigest()[:16]
-    return f"{cache_file._index_path}.{version}.lock"
+    return f"{index}.{version}.lock"
 
 
 def has_cache_index(dispatcher: Dispatcher) -> bool:
     """numba's cache holds some version of ``dispatcher`` (its index file exists): where it
     does not, nothing of it can load."""
-    cache_file = getattr(dispatcher._cache, "_cache_file", None)
-    return (
-        isinstance(cache_file, caching.IndexDataCacheFile) and Path(cache_file._index_path).exists()
-    )
+    index = _index_path(dispatcher)
+    return index is not None and Path(index).exists()
 
 
 class NotCachedError(Exception):

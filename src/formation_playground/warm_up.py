@@ -111,8 +111,8 @@ def compile_in_background(
 ) -> threading.Thread:
     """Use the plain-Python maths until two child processes have compiled the maths into
     numba's cache, and load each stage as soon as it is cached. With ``cached_first``, first
-    load what is cached here: on a warm start that is everything (about 1.5 s), and no child
-    starts.
+    load what is cached here: on a warm start that is everything (about a second), and no
+    child starts.
 
     One child compiles the stepping path (the live simulations switch then), DOP853's whole
     runs (the trade-off curve starts) and RKMK4's. The other compiles the closed loop with
