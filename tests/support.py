@@ -168,6 +168,15 @@ def slider(page: object, label: str) -> object:
     return page.locator(f'[id="{container}"] [role="slider"]').first  # type: ignore[attr-defined]
 
 
+def alive(pid: int) -> bool:
+    """Process ``pid`` runs (Linux's /proc: it exists and is not a zombie)."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
 def processes_with(variable: str) -> list[int]:
     """The running processes whose environment holds ``variable`` (Linux's /proc; a process
     started with it passes it to its children)."""
@@ -179,10 +188,9 @@ def processes_with(variable: str) -> list[int]:
             continue
         try:
             environ = (entry / "environ").read_bytes().split(b"\0")
-            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
         except OSError:  # gone meanwhile, or not ours to read
             continue
-        if state != "Z" and any(v.startswith(variable.encode() + b"=") for v in environ):
+        if any(v.startswith(variable.encode() + b"=") for v in environ) and alive(int(entry.name)):
             found.append(int(entry.name))
     return found
 

@@ -234,14 +234,6 @@ def _children(pid: int) -> list[int]:
     return [int(x) for x in out.stdout.split()]
 
 
-def _alive(pid: int) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 @pytest.mark.slow
 def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on_ctrl_c() -> None:
     proc = subprocess.Popen(
@@ -299,7 +291,7 @@ def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on
         proc.send_signal(signal.SIGINT)  # Ctrl-C
         assert proc.wait(timeout=30) == 0
         for pid in (workers[1], again[0]):
-            support.wait_until(lambda pid=pid: not _alive(pid), "every worker stopped", 30)
+            support.wait_until(lambda pid=pid: not support.alive(pid), "every worker stopped", 30)
     finally:
         if proc.poll() is None:
             proc.kill()
