@@ -293,11 +293,21 @@ def test_a_function_without_a_python_entry_refuses_a_python_call():
     assert np.array_equal(pos, np.full((2, 3), 0.01)) and np.array_equal(att[1], np.eye(3))
 
 
+def _module_from(source):
+    """A fresh module object executed from the file ``source`` (numba caches its functions
+    by that file: a second one loads what the first compiled)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(source.stem, source)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_a_function_called_with_literals_is_compiled_once_unless_per_literal(tmp_path):
     """numba would compile a callee once per literal argument (row 0, row 1, ...); the maths'
     dispatchers compile one version per argument type, and per_literal keeps numba's way."""
-    import importlib.util
-
     source = tmp_path / "literal_calls.py"
     source.write_text(
         "from formation_playground.compiler import jit, per_literal\n"
@@ -307,10 +317,7 @@ def test_a_function_called_with_literals_is_compiled_once_unless_per_literal(tmp
         "    return row(x, 0) + 10 * row(x, 1) + 100 * row_per_literal(x, 0)"
         " + 1000 * row_per_literal(x, 1)\n"
     )
-    spec = importlib.util.spec_from_file_location("literal_calls", source)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = _module_from(source)
     assert module.caller(np.array([1.0, 2.0])) == 1.0 + 20.0 + 100.0 + 2000.0
     assert [str(sig[1]) for sig in module.row.signatures] == ["int64"]
     assert sorted(str(sig[1]) for sig in module.row_per_literal.signatures) == [
@@ -322,8 +329,6 @@ def test_loading_only_loads_a_cached_version_and_refuses_to_compile(tmp_path):
     """A warm start loads from numba's cache and compiles nothing: under loading_only a
     version that is not cached raises NotCachedError (nothing compiled, nothing added), and once
     it is cached a fresh dispatcher loads it (a cache hit, no miss)."""
-    import importlib.util
-
     import pytest
 
     from formation_playground import compiler
@@ -331,22 +336,14 @@ def test_loading_only_loads_a_cached_version_and_refuses_to_compile(tmp_path):
     source = tmp_path / "cached_maths.py"
     source.write_text("from formation_playground.compiler import jit\n\n\n"
                       "@jit\ndef thrice(x):\n    return 3.0 * x\n")  # fmt: skip
-
-    def fresh() -> object:
-        spec = importlib.util.spec_from_file_location("cached_maths", source)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module.thrice
-
-    thrice = fresh()
+    thrice = _module_from(source).thrice
     assert not compiler.has_cache_index(thrice)
     with compiler.loading_only(), pytest.raises(compiler.NotCachedError, match="thrice"):
         thrice(1.5)
     assert thrice.signatures == [] and sum(thrice.stats.cache_misses.values()) == 0
     assert thrice(1.5) == 4.5  # outside: compiled, and saved into the cache
     assert compiler.has_cache_index(thrice)
-    again = fresh()
+    again = _module_from(source).thrice
     with compiler.loading_only():
         assert again(2.0) == 6.0
     assert sum(again.stats.cache_hits.values()) == 1
