@@ -10,6 +10,7 @@ import statistics
 import threading
 import time
 import urllib.request
+from collections.abc import Callable
 from types import SimpleNamespace
 
 import numpy as np
@@ -21,7 +22,7 @@ import support
 from formation_playground import load_preset
 from formation_playground.app import frame_governor as fg
 from formation_playground.app import load_clients
-from formation_playground.app.load_clients import run_tabs
+from formation_playground.app.load_clients import TabCount, run_tabs
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.scene_batch import FrameBatch
 from formation_playground.app.server import Playground
@@ -118,7 +119,10 @@ def test_one_message_per_node_carries_every_property_of_the_frame() -> None:
         server.stop()
 
 
-def _tabs(url: str, tabs: int, seconds: float, settle: float, enough=None) -> list:
+def _tabs(
+    url: str, tabs: int, seconds: float, settle: float,
+    enough: Callable[[list[TabCount]], bool] | None = None,
+) -> list[TabCount]:  # fmt: skip
     # The sessions' first step would compile the stepping path (half a minute from an empty
     # cache, as in CI's first test module): compile or load it now, so that the measured
     # window sees the simulations as a user of a warmed-up server does.
@@ -126,7 +130,7 @@ def _tabs(url: str, tabs: int, seconds: float, settle: float, enough=None) -> li
     return asyncio.run(run_tabs(url, tabs, seconds, settle, None, 0.05, enough))
 
 
-def _each_told_and_the_loaded_ones_moving(counts: list) -> bool:
+def _each_told_and_the_loaded_ones_moving(counts: list[TabCount]) -> bool:
     return all(c.first_text for c in counts) and all(
         c.scene_updates > 0 for c in counts if "loading" in c.first_text
     )
