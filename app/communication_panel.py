@@ -98,13 +98,14 @@ def mode_of(draft: Draft) -> str:
 
 class CommunicationPanel:
     """The folder's widgets; ``edit`` is the panel's draft edit (session.edit for every fleet)
-    and ``guarded`` its callback guard (a no-op while the panel syncs widgets)."""
+    and ``handler`` makes a control's handler (gui.ControlPanel._handler: the callback gets the
+    message, gui.Received)."""
 
     def __init__(
         self,
         gui: viser.GuiApi,
         edit: Callable[[Callable[[Draft], Draft]], None],
-        guarded: Callable[[Callable[[Any], None]], Callable[[Any], None]],
+        handler: Callable[[Callable[[Any], None]], Callable[[Any], Any]],
     ) -> None:
         self.edit = edit
         with gui.add_folder("Communication", expand_by_default=False):
@@ -131,16 +132,18 @@ class CommunicationPanel:
             self.burst, self.radius, self.hysteresis, self.bandwidth, self.seed,
         )  # fmt: skip
         for w in self.widgets:
-            w.on_update(guarded(lambda e: self.apply()))
+            w.on_update(handler(self.apply))
         self._enable(MODES[0])
 
-    def apply(self) -> None:
+    def apply(self, received: Any) -> None:
+        """The section from the widgets, with the value ``received`` (a gui.Received) sent."""
+        value = received.value_of
         values = dict(
-            mode=self.mode.value, rate=float(self.rate.value), hold=HOLDS[self.hold.value],
-            delay=float(self.delay.value), loss=float(self.loss.value),
-            burst=float(self.burst.value), radius=float(self.radius.value),
-            hysteresis=float(self.hysteresis.value), bandwidth=float(self.bandwidth.value),
-            seed=int(self.seed.value), continuous=bool(self.continuous.value),
+            mode=value(self.mode), rate=float(value(self.rate)), hold=HOLDS[value(self.hold)],
+            delay=float(value(self.delay)), loss=float(value(self.loss)),
+            burst=float(value(self.burst)), radius=float(value(self.radius)),
+            hysteresis=float(value(self.hysteresis)), bandwidth=float(value(self.bandwidth)),
+            seed=int(value(self.seed)), continuous=bool(value(self.continuous)),
         )  # fmt: skip
         self._enable(values["mode"])
         self.edit(lambda d: set_communication(d, **values))
@@ -155,7 +158,7 @@ class CommunicationPanel:
 
     def sync(self, draft: Draft, set_value: Callable[[Any, Any], None]) -> None:
         """Widgets from the draft (a preset or a loaded file); ``set_value`` is the panel's
-        guarded setter."""
+        ``show_value``."""
         mode = mode_of(draft)
         set_value(self.mode, mode)
         c = draft.get("communication") or {}

@@ -1,15 +1,25 @@
 """The control panel of one session (or of the shared session).
 
 Callbacks only turn a widget value into a pure draft edit (``session.edit``) or a queued
-command; validation and the simulation happen elsewhere. Syncing widgets from a preset sets
-many values, and setting ``handle.value`` runs that handle's callback inline, so syncing runs
-under a thread-local guard that makes those inline callbacks no-ops.
+command; validation and the simulation happen elsewhere.
+
+What a page sends is handled in the order it came, with the value it carried. viser stores a
+sent value in the control and would then run a plain callback on its thread pool, later and in
+no set order; meanwhile the panel may resync its widgets from the session's draft (a new
+scenario came in), and a resync from a draft made before the message set the control back, so
+the callback read the old value and the user's change was lost. Here each control's handler is
+async: viser awaits it on its event loop as the message arrives, the handler takes the value
+the message carried (``inputs.sent_value``) and queues the callback on the panel's inbox, one
+thread that handles the messages one at a time. A resync leaves a control with a queued message
+as the user set it; the server's own writes to a control never count as edits.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -50,6 +60,22 @@ KICK_LIMIT = 20.0
 #: hides them (the paper's social UAV 1 leaves its reference by 0.16 m).
 COMPARE_BODY_SIZE = 0.22
 
+Callback = Callable[["Received"], None]
+
+
+@dataclass(frozen=True)
+class Received:
+    """One message from a page: the control it changed, the value it sent, the sending tab."""
+
+    target: Any
+    value: Any
+    client: Any
+
+    def value_of(self, control: Any) -> Any:
+        """``control``'s value: the one sent if it is this message's control (the control
+        itself may hold an older value meanwhile, see the top), else the one it holds."""
+        return self.value if control is self.target else control.value
+
 
 class ControlPanel:
     def __init__(
@@ -68,7 +94,10 @@ class ControlPanel:
         self.on_camera, self.on_frame_fleet = on_camera, on_frame_fleet
         self.fleet = 0  # the fleet the Gains controls edit (compare mode)
         self.live_disconnected: bool | None = None  # range-limited links: the graph now
-        self._local = threading.local()
+        #: The page's messages, handled one at a time in the order they came (see the top).
+        self.inbox = ThreadPoolExecutor(max_workers=1, thread_name_prefix="panel-inbox")
+        self._queued: dict[int, list[int]] = {}  # id(control): [messages queued, handled]
+        self._queued_lock = threading.Lock()
         self._structure_lock = threading.Lock()
         self.edge_boxes: dict[tuple[str, int, int], viser.GuiCheckboxHandle] = {}
         self.n = 0
@@ -85,7 +114,7 @@ class ControlPanel:
             self.guarantee_md = gui.add_markdown(self._guarantee_text())
         self._build_graphs()
         self.communication = communication_panel.CommunicationPanel(
-            gui, lambda change: self._edit(change), self._guarded
+            gui, lambda change: self._edit(change), self._handler
         )
         self._build_disturb()
         self._build_route()
@@ -93,21 +122,51 @@ class ControlPanel:
         self._build_export()
         self.sync_from_draft(session.draft(), structure=True)
 
-    # ---- guard ---------------------------------------------------------------------------
-    @property
-    def syncing(self) -> bool:
-        return getattr(self._local, "syncing", False)
+    # ---- the page's messages --------------------------------------------------------------
+    def _handler(self, callback: Callback) -> Callable[[Any], Coroutine[Any, Any, None]]:
+        """A control's handler: ``callback`` runs on the inbox with the value the page sent.
 
-    def _guarded(self, callback: Callable[[Any], None]) -> Callable[[Any], None]:
-        def run(event: Any) -> None:
-            if self.syncing:
+        A newer message from the same control (a slider dragged on) makes an older one still
+        queued moot: only the newest value is applied, as a user expects. Buttons send no
+        value to supersede, so every click is handled."""
+
+        async def on_message(event: Any) -> None:
+            if event.client_id is None:  # the server wrote the control: not an edit
                 return
+            control = event.target
+            received = Received(control, inputs.sent_value(control), event.client)
+            with self._queued_lock:
+                counts = self._queued.setdefault(id(control), [0, 0])
+                counts[0] += 1
+                number = counts[0]
             try:
-                callback(event)
-            except Exception as exc:  # a bad input shows a message, never kills anything
-                self.show_message(f"⚠ {type(exc).__name__}: {exc}")
+                self.inbox.submit(self._handle, callback, received, number)
+            except RuntimeError:  # the panel is closed (its tab has gone)
+                return
 
-        return run
+        return on_message
+
+    def _handle(self, callback: Callback, received: Received, number: int) -> None:
+        with self._queued_lock:
+            newest = self._queued[id(received.target)][0]
+        try:
+            if number == newest or received.target._impl.is_button:
+                callback(received)
+        except Exception as exc:  # a bad input shows a message, never kills anything
+            self.show_message(f"⚠ {type(exc).__name__}: {exc}")
+        finally:
+            with self._queued_lock:
+                self._queued[id(received.target)][1] = number
+
+    def _has_queued(self, control: Any) -> bool:
+        """Whether a message from the page for ``control`` is queued and not yet handled."""
+        with self._queued_lock:
+            queued, handled = self._queued.get(id(control), (0, 0))
+        return handled < queued
+
+    def close(self) -> None:
+        """Drop the messages not yet handled (the tab has gone)."""
+        self.inbox.shutdown(wait=False, cancel_futures=True)
 
     # ---- building ------------------------------------------------------------------------
     def _build_run(self, scenario: Scenario) -> None:
@@ -129,18 +188,14 @@ class ControlPanel:
             self.stop_at_end = gui.add_checkbox(
                 f"Stop at the end ({scenario.duration:g} s), then Replay", compare
             )
-        self.preset.on_update(self._guarded(self._on_preset))
-        self.replay_button.on_click(self._guarded(lambda e: self.session.replay()))
-        self.stop_at_end.on_update(
-            self._guarded(lambda e: self.session.set_stop_at_end(e.target.value))
-        )
-        self.pause_button.on_click(self._guarded(lambda e: self.session.pause()))
-        self.resume_button.on_click(self._guarded(lambda e: self.session.resume()))
-        self.step_button.on_click(self._guarded(lambda e: self.session.step_once()))
-        self.reset_button.on_click(self._guarded(lambda e: self.session.reset()))
-        self.speed.on_update(
-            self._guarded(lambda e: self.session.set_speed(SPEED_LABELS[e.target.value]))
-        )
+        self.preset.on_update(self._handler(self._on_preset))
+        self.replay_button.on_click(self._handler(lambda e: self.session.replay()))
+        self.stop_at_end.on_update(self._handler(lambda e: self.session.set_stop_at_end(e.value)))
+        self.pause_button.on_click(self._handler(lambda e: self.session.pause()))
+        self.resume_button.on_click(self._handler(lambda e: self.session.resume()))
+        self.step_button.on_click(self._handler(lambda e: self.session.step_once()))
+        self.reset_button.on_click(self._handler(lambda e: self.session.reset()))
+        self.speed.on_update(self._handler(lambda e: self.session.set_speed(SPEED_LABELS[e.value])))
 
     def _build_gains(self, scenario: Scenario) -> None:
         gui, lo, hi, st = self.gui, *GAIN_RANGE
@@ -167,23 +222,21 @@ class ControlPanel:
             )
             self.sigma_k0 = gui.add_slider("σ k0 (slope at 0)", *SIGMA_RANGE, 1.0)
             self.sigma_kinf = gui.add_slider("σ k∞ (bound)", *SIGMA_RANGE, 1.0)
-        g = self._guarded
+        g = self._handler
         if self.fleet_choice is not None:
-            self.fleet_choice.on_update(g(lambda e: self._choose_fleet(e.target.value)))
-        self.alpha_all.on_update(g(lambda e: self._edit_all("alpha", e.target.value)))
-        self.beta_all.on_update(g(lambda e: self._edit_all("beta", e.target.value)))
-        self.alpha_one.on_update(g(lambda e: self._edit_one("alpha", e.target.value)))
-        self.beta_one.on_update(g(lambda e: self._edit_one("beta", e.target.value)))
-        self.mass_one.on_update(g(lambda e: self._edit_one("mass", e.target.value, every=True)))
-        self.count.on_update(
-            g(lambda e: self._edit(lambda d: edits.resize(d, int(e.target.value))))
-        )
+            self.fleet_choice.on_update(g(lambda e: self._choose_fleet(e.value)))
+        self.alpha_all.on_update(g(lambda e: self._edit_all("alpha", e.value)))
+        self.beta_all.on_update(g(lambda e: self._edit_all("beta", e.value)))
+        self.alpha_one.on_update(g(lambda e: self._edit_one("alpha", e.value)))
+        self.beta_one.on_update(g(lambda e: self._edit_one("beta", e.value)))
+        self.mass_one.on_update(g(lambda e: self._edit_one("mass", e.value, every=True)))
+        self.count.on_update(g(lambda e: self._edit(lambda d: edits.resize(d, int(e.value)))))
         self.selected.on_update(g(lambda e: self._sync_selected(self.session.draft(self.fleet))))
-        self.K_omega.on_update(g(lambda e: self._change_gains(K_omega=(e.target.value,) * 3)))
+        self.K_omega.on_update(g(lambda e: self._change_gains(K_omega=(e.value,) * 3)))
         for box in self.k:
-            box.on_update(g(lambda e: self._change_gains(k=self._k_values())))
+            box.on_update(g(lambda e: self._change_gains(k=self._k_values(e))))
         for w in (self.sigma_kind, self.sigma_k0, self.sigma_kinf):
-            w.on_update(g(lambda e: self._edit_sigma()))
+            w.on_update(g(self._edit_sigma))
 
     def _build_graphs(self) -> None:
         gui = self.gui
@@ -202,9 +255,9 @@ class ControlPanel:
             ("velocity", self.topology_b),
         ):
             group.on_click(
-                self._guarded(
+                self._handler(
                     lambda e, graph=graph: self._edit(
-                        lambda d: edits.set_topology(d, graph, e.target.value), edges=True
+                        lambda d: edits.set_topology(d, graph, e.value), edges=True
                     )
                 )
             )
@@ -220,13 +273,13 @@ class ControlPanel:
             self.kick_button = gui.add_button("Kick")
             self.drag = gui.add_checkbox("Drag gizmo on selected UAV", False)
         self.kick_button.on_click(
-            self._guarded(
+            self._handler(
                 lambda e: self.session.kick(
                     self.selected_uav(), inputs.kick_vector(self.kick_vector.value, KICK_LIMIT)
                 )
             )
         )
-        self.drag.on_update(self._guarded(lambda e: self.on_drag_toggle(e.target.value)))
+        self.drag.on_update(self._handler(lambda e: self.on_drag_toggle(e.value)))
 
     def _build_route(self) -> None:
         """A route's waypoints and cruise speed (formation kind 'path'; hidden otherwise): a
@@ -252,31 +305,30 @@ class ControlPanel:
             ]
         self.route_folder.visible = False
         self.route_speed.on_update(
-            self._guarded(lambda e: self._edit(lambda d: edits.set_route_speed(d, e.target.value)))
+            self._handler(lambda e: self._edit(lambda d: edits.set_route_speed(d, e.value)))
         )
         for k, box in enumerate(self.waypoints):
             box.on_update(
-                self._guarded(
-                    lambda e, k=k: self._edit(
-                        lambda d: edits.set_waypoint(d, k, tuple(e.target.value))
-                    )
+                self._handler(
+                    lambda e, k=k: self._edit(lambda d: edits.set_waypoint(d, k, tuple(e.value)))
                 )
             )
 
     def _sync_route(self, draft: Draft) -> None:
         formation = draft.get("formation") or {}
         route = formation.get("kind") == "path"
-        self._set(self.route_folder, route, "visible")
+        self.show_value(self.route_folder, route, "visible")
         if not route:
             return
         points = formation["waypoints"]
         for k, box in enumerate(self.waypoints):
             shown = k < len(points)
-            self._set(box, shown, "visible")
+            self.show_value(box, shown, "visible")
             if shown:
-                self._set(box, tuple(_clip(x, (-ROUTE_LIMIT, ROUTE_LIMIT, 0)) for x in points[k]))
+                limits = (-ROUTE_LIMIT, ROUTE_LIMIT, 0.0)
+                self.show_value(box, tuple(_clip(x, limits) for x in points[k]))
         if formation.get("speed") is not None:
-            self._set(self.route_speed, _clip(formation["speed"], ROUTE_SPEED_RANGE))
+            self.show_value(self.route_speed, _clip(formation["speed"], ROUTE_SPEED_RANGE))
 
     def _build_view(self) -> None:
         gui = self.gui
@@ -299,11 +351,9 @@ class ControlPanel:
             self.show_thrust, self.show_ghosts, self.show_labels, self.show_edges,
         )  # fmt: skip
         for w in view_widgets:
-            w.on_update(self._guarded(lambda e: self._view_changed()))
-        self.camera_buttons.on_click(self._guarded(self._on_camera_button))
-        self.frame_button.on_click(
-            self._guarded(lambda e: self.on_frame_fleet(getattr(e, "client", None)))
-        )
+            w.on_update(self._handler(lambda e: self._view_changed()))
+        self.camera_buttons.on_click(self._handler(self._on_camera_button))
+        self.frame_button.on_click(self._handler(lambda e: self.on_frame_fleet(e.client)))
 
     def _build_export(self) -> None:
         gui = self.gui
@@ -317,8 +367,8 @@ class ControlPanel:
             self.export_expect = gui.add_checkbox("…with measured values as 'expect'", False)
             self.download_json = gui.add_button("Download scenario (JSON)")
             self.download_npz = gui.add_button("Download recent run (npz)")
-        self.download_json.on_click(self._guarded(self._send_json))
-        self.download_npz.on_click(self._guarded(self._send_npz))
+        self.download_json.on_click(self._handler(self._send_json))
+        self.download_npz.on_click(self._handler(self._send_npz))
 
     # ---- helpers -------------------------------------------------------------------------
     def selected_uav(self) -> int:
@@ -342,22 +392,15 @@ class ControlPanel:
     def _view_changed(self) -> None:
         self.on_view(self.view_options(), self.follow.value)
 
-    def _k_values(self) -> tuple[float, float, float]:
-        return (self.k[0].value, self.k[1].value, self.k[2].value)
+    def _k_values(self, received: Received) -> tuple[float, float, float]:
+        k1, k2, k3 = (received.value_of(box) for box in self.k)
+        return (k1, k2, k3)
 
     def _on_camera_button(self, event: Any) -> None:
-        preset = PRESETS[event.target.value]
-        self._set_guarded(self.follow, preset.follow)
+        preset = PRESETS[event.value]
+        self.show_value(self.follow, preset.follow)
         self._view_changed()
-        self.on_camera(preset.name, getattr(event, "client", None))
-
-    def _set_guarded(self, handle: Any, value: Any) -> None:
-        previous = self.syncing
-        self._local.syncing = True
-        try:
-            self._set(handle, value)
-        finally:
-            self._local.syncing = previous
+        self.on_camera(preset.name, event.client)
 
     def _edit(
         self, change: Callable[[Draft], Draft], edges: bool = False, fleet: int | None = None
@@ -381,8 +424,8 @@ class ControlPanel:
 
     def _edit_all(self, field: str, value: float) -> None:
         self._change_gains(fleet=self.fleet, **{field: value})
-        self._set_guarded(self.alpha_one if field == "alpha" else self.beta_one,
-                          _clip(value, GAIN_RANGE))  # fmt: skip
+        self.show_value(self.alpha_one if field == "alpha" else self.beta_one,
+                        _clip(value, GAIN_RANGE))  # fmt: skip
 
     def _edit_one(self, field: str, value: float, every: bool = False) -> None:
         i = self.selected_uav()
@@ -415,10 +458,10 @@ class ControlPanel:
         return "\n".join([*lines, "", f"Details for *{session.specs[self.fleet].title}*:", "",
                           detail])  # fmt: skip
 
-    def _edit_sigma(self) -> None:
-        kind = self.sigma_kind.value
+    def _edit_sigma(self, received: Received) -> None:
+        kind = received.value_of(self.sigma_kind)
         self.sigma_kinf.disabled = kind == "linear"
-        k0, kinf = self.sigma_k0.value, self.sigma_kinf.value
+        k0, kinf = received.value_of(self.sigma_k0), received.value_of(self.sigma_kinf)
         try:
             change = edits.sigma_change(kind, k0, kinf)
         except ValueError as exc:
@@ -428,7 +471,7 @@ class ControlPanel:
         self.session.change_gains(change)
 
     def _on_preset(self, event: Any) -> None:
-        name = event.target.value
+        name = event.value
         if name in preset_names():
             self.show_message(f"loading preset {name}…")
             self.session.load(load_preset(name))
@@ -448,7 +491,7 @@ class ControlPanel:
         self._download(event, f"{name}-recent.npz", content)
 
     def _download(self, event: Any, name: str, content: bytes) -> None:
-        client = getattr(event, "client", None)
+        client = event.client
         if client is not None:
             client.send_file_download(name, content, save_immediately=True)
 
@@ -495,65 +538,61 @@ class ControlPanel:
             + "\n```"
         )
 
-    def _set(self, handle: Any, value: Any, prop: str = "value") -> None:
+    def show_value(self, handle: Any, value: Any, prop: str = "value") -> None:
+        """Show ``value`` in a control (the server's write: never an edit). A control whose
+        message from the page is still queued keeps the user's value: the resync that would
+        set it back was made from a draft older than that message."""
+        if prop == "value" and self._has_queued(handle):
+            return
         if getattr(handle, prop) != value:
             setattr(handle, prop, value)
 
     def sync_from_draft(self, draft: Draft, structure: bool = False) -> None:
-        self._local.syncing = True
-        try:
-            n = edits.n_uavs(draft)
-            uavs = draft["uavs"]
-            if draft["name"] in self.preset.options:
-                self._set(self.preset, draft["name"])
-            self._set(self.count, n)
-            if structure or n != self.n:
-                with self._structure_lock:
-                    self.n = n
-                    self.selected.options = tuple(str(i + 1) for i in range(n))
-                    if int(self.selected.value) > n:
-                        self.selected.value = "1"
-                    self._rebuild_edges(n)
-            alphas = {u["alpha"] for u in uavs}
-            betas = {u["beta"] for u in uavs}
-            if len(alphas) == 1:
-                self._set(self.alpha_all, _clip(alphas.pop(), GAIN_RANGE))
-            if len(betas) == 1:
-                self._set(self.beta_all, _clip(betas.pop(), GAIN_RANGE))
-            c = draft["controller"]
-            k = c["k"]
-            for box, value in zip(self.k, k, strict=True):
-                self._set(box, _clip(value, K_RANGE))
-            K = np.asarray(c["K_omega"], dtype=float)
-            self._set(
-                self.K_omega, _clip(float(np.mean(np.diag(K) if K.ndim == 2 else K)), K_OMEGA_RANGE)
-            )
-            sigma = c["sigma"]
-            self._set(self.sigma_kind, sigma["kind"])
-            self._set(self.sigma_k0, _clip(sigma["k0"], SIGMA_RANGE))
-            if sigma["kind"] == "bounded":
-                self._set(self.sigma_kinf, _clip(sigma["kinf"], SIGMA_RANGE))
-            self.sigma_kinf.disabled = sigma["kind"] == "linear"
-            self._sync_selected(draft)
-            self._sync_edges(draft)
-            self._sync_route(draft)
-            self.communication.sync(draft, self._set)
-        finally:
-            self._local.syncing = False
+        n = edits.n_uavs(draft)
+        uavs = draft["uavs"]
+        if draft["name"] in self.preset.options:
+            self.show_value(self.preset, draft["name"])
+        self.show_value(self.count, n)
+        if structure or n != self.n:
+            with self._structure_lock:
+                self.n = n
+                self.selected.options = tuple(str(i + 1) for i in range(n))
+                if int(self.selected.value) > n:
+                    self.selected.value = "1"
+                self._rebuild_edges(n)
+        alphas = {u["alpha"] for u in uavs}
+        betas = {u["beta"] for u in uavs}
+        if len(alphas) == 1:
+            self.show_value(self.alpha_all, _clip(alphas.pop(), GAIN_RANGE))
+        if len(betas) == 1:
+            self.show_value(self.beta_all, _clip(betas.pop(), GAIN_RANGE))
+        c = draft["controller"]
+        k = c["k"]
+        for box, value in zip(self.k, k, strict=True):
+            self.show_value(box, _clip(value, K_RANGE))
+        K = np.asarray(c["K_omega"], dtype=float)
+        self.show_value(
+            self.K_omega, _clip(float(np.mean(np.diag(K) if K.ndim == 2 else K)), K_OMEGA_RANGE)
+        )
+        sigma = c["sigma"]
+        self.show_value(self.sigma_kind, sigma["kind"])
+        self.show_value(self.sigma_k0, _clip(sigma["k0"], SIGMA_RANGE))
+        if sigma["kind"] == "bounded":
+            self.show_value(self.sigma_kinf, _clip(sigma["kinf"], SIGMA_RANGE))
+        self.sigma_kinf.disabled = sigma["kind"] == "linear"
+        self._sync_selected(draft)
+        self._sync_edges(draft)
+        self._sync_route(draft)
+        self.communication.sync(draft, self.show_value)
 
     def _sync_selected(self, draft: Draft) -> None:
-        previous = getattr(self._local, "syncing", False)
-        self._local.syncing = True
-        try:
-            i = self.selected_uav()
-            if i >= edits.n_uavs(draft):
-                return
-            u = draft["uavs"][i]
-            self._set(self.alpha_one, _clip(u["alpha"], GAIN_RANGE))
-            self._set(self.beta_one, _clip(u["beta"], GAIN_RANGE))
-            self._set(self.mass_one, _clip(u["mass"], MASS_RANGE))
-        finally:
-            self._local.syncing = previous
+        i = self.selected_uav()
+        if i >= edits.n_uavs(draft):
+            return
+        u = draft["uavs"][i]
+        self.show_value(self.alpha_one, _clip(u["alpha"], GAIN_RANGE))
+        self.show_value(self.beta_one, _clip(u["beta"], GAIN_RANGE))
+        self.show_value(self.mass_one, _clip(u["mass"], MASS_RANGE))
 
     def _build_edge_pool(self) -> None:
         """One checkbox per possible edge of the largest fleet that gets checkboxes, made
@@ -571,9 +610,9 @@ class ControlPanel:
                     for j in range(i + 1, m):
                         box = self.gui.add_checkbox(f"{tag}: {i + 1}–{j + 1}", False, visible=False)
                         box.on_update(
-                            self._guarded(
+                            self._handler(
                                 lambda e, graph=graph, i=i, j=j: self._edit(
-                                    lambda d: edits.set_edge(d, graph, i, j, e.target.value)
+                                    lambda d: edits.set_edge(d, graph, i, j, e.value)
                                 )
                             )
                         )
@@ -583,26 +622,21 @@ class ControlPanel:
         if not hasattr(self, "_edge_pool"):
             self._build_edge_pool()
         too_many = n > edits.MAX_UAVS_WITH_EDGE_CHECKBOXES
-        self._set(self._edge_note, too_many, prop="visible")
+        self.show_value(self._edge_note, too_many, prop="visible")
         self.edge_boxes = {}
         for key, box in self._edge_pool.items():
             shown = not too_many and key[2] < n
-            self._set(box, shown, prop="visible")
+            self.show_value(box, shown, prop="visible")
             if shown:
                 self.edge_boxes[key] = box
 
     def _sync_edges(self, draft: Draft) -> None:
-        previous = getattr(self._local, "syncing", False)
-        self._local.syncing = True
-        try:
-            present = {
-                "position": set(edits.position_edges(draft)),
-                "velocity": set(edits.velocity_edges(draft)),
-            }
-            for (graph, i, j), box in list(self.edge_boxes.items()):
-                self._set(box, (i, j) in present[graph])
-        finally:
-            self._local.syncing = previous
+        present = {
+            "position": set(edits.position_edges(draft)),
+            "velocity": set(edits.velocity_edges(draft)),
+        }
+        for (graph, i, j), box in list(self.edge_boxes.items()):
+            self.show_value(box, (i, j) in present[graph])
 
 
 def _clip(value: float, bounds: tuple[float, float, float]) -> float:

@@ -18,11 +18,15 @@ from __future__ import annotations
 import math
 import numbers
 from collections import deque
+from contextvars import ContextVar
 from typing import Any
 
 MAX_TEXT = 10_000
 #: The latest refusals (for the log and for tests): what was refused and why.
 REFUSED: deque[str] = deque(maxlen=200)
+#: The control and the value of the message being handled. viser awaits a panel's async
+#: handlers inside its own handler, so they run in this context (see ``sent_value``).
+_SENT: ContextVar[tuple[Any, Any]] = ContextVar("sent")
 
 
 class InputRejectedError(ValueError):
@@ -122,6 +126,26 @@ def check_pose(position: Any, wxyz: Any) -> None:
         raise InputRejectedError("gizmo orientation: not a unit quaternion")
 
 
+def sent_value(handle: Any) -> Any:
+    """The value the page sent for ``handle``, when called from one of its async handlers;
+    the control's own value otherwise.
+
+    The control holds the sent value when viser calls the handler, but another thread (a
+    resync of the panel) may write it in between: the message itself says what the user
+    chose. Cast as viser casts it before storing it (1.1.1, ``_handle_gui_updates``): to the
+    type of the control's value, element by element for a vector."""
+    current = handle.value
+    try:
+        uuid, value = _SENT.get()
+    except LookupError:
+        return current
+    if uuid != handle._impl.uuid or value is None:
+        return current
+    if isinstance(current, tuple):
+        return tuple(type(c)(x) for c, x in zip(current, value, strict=True))
+    return type(current)(value)
+
+
 _installed = False
 
 
@@ -143,7 +167,11 @@ def install() -> None:
                 REFUSED.append(str(exc))
                 _tell(self, client_id, str(exc))
                 return
-        await original(self, client_id, message)
+        token = _SENT.set((message.uuid, message.updates.get("value")))
+        try:
+            await original(self, client_id, message)
+        finally:
+            _SENT.reset(token)
 
     _gui_api.GuiApi._handle_gui_updates = checked  # type: ignore[method-assign]
 

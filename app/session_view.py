@@ -180,6 +180,7 @@ class SessionView:
         """Stop drawing (the tab closed); call before closing the session."""
         with self._render_lock:
             self._detached = True
+        self.panel.close()
         self.tradeoff_worker.close()
         if self._own_service:
             self.tradeoff_service.close()
@@ -236,7 +237,7 @@ class SessionView:
                 self.tradeoff.show_not_computed(n)
 
     def _on_lesson(self, step: Step) -> None:
-        self.panel._set_guarded(self.panel.stop_at_end, True)
+        self.panel.show_value(self.panel.stop_at_end, True)
         if step.show_me.open_folder == "Guarantee (Proposition 15)":
             self.panel.guarantee.expand_by_default = True
 
@@ -292,7 +293,7 @@ class SessionView:
         preset = cameras_math.PRESETS[preset_name]
         self.camera_preset = preset_name
         self.root.set_follow(preset.follow)
-        self.panel._set_guarded(self.panel.follow, preset.follow)
+        self.panel.show_value(self.panel.follow, preset.follow)
         for cam in self._targets(client):
             self._place(cam, preset, self._initial or self._last)
 
