@@ -30,6 +30,8 @@ from formation_playground.study.outcome import simulate_row
 GAINS = tuple(float(g) for g in np.geomspace(0.1, 10.0, 30))
 #: Wall-time limit of one run (s): a stalled run becomes a recorded failure.
 RUN_TIMEOUT = 20.0
+#: How long ``close`` waits for a run in progress (s): at most one run.
+CLOSE_TIMEOUT = RUN_TIMEOUT
 #: Curve points computed side by side (the machine this was built for has 2 cores).
 WORKERS = 2
 #: Largest fleet that gets a curve: its 30 runs of 1000 UAVs took over two minutes of both
@@ -158,10 +160,16 @@ class TradeoffService:
             self._deliveries.extend(kept)
 
     def close(self) -> None:
+        """Stop, and wait for the thread to end (it stops between two runs). A process that
+        exits while the thread still builds or validates a scenario aborts: Python ends a
+        daemon thread at exit from inside pydantic-core's compiled code, which cannot unwind
+        it ("FATAL: exception not rethrown", exit code 134)."""
         with self._cond:
             self._stop = True
             self._cond.notify()
         self._pool.shutdown(wait=False, cancel_futures=True)
+        if threading.current_thread() is not self._thread:
+            self._thread.join(timeout=CLOSE_TIMEOUT)
 
     @staticmethod
     def _drop(jobs: OrderedDict, owner: object) -> None:

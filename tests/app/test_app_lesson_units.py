@@ -294,6 +294,30 @@ def test_the_tradeoff_curve_waits_for_the_compiled_whole_runs_on_a_first_start(m
         service.close()
 
 
+def test_closing_the_tradeoff_service_waits_for_the_run_in_progress(monkeypatch):
+    """A process that exits while the service's (daemon) thread is inside pydantic-core aborts
+    ("FATAL: exception not rethrown"): close() returns only once the thread has ended."""
+    import threading
+
+    from formation_playground.app import tradeoff
+
+    started, finished = threading.Event(), threading.Event()
+
+    def run_point(scenario: Scenario) -> tradeoff.Point:
+        started.set()
+        time.sleep(0.5)  # a run in progress (it builds and validates scenarios)
+        finished.set()
+        return tradeoff.Point(1.0, 1.0, "ok", 0.1, 1.0, 2.0)
+
+    monkeypatch.setattr(tradeoff, "run_point", run_point)
+    service = tradeoff.TradeoffService(gains=(0.5, 2.0), name="test-tradeoff")
+    unique = support.with_changes(load_preset("paper-social"), name="not-in-the-point-cache")
+    service.request_point(unique, object(), lambda point: None)
+    assert started.wait(30)
+    service.close()
+    assert finished.is_set() and not service._thread.is_alive()
+
+
 def test_long_plot_windows_are_thinned_to_what_a_chart_can_show() -> None:
     from formation_playground.app.plots import MAX_POINTS, thinned
 
