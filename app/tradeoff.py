@@ -224,7 +224,8 @@ class TradeoffService:
             if kind == "deliver":
                 _report(*scenario)
             elif kind == "point":
-                self._finish(self._point_jobs, _POINTS, key, run_point(scenario))
+                if self._compiled_for(scenario, self._point_jobs, key):
+                    self._finish(self._point_jobs, _POINTS, key, run_point(scenario))
             else:
                 curve = self._curve(key, scenario)
                 if curve is not None:
@@ -236,16 +237,23 @@ class TradeoffService:
             with self._cond:
                 (self._point_jobs if kind == "point" else self._curve_jobs).pop(key, None)
 
-    def _curve(self, key: str, base: Scenario) -> Curve | None:
-        # As plain Python (a first start, while numba compiles) the 30 runs would take minutes
-        # and starve the live simulations: wait for the compiled whole runs (once): DOP853's
-        # with ideal links come second, the rest (RKMK4's, links other than ideal) last.
-        adaptive = base.communication is None and base.integrator.method == "dop853"
+    def _compiled_for(self, scenario: Scenario, jobs: OrderedDict, key: str) -> bool:
+        """Wait until the whole runs ``scenario`` needs are compiled: False if the service
+        stops or nobody wants the job any more meanwhile. On a first start, while numba
+        compiles, a point as plain Python takes about 6 s of a core and a curve minutes, taken
+        from the live simulations and from the compile itself. DOP853's whole runs with ideal
+        links come second, the rest (RKMK4's, links other than ideal) last."""
+        adaptive = scenario.communication is None and scenario.integrator.method == "dop853"
         needs = closed_loop.ADAPTIVE_RUNS if adaptive else closed_loop.Kernels._fields
         while not closed_loop.wait_until_compiled(timeout=0.5, names=needs):
             with self._cond:
-                if self._stop or key not in self._curve_jobs:
-                    return None
+                if self._stop or key not in jobs:
+                    return False
+        return True
+
+    def _curve(self, key: str, base: Scenario) -> Curve | None:
+        if not self._compiled_for(base, self._curve_jobs, key):
+            return None
         start = time.perf_counter()
         grid = Grid(alpha_beta=list(self.gains))
         scenarios = [point_scenario(base, grid, point) for point in grid.points()]
@@ -257,7 +265,8 @@ class TradeoffService:
                 waiting = next(iter(self._point_jobs.items()), None)
             if waiting is not None:  # answer a slider between two curve points
                 point_key, (scenario, _) = waiting
-                self._finish(self._point_jobs, _POINTS, point_key, run_point(scenario))
+                if self._compiled_for(scenario, self._point_jobs, point_key):
+                    self._finish(self._point_jobs, _POINTS, point_key, run_point(scenario))
             # The compiled kernel releases the GIL: WORKERS runs go side by side.
             points += self._pool.map(run_point, scenarios[first : first + WORKERS])
         return Curve(key, tuple(points), base.duration, time.perf_counter() - start)

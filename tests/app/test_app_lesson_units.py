@@ -250,7 +250,9 @@ def test_lesson_steps_change_what_they_say() -> None:
     assert spread.uavs[4].initial is None and spread.uavs[0].initial is not None
 
 
-def test_the_tradeoff_curve_waits_for_the_compiled_whole_runs_on_a_first_start(monkeypatch):
+def test_the_tradeoff_curve_and_dots_wait_for_the_compiled_whole_runs_on_a_first_start(
+    monkeypatch,
+):
     import threading
 
     from formation_playground import closed_loop
@@ -272,23 +274,28 @@ def test_the_tradeoff_curve_waits_for_the_compiled_whole_runs_on_a_first_start(m
     ideal: list[tradeoff.Curve] = []
     rk4: list[tradeoff.Curve] = []
     links: list[tradeoff.Curve] = []
+    dots: list[tradeoff.Point] = []
     try:
+        # a fleet's dot (a point: one run of its own setting), and the curve
+        dot = support.with_changes(load_preset("paper-social"), name="a-dot-not-in-the-cache")
+        service.request_point(dot, object(), dots.append)
         service.request_curve(load_preset("paper-social"), object(), ideal.append)
         closed_loop.compiled_for(closed_loop.STEPPING)  # the child's first stage
         time.sleep(1.0)
-        assert runs_on == [] and ideal == []  # nothing run as plain Python meanwhile
-        closed_loop.compiled_for(closed_loop.ADAPTIVE_RUNS)  # the second: the curve starts
+        assert runs_on == [] and ideal == [] and dots == []  # nothing run as plain Python
+        closed_loop.compiled_for(closed_loop.ADAPTIVE_RUNS)  # the second: both start
         support.wait_until(lambda: ideal, "the curve once DOP853's runs are compiled", 60)
-        assert runs_on == [(True, False, False)] * 2 and len(ideal[0].points) == 2
+        assert len(dots) == 1  # the dot first, then the curve's two runs
+        assert runs_on == [(True, False, False)] * 3 and len(ideal[0].points) == 2
         # RKMK4's whole runs, and the closed loop with messages, come with the last stage.
         fixed = support.with_changes(load_preset("paper-social"), integrator={"method": "rk4"})
         service.request_curve(fixed, object(), rk4.append)
         service.request_curve(load_preset("range-wander"), object(), links.append)
         time.sleep(1.0)
-        assert rk4 == [] and links == [] and len(runs_on) == 2
+        assert rk4 == [] and links == [] and len(runs_on) == 3
         done.set()
         support.wait_until(lambda: rk4 and links, "both curves once everything is compiled", 60)
-        assert runs_on[2:] == [(True, True, True)] * 4
+        assert runs_on[3:] == [(True, True, True)] * 4
     finally:
         closed_loop.plain_until(None)
         service.close()
