@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import os
 import threading
 import time
@@ -422,6 +423,17 @@ class Playground:
         self.scheduler.close()
         self.tradeoff.close()
         self.server.stop()
+
+
+def freeze_long_lived_objects() -> None:
+    """Keep the objects alive now (modules, numba, scipy, viser, pydantic: about 130 000) out
+    of the garbage collector's full collections, which walked them all, 80-170 ms with the
+    GIL held: a slider tick that fell on one took that long (benchmarks/slider_latency.py).
+    ``serve`` (and each ``--workers`` process) calls it once its playground is built, before
+    any tab connects: what a tab makes later stays collectable. A notebook's playground does
+    not: there the objects are the user's."""
+    gc.collect()
+    gc.freeze()
 
 
 def _event_loop(server: viser.ViserServer) -> object | None:

@@ -187,7 +187,7 @@ def worker_main() -> int:
     """A worker: read the settings line, serve, stop when standard input closes."""
     from formation_playground.warm_up import warm_up
 
-    from .server import Behind, Playground
+    from .server import Behind, Playground, freeze_long_lived_objects
 
     settings = json.loads(sys.stdin.readline())
     scenario = Scenario.from_json(settings["scenario"], source=settings["name"])
@@ -197,6 +197,7 @@ def worker_main() -> int:
         max_sessions=settings["max_sessions"],
         behind=Behind(settings["front_port"], settings["token"]),
     )  # fmt: skip
+    freeze_long_lived_objects()
     try:
         print(f"{READY} {playground.server.get_port()}", flush=True)
         sys.stdin.read()  # until the parent closes it

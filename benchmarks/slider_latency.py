@@ -21,7 +21,7 @@ import numpy as np
 from playground_rates import fleet
 
 from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Playground
+from formation_playground.app.server import Playground, freeze_long_lived_objects
 
 
 def wait_for(condition: Callable[[], bool], timeout: float = 30.0) -> float:
@@ -56,6 +56,7 @@ def sliders(panel: Any) -> dict[str, tuple[Any, Callable[[Any, float], bool], li
 
 def measure(n: int, ticks: int) -> dict[str, list[float]]:
     pg = Playground(fleet(n), port=0)
+    freeze_long_lived_objects()  # as serve does
     try:
         client = ProtocolClient(pg.url)
         wait_for(lambda: len(pg.views) == 1, 60)

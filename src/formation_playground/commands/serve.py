@@ -140,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers > 1:
         return _serve_workers(args, scenario, compare)
 
-    from ..app.server import Playground
+    from ..app.server import Playground, freeze_long_lived_objects
 
     _plain_python_until_compiled()
     try:
@@ -154,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     for line in playground.messages():
         _say(line)
+    freeze_long_lived_objects()
     try:
         threading.Event().wait()
     except KeyboardInterrupt:
