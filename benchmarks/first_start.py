@@ -40,12 +40,13 @@ def page(cache: str) -> None:
     t0 = time.perf_counter()
     from formation_playground import closed_loop, load_preset
     from formation_playground.app.protocol_client import ProtocolClient
-    from formation_playground.app.server import Playground
+    from formation_playground.app.server import Playground, freeze_long_lived_objects
     from formation_playground.warm_up import compile_in_background
 
     ready: list[tuple[float, str]] = []  # each stage: when, and what the console says
     compile_in_background(lambda message: ready.append((time.perf_counter(), message)))
     pg = Playground(load_preset("paper-social"), port=0, compare=True)
+    freeze_long_lived_objects()  # as serve does
     url_at = time.perf_counter()
     print(f"URL after {url_at - t0:.1f} s (imports, plain-Python set-up, server)")
     client = ProtocolClient(pg.url)
