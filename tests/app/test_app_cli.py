@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 import uuid
 
@@ -26,6 +27,22 @@ def test_serve_no_token_is_an_explicit_choice_with_a_warning() -> None:
                 until=("serving", "no authentication"))  # fmt: skip
     assert "no authentication" in out and "--no-token" in out
     assert "?token=" not in out
+
+
+def test_serve_freezes_its_long_lived_objects_once_it_serves(tmp_path) -> None:
+    """Full garbage collections walked some 130 000 long-lived objects with the GIL held and
+    delayed a slider tick by up to 170 ms (README: A gain slider): serve freezes them once its
+    playground is built. A sitecustomize in the child reports each gc.freeze() call."""
+    (tmp_path / "sitecustomize.py").write_text(
+        "import gc\n_freeze = gc.freeze\n"
+        "def freeze():\n    print('gc.freeze called', flush=True)\n    _freeze()\n"
+        "gc.freeze = freeze\n"
+    )
+    path = os.pathsep.join(p for p in (str(tmp_path), os.environ.get("PYTHONPATH")) if p)
+    out = serve("--port", "0", until=("gc.freeze called",), timeout=60,
+                env={"PYTHONPATH": path})  # fmt: skip
+    assert out.count("gc.freeze called") == 1
+    assert out.index("serving 'paper-social'") < out.index("gc.freeze called")
 
 
 def test_serve_fails_fast_on_an_address_it_cannot_bind(tmp_path) -> None:
