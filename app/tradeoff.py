@@ -224,8 +224,7 @@ class TradeoffService:
             if kind == "deliver":
                 _report(*scenario)
             elif kind == "point":
-                if self._compiled_for(scenario, self._point_jobs, key):
-                    self._finish(self._point_jobs, _POINTS, key, run_point(scenario))
+                self._point(key, scenario)
             else:
                 curve = self._curve(key, scenario)
                 if curve is not None:
@@ -251,6 +250,10 @@ class TradeoffService:
                     return False
         return True
 
+    def _point(self, key: str, scenario: Scenario) -> None:
+        if self._compiled_for(scenario, self._point_jobs, key):
+            self._finish(self._point_jobs, _POINTS, key, run_point(scenario))
+
     def _curve(self, key: str, base: Scenario) -> Curve | None:
         if not self._compiled_for(base, self._curve_jobs, key):
             return None
@@ -265,8 +268,7 @@ class TradeoffService:
                 waiting = next(iter(self._point_jobs.items()), None)
             if waiting is not None:  # answer a slider between two curve points
                 point_key, (scenario, _) = waiting
-                if self._compiled_for(scenario, self._point_jobs, point_key):
-                    self._finish(self._point_jobs, _POINTS, point_key, run_point(scenario))
+                self._point(point_key, scenario)
             # The compiled kernel releases the GIL: WORKERS runs go side by side.
             points += self._pool.map(run_point, scenarios[first : first + WORKERS])
         return Curve(key, tuple(points), base.duration, time.perf_counter() - start)
