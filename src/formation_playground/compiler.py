@@ -2,7 +2,8 @@
 
 Every function of the closed loop and the integrators is written once, UAV by UAV, on small
 tuples (``vec3``), and decorated with :data:`jit` (callable from Python), :data:`inner` (called
-only from compiled code) or :data:`inline` (part of its caller). numba compiles it on first use
+only from compiled code) or :data:`inline` (part of its caller), and a few large ones
+:func:`separate` (callers call their machine code, not a copy). numba compiles it on first use
 and caches the machine code on disk, so the compile (tens of seconds) is paid once per machine.
 :func:`plain_python` gives the same functions as ordinary Python (numba's ``py_func``, with every
 call between them rebound to the plain version): identical operations in the same order, about
@@ -19,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
+import importlib
 import threading
 import types
 from collections.abc import Callable, Iterable, Iterator
@@ -27,6 +29,7 @@ from typing import Any
 
 from numba.core import caching, sigutils
 from numba.core import types as numba_types
+from numba.core.codegen import CPUCodeLibrary
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.dispatcher import Dispatcher
 from numba.core.registry import CPUDispatcher
@@ -190,19 +193,129 @@ def _load_cached(self: Dispatcher, sig: Any) -> Any:
 
 def _compile_once(self: Dispatcher, sig: Any) -> Any:
     if getattr(_loading, "only", False):
-        return _load_cached(self, sig)
+        try:
+            return _called_by_symbol(self, sig, _load_cached(self, sig))
+        except StaleCallerError as e:
+            raise NotCachedError(str(e)) from e
     path = version_lock(self, sig)
     if path is None:
-        return _compile(self, sig)
+        return _called_by_symbol(self, sig, _compile_or_rebuild(self, sig))
     with global_compiler_lock:
         if path in _held:
-            return _compile(self, sig)
+            return _called_by_symbol(self, sig, _compile_or_rebuild(self, sig))
         with _exclusive(path):
             _held.add(path)
             try:
-                return _compile(self, sig)  # loads from the cache if another process compiled it
+                # loads from the cache if another process compiled it
+                return _called_by_symbol(self, sig, _compile_or_rebuild(self, sig))
             finally:
                 _held.discard(path)
+
+
+# ---- separate functions: called by their symbol, not linked into each caller ----------------
+# numba links a copy of every compiled callee into each caller's machine-code library, then
+# optimises and translates the whole again: the closed loop was translated once for each of
+# evaluate_into, RKMK4's step, advance and run, DOP853's right-hand side and run, and the loop
+# with messages likewise (about 7 s of a first start's 44). A function marked :func:`separate`
+# is compiled once, into its own library; a compiled caller calls its symbol, which the JIT
+# resolves among the libraries already loaded. Its version is loaded before the caller's: at
+# compile time numba compiles callees first, and a caller loaded from the cache first runs its
+# ``reload_init`` hooks (numba's), where the callee's loader goes (:class:`_LoadVersion`).
+class StaleCallerError(Exception):
+    """A cached caller calls a version of a separate function whose machine code is not the
+    one the cache holds now (compiled again elsewhere, under another symbol)."""
+
+
+class _LoadVersion:
+    """numba's reload hook of a caller: load (or compile) the version of a separate function
+    that it calls, and check that its symbol is the one the caller calls. Picklable (the
+    cache stores it with the caller) and compared by value (numba keeps the hooks in a set)."""
+
+    def __init__(self, module: str, name: str, args: tuple[Any, ...], symbol: str) -> None:
+        self.module, self.name, self.args, self.symbol = module, name, args, symbol
+
+    def _key(self) -> tuple[Any, ...]:
+        return (self.module, self.name, self.args, self.symbol)
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_LoadVersion, self._key())
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _LoadVersion) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __call__(self) -> None:
+        callee = getattr(importlib.import_module(self.module), self.name)
+        callee.compile(self.args)
+        if not callee.targetctx.codegen()._engine.is_symbol_defined(self.symbol):
+            # The JIT would end the process on the unresolved call ("could not be resolved"):
+            # the caller is compiled again instead.
+            raise StaleCallerError(f"{self.module}.{self.name}{self.args} is not {self.symbol}")
+
+
+def separate(dispatcher: _Dispatcher) -> _Dispatcher:
+    """Compile ``dispatcher`` into machine code of its own, which compiled callers call rather
+    than link a copy of: for a large function called once per evaluation or step, whose call
+    costs nothing beside its body (a step at n = 5, 200, 1000 and whole runs: no difference
+    measured)."""
+    dispatcher.separate = True
+    return dispatcher
+
+
+def _called_by_symbol(dispatcher: Dispatcher, sig: Any, entry: Any) -> Any:
+    """Mark the library of a separate function's version, so that callers do not link it."""
+    if getattr(dispatcher, "separate", False):
+        args, _ = sigutils.normalize_signature(sig)
+        cres = dispatcher.overloads[tuple(args)]
+        f = dispatcher.py_func
+        cres.library._called_as = _LoadVersion(
+            f.__module__, f.__qualname__, tuple(args), cres.fndesc.mangled_name
+        )
+    return entry
+
+
+_link = CPUCodeLibrary.add_linking_library
+
+
+def _link_or_call(self: CPUCodeLibrary, library: CPUCodeLibrary) -> None:
+    load = getattr(library, "_called_as", None)
+    if load is None:
+        _link(self, library)
+        return
+    library._ensure_finalized()  # as numba's: its code is in the JIT before the caller's
+    self._reload_init.add(load)  # numba stores it with the caller and runs it before a load
+
+
+CPUCodeLibrary.add_linking_library = _link_or_call  # type: ignore[method-assign]
+
+
+class _NoCachedLoad:
+    """A dispatcher's cache that finds nothing and saves as usual: compile a stale caller anew."""
+
+    def __init__(self, cache: Any) -> None:
+        self._cache = cache
+
+    def load_overload(self, sig: Any, target_context: Any) -> None:
+        return None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._cache, name)
+
+
+def _compile_or_rebuild(self: Dispatcher, sig: Any) -> Any:
+    """numba's compile; where the cached version calls a stale callee, a compile anew."""
+    with global_compiler_lock:
+        try:
+            return _compile(self, sig)
+        except StaleCallerError:
+            cache = self._cache
+            self._cache = _NoCachedLoad(cache)
+            try:
+                return _compile(self, sig)
+            finally:
+                self._cache = cache
 
 
 Dispatcher.compile = _compile_once  # type: ignore[method-assign]
@@ -261,12 +374,12 @@ jit_holding_gil = _compiled()
 # Small functions that take tuples of arrays are inlined where they are called: passing a tuple
 # of arrays to a compiled call costs a reference-count update per array. So are most steps
 # that call the closed loop (an integrator's stage, say): each compiled function of its own is
-# a library into which numba links, optimises and translates to machine code the whole closed
-# loop again (about 0.5 s of a first start each, measured with a function that only calls it).
-# Against that, every inlined copy counts the references of the model's and the evaluation's
-# arrays again, so a step called from several places can be cheaper compiled once
-# (dop853.rhs; rkmk4.step, called by advance and run: 1 to 2 s less of a first start, a step
-# at n = 5 about 2 % slower); which one wins is measured, not assumed.
+# a library into which numba links, optimises and translates to machine code its callees again
+# (about 0.5 s of a first start each, measured with a function that only calls the closed
+# loop; :func:`separate` callees excepted). Against that, every inlined copy counts the
+# references of the model's and the evaluation's arrays again, so a step called from several
+# places can be cheaper compiled once (dop853.rhs; rkmk4.step, called by advance and run: 1 to
+# 2 s less of a first start, a step at n = 5 about 2 % slower); which one wins is measured.
 inline = _compiled(nogil=True, inline="always")
 
 

@@ -15,7 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiler import inline, inner, jit
+from .compiler import inline, inner, jit, separate
 from .jets import Array
 from .loop import BUDGET, OK, STEP_TOO_SMALL, STOPPED, divergence, evaluate_into
 from .model import Evaluation, Model, Recording, record
@@ -80,6 +80,7 @@ def split(y, n: int):
     )
 
 
+@separate
 @inner
 def rhs(model: Model, t: float, y, out, ev: Evaluation):
     """y' = (rho', rho'', R S(omega) (5c), omega'). Compiled once and called, not inlined in
@@ -136,6 +137,7 @@ def start(
     sc[STEPS], sc[EVALS], sc[DRIFT], sc[DENSE] = 0.0, 2.0, 0.0, 0.0
 
 
+@separate
 @inner
 def stage(sol: Solver, tab: Tableau, s: int, h: float, y, out) -> None:
     """out = y + h sum_{j<s} A[s, j] K[j]."""
@@ -230,6 +232,7 @@ def dense_output(model: Model, ev: Evaluation, sol: Solver, tab: Tableau) -> Non
     sc[DENSE] = 1.0
 
 
+@separate
 @jit
 def project(att) -> float:
     """Replace each R by its orthogonal polar factor (the nearest rotation) and return the

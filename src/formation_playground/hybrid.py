@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from .compiler import inline, jit
+from .compiler import inline, jit, separate
 from .links import POSITION, Inbox, Network, Received, broadcast, deliver
 from .loop import OK, divergence, evaluate_received
 from .model import Evaluation, Model, Recording, record
@@ -62,6 +62,7 @@ def step(
             ) / 6.0  # fmt: skip
 
 
+@separate
 @jit
 def evaluate_now(model: Model, net: Network, inbox: Inbox, t: float, pos, vel, att, omg, ev):
     """The evaluation at the state with the inbox as it is (and the observer's rate)."""

@@ -61,7 +61,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiler import inline, inner, jit
+from .compiler import inline, inner, jit, separate
 from .jets import Array
 from .model import I64, Model
 from .saturation import sigma, sigma_acceleration, sigma_rate
@@ -182,6 +182,7 @@ def lost(kind: int, q, seed: int, channel, link: int, k: int) -> bool:
 
 
 # ---- events ---------------------------------------------------------------------------------
+@separate
 @inner
 def broadcast(net: Network, inbox: Inbox, k: int, t: float, pos, c) -> None:
     """Broadcast k at t: every UAV puts its jet on the air (from its controller's evaluation
@@ -227,6 +228,7 @@ def broadcast(net: Network, inbox: Inbox, k: int, t: float, pos, c) -> None:
                 inbox.accepted[slot, link] = 1
 
 
+@separate
 @inner
 def deliver(net: Network, inbox: Inbox, k: int) -> None:
     """Broadcast k arrives (at t_k + delay) on every link that accepted it and is still up."""

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .compiler import inline, inner, jit
+from .compiler import inline, inner, jit, separate
 from .controller import control
 from .dynamics import acceleration, angular_acceleration
 from .formation import frame_rates
@@ -22,6 +22,7 @@ OK, STATE_NOT_FINITE, THRUST_DIRECTION, STEP_TOO_SMALL, STOPPED = 0, 1, 2, 3, 4
 BUDGET = 5  # dop853.run took its step budget for this call: call again (not an error)
 
 
+@separate
 @jit
 def evaluate_into(model: Model, t: float, pos, vel, att, omg, out: Evaluation, rx=None) -> None:
     """One closed-loop evaluation at (t, rho, rho', R, omega): the exact controller (rx left
@@ -59,6 +60,7 @@ def evaluate_received(model: Model, rx: Received, t: float, pos, vel, att, omg, 
     evaluate_into(model, t, pos, vel, att, omg, out, rx)
 
 
+@separate
 @inner
 def divergence(pos, vel, att, omg, ev: Evaluation | None) -> tuple[int, int, float]:
     """(OK, -1, 0) if fine; (STATE_NOT_FINITE, uav, 0) for a non-finite state;

@@ -9,7 +9,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from .compiler import inner
+from .compiler import inner, separate
 from .jets import Array
 from .vec3 import copy_into
 
@@ -170,6 +170,7 @@ def recording(samples: int, n: int) -> Recording:
     )  # fmt: skip
 
 
+@separate
 @inner
 def record(rec: Recording, row: int, t: float, pos, vel, att, omg, ev: Evaluation) -> None:
     """Write the state and its evaluation as sample ``row``."""

@@ -16,7 +16,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .compiler import inline, inner, jit, jit_holding_gil
+from .compiler import inline, inner, jit, jit_holding_gil, separate
 from .jets import Array
 from .loop import OK, divergence, evaluate_into
 from .model import Evaluation, Model, Recording, record
@@ -107,10 +107,11 @@ def combine(dt: float, pos, vel, att, omg, st: Stages) -> None:
         store_matrix(att, i, mat_mul(matrix(att, i), exp_so3(theta)))
 
 
+@separate
 @inner
 def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: Evaluation) -> None:
     """One step in place; ev must hold the evaluation at the state (stage 1). Compiled once
-    for advance and run, not inlined in both (see compiler.inline)."""
+    and called by advance and run, not inlined in both (see compiler.inline, separate)."""
     keep_rates(0, vel, omg, ev, st)
     copy_into(st.d[0], omg)
     for s, h in ((1, 0.5 * dt), (2, 0.5 * dt), (3, dt)):

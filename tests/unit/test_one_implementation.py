@@ -442,3 +442,84 @@ def test_where_no_lock_can_be_taken_numbas_cache_works_unlocked(tmp_path, monkey
     cache = caching.IndexDataCacheFile(str(tmp_path), "f-1.py311", "stamp")
     cache.save("key", "data")
     assert cache.load("key") == "data"
+
+
+SEPARATE_MATHS = (
+    "from formation_playground.compiler import jit, separate\n\n\n"
+    "@separate\n@jit\ndef big(x):\n    return 2.0 * x\n\n\n"
+    "@jit\ndef small(x):\n    return x + 1.0\n\n\n"
+    "@jit\ndef caller(x):\n    return big(x) + small(x)\n"
+)
+
+
+def _declared_only(library, symbol: str) -> list[bool]:
+    """For each function named ``symbol`` in ``library``'s machine-code module: a declaration?"""
+    return [f.is_declaration for f in library._final_module.functions if f.name == symbol]
+
+
+def test_a_separate_function_is_called_by_its_symbol_not_linked_into_its_callers(tmp_path):
+    """numba links a copy of each compiled callee into its caller and translates it again;
+    the caller of a separate function only declares it and calls its machine code, while an
+    ordinary callee is still linked in (or inlined: then it is gone)."""
+    source = tmp_path / "separate_maths.py"
+    source.write_text(SEPARATE_MATHS)
+    module = _module_from(source)
+    assert module.caller(1.5) == 2.0 * 1.5 + 1.5 + 1.0
+    caller = next(iter(module.caller.overloads.values())).library
+    big, small = (next(iter(f.overloads.values())) for f in (module.big, module.small))
+    assert _declared_only(caller, big.fndesc.mangled_name) == [True]
+    assert _declared_only(big.library, big.fndesc.mangled_name) == [False]
+    assert True not in _declared_only(caller, small.fndesc.mangled_name)
+
+
+_LOAD_THE_CALLER = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import numba
+from formation_playground import compiler
+if sys.argv[2] == "recompiled":  # the callee compiled anew, under another symbol
+    import glob, os
+    for path in glob.glob(os.path.join(sys.argv[1], "__pycache__", "separate_maths.big-*")):
+        os.remove(path)
+    for _ in range(3):  # numba numbers each function it compiles: move the count on
+        numba.njit(lambda: 0)()
+    import separate_maths as m
+    m.big.compile((numba.float64,))
+    try:
+        with compiler.loading_only():
+            m.caller(1.5)
+        print("loaded", flush=True)
+    except compiler.NotCachedError:
+        print("not cached", flush=True)
+import separate_maths as m
+print(json.dumps([m.caller(1.5), sum(m.caller.stats.cache_hits.values()),
+                  sum(m.caller.stats.cache_misses.values())]))
+"""
+
+
+@pytest.mark.parametrize("callee", ["cached", "recompiled"])
+def test_a_cached_caller_loads_its_separate_callee_first_or_is_compiled_again(tmp_path, callee):
+    """A caller of a separate function, loaded from numba's cache in a new process, calls a
+    symbol that must be loaded before it (else the JIT ends the process: "could not be
+    resolved"): its reload hook loads the callee first. Where the callee was compiled anew
+    under another symbol, the caller is not loaded (loading_only: NotCachedError) but compiled
+    again, and it runs."""
+    import json
+    import subprocess
+    import sys
+
+    (tmp_path / "separate_maths.py").write_text(SEPARATE_MATHS)
+
+    def run(mode: str) -> list[str]:
+        done = subprocess.run([sys.executable, "-c", _LOAD_THE_CALLER, str(tmp_path), mode],
+                              capture_output=True, text=True, timeout=120)  # fmt: skip
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.split("\n")
+
+    assert json.loads(run("first")[0]) == [5.5, 0, 1]  # compiled, and cached
+    lines = run(callee)
+    if callee == "cached":
+        assert json.loads(lines[0]) == [5.5, 1, 0]  # loaded, with its callee
+    else:
+        assert lines[0] == "not cached"
+        assert json.loads(lines[1]) == [5.5, 0, 1]  # compiled again, not loaded
