@@ -250,8 +250,8 @@ class _LoadVersion:
         callee = getattr(importlib.import_module(self.module), self.name)
         callee.compile(self.args)
         if not callee.targetctx.codegen()._engine.is_symbol_defined(self.symbol):
-            # The JIT would end the process on the unresolved call ("could not be resolved"):
-            # the caller is compiled again instead.
+            # Loaded, the caller would call an unresolved symbol (a segmentation fault, checked
+            # without this): it is compiled again instead.
             raise StaleCallerError(f"{self.module}.{self.name}{self.args} is not {self.symbol}")
 
 

@@ -497,13 +497,12 @@ print(json.dumps([m.caller(1.5), sum(m.caller.stats.cache_hits.values()),
 """
 
 
-@pytest.mark.parametrize("callee", ["cached", "recompiled"])
-def test_a_cached_caller_loads_its_separate_callee_first_or_is_compiled_again(tmp_path, callee):
+def test_a_cached_caller_loads_its_separate_callee_first_or_is_compiled_again(tmp_path):
     """A caller of a separate function, loaded from numba's cache in a new process, calls a
-    symbol that must be loaded before it (else the JIT ends the process: "could not be
-    resolved"): its reload hook loads the callee first. Where the callee was compiled anew
-    under another symbol, the caller is not loaded (loading_only: NotCachedError) but compiled
-    again, and it runs."""
+    symbol that must be loaded before it (else the process crashes: a segmentation fault,
+    checked without the hook): its reload hook loads the callee first. Where the callee was
+    compiled anew under another symbol, the caller is not loaded (loading_only: NotCachedError)
+    but compiled again, and it runs."""
     import json
     import subprocess
     import sys
@@ -517,9 +516,7 @@ def test_a_cached_caller_loads_its_separate_callee_first_or_is_compiled_again(tm
         return done.stdout.split("\n")
 
     assert json.loads(run("first")[0]) == [5.5, 0, 1]  # compiled, and cached
-    lines = run(callee)
-    if callee == "cached":
-        assert json.loads(lines[0]) == [5.5, 1, 0]  # loaded, with its callee
-    else:
-        assert lines[0] == "not cached"
-        assert json.loads(lines[1]) == [5.5, 0, 1]  # compiled again, not loaded
+    assert json.loads(run("cached")[0]) == [5.5, 1, 0]  # loaded, with its callee
+    lines = run("recompiled")
+    assert lines[0] == "not cached"
+    assert json.loads(lines[1]) == [5.5, 0, 1]  # compiled again, not loaded
