@@ -318,3 +318,15 @@ class RunAlone:
                 yield
             finally:
                 fcntl.flock(f, fcntl.LOCK_UN)
+
+
+#: A lock a test's thread holds while local processes start (test_study_executors).
+HELD = threading.Lock()
+
+
+def takes_the_held_lock(_: object) -> bool:
+    """A task: whether HELD can be taken here within 5 s (a forked copy of a held lock cannot)."""
+    got = HELD.acquire(timeout=5.0)
+    if got:
+        HELD.release()
+    return got

@@ -9,10 +9,20 @@ order never shows in a table.
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from multiprocessing.context import BaseContext
 from typing import Any, Protocol
+
+#: What the fork server imports once, before it forks the workers: the tasks' modules.
+FORK_SERVER_PRELOAD = [
+    "formation_playground.study.sweep",
+    "formation_playground.study.montecarlo",
+    "formation_playground.commands.check",
+]
 
 
 class Executor(Protocol):
@@ -33,8 +43,25 @@ class InProcess:
             yield fn(arg)
 
 
+def pool_context() -> BaseContext:
+    """How the workers start: forked where this process runs one Python thread (the CLI, a
+    script: they start at once), from a fork server where it runs more (a notebook with a
+    playground running, a test runner). A fork copies only the thread that forks: a lock
+    another thread held then stays held in the child for ever (Python 3.12+ warns of it, by
+    the same count), and so does the state of a first start's compile, whose thread is not
+    copied. The fork server is a fresh, single-threaded process that imports the tasks'
+    modules once and forks each worker. (Native threads, such as OpenBLAS's, take no Python
+    lock, and the libraries fork-proof their own.)"""
+    if threading.active_count() == 1 or "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context()
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(FORK_SERVER_PRELOAD)
+    return context
+
+
 class LocalProcesses:
-    """A ``ProcessPoolExecutor`` of ``workers`` processes (default: the CPU count).
+    """A ``ProcessPoolExecutor`` of ``workers`` processes (default: the CPU count), started as
+    :func:`pool_context` says.
 
     At most ``2 * workers`` tasks are queued at a time, so a 10 000-task batch neither holds
     10 000 pickled arguments in memory nor loses much work to cancellation when interrupted.
@@ -49,7 +76,7 @@ class LocalProcesses:
     def imap_unordered(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]:
         pending: set[Future[Any]] = set()
         todo = iter(args)
-        pool = ProcessPoolExecutor(max_workers=self.workers)
+        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=pool_context())
         try:
             for arg in todo:
                 pending.add(pool.submit(fn, arg))

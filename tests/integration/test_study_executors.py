@@ -1,0 +1,39 @@
+"""Local processes start safely from a process with other threads (a notebook with a playground
+running, a test runner): from a fork server, not by forking that process."""
+
+from __future__ import annotations
+
+import multiprocessing
+import threading
+
+import support
+from formation_playground.study import executors
+from formation_playground.study.executors import LocalProcesses
+
+
+def test_workers_are_forked_only_from_a_process_with_one_python_thread(monkeypatch):
+    monkeypatch.setattr(executors.threading, "active_count", lambda: 1)
+    assert executors.pool_context() is multiprocessing.get_context()  # fork on Linux: at once
+    monkeypatch.setattr(executors.threading, "active_count", lambda: 2)
+    assert executors.pool_context().get_start_method() == "forkserver"
+
+
+def test_a_lock_another_thread_holds_is_not_held_in_the_workers():
+    """A fork copies a lock another thread holds, held, and nothing in the child will ever
+    release it (checked: without the fork server every task waits its 5 s and fails)."""
+    release, holding = threading.Event(), threading.Event()
+
+    def hold() -> None:
+        with support.HELD:
+            holding.set()
+            release.wait(60)
+
+    holder = threading.Thread(target=hold, daemon=True)
+    holder.start()
+    try:
+        assert holding.wait(10)
+        got = list(LocalProcesses(2).imap_unordered(support.takes_the_held_lock, range(4)))
+    finally:
+        release.set()
+        holder.join(10)
+    assert got == [True] * 4
