@@ -199,15 +199,14 @@ def _compile_once(self: Dispatcher, sig: Any) -> Any:
             raise NotCachedError(str(e)) from e
     path = version_lock(self, sig)
     if path is None:
-        return _called_by_symbol(self, sig, _compile_or_rebuild(self, sig))
+        return _compile_or_rebuild(self, sig)
     with global_compiler_lock:
         if path in _held:
-            return _called_by_symbol(self, sig, _compile_or_rebuild(self, sig))
+            return _compile_or_rebuild(self, sig)
         with _exclusive(path):
             _held.add(path)
             try:
-                # loads from the cache if another process compiled it
-                return _called_by_symbol(self, sig, _compile_or_rebuild(self, sig))
+                return _compile_or_rebuild(self, sig)  # loads it if another process compiled it
             finally:
                 _held.discard(path)
 
@@ -305,17 +304,19 @@ class _NoCachedLoad:
 
 
 def _compile_or_rebuild(self: Dispatcher, sig: Any) -> Any:
-    """numba's compile; where the cached version calls a stale callee, a compile anew."""
+    """numba's compile (or load); where the cached version calls a stale callee, a compile
+    anew. A separate function's version is marked for its callers."""
     with global_compiler_lock:
         try:
-            return _compile(self, sig)
+            entry = _compile(self, sig)
         except StaleCallerError:
             cache = self._cache
             self._cache = _NoCachedLoad(cache)
             try:
-                return _compile(self, sig)
+                entry = _compile(self, sig)
             finally:
                 self._cache = cache
+    return _called_by_symbol(self, sig, entry)
 
 
 Dispatcher.compile = _compile_once  # type: ignore[method-assign]
