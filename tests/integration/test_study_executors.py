@@ -37,3 +37,23 @@ def test_a_lock_another_thread_holds_is_not_held_in_the_workers():
         release.set()
         holder.join(10)
     assert got == [True] * 4
+
+
+def test_the_fork_server_loads_the_compiled_maths_once_for_its_workers():
+    """The fork server imports FORK_SERVER_PRELOAD (and ignores an ImportError in it): that
+    module must import, and load the compiled maths from the cache, so that the workers
+    forked from it do not each load it again."""
+    import subprocess
+    import sys
+
+    from formation_playground.warm_up import warm_up
+
+    warm_up()  # the cache is warm (loaded, or compiled once)
+    probe = (
+        f"import {executors.FORK_SERVER_PRELOAD[0]}\n"
+        "from formation_playground import closed_loop\n"
+        "print([f.__name__ for f in closed_loop.COMPILED if not f.signatures])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=120, check=True)  # fmt: skip
+    assert done.stdout.strip() == "[]"  # every entry point loaded

@@ -17,12 +17,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from multiprocessing.context import BaseContext
 from typing import Any, Protocol
 
-#: What the fork server imports once, before it forks the workers: the tasks' modules.
-FORK_SERVER_PRELOAD = [
-    "formation_playground.study.sweep",
-    "formation_playground.study.montecarlo",
-    "formation_playground.commands.check",
-]
+#: What the fork server imports once, before it forks the workers.
+FORK_SERVER_PRELOAD = ["formation_playground.study.fork_server"]
 
 
 class Executor(Protocol):
@@ -50,8 +46,9 @@ def pool_context() -> BaseContext:
     another thread held then stays held in the child for ever (Python 3.12+ warns of it, by
     the same count), and so does the state of a first start's compile, whose thread is not
     copied. The fork server is a fresh, single-threaded process that imports the tasks'
-    modules once and forks each worker. (Native threads, such as OpenBLAS's, take no Python
-    lock, and the libraries fork-proof their own.)"""
+    modules and loads the compiled maths once (study.fork_server), then forks each worker.
+    (Native threads, such as OpenBLAS's, take no Python lock, and the libraries fork-proof
+    their own.)"""
     if threading.active_count() == 1 or "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context()
     context = multiprocessing.get_context("forkserver")
