@@ -12,10 +12,24 @@ from formation_playground.study.executors import LocalProcesses
 
 
 def test_workers_are_forked_only_from_a_process_with_one_python_thread(monkeypatch):
-    monkeypatch.setattr(executors.threading, "active_count", lambda: 1)
+    monkeypatch.setattr(executors, "other_python_threads", lambda: False)
     assert executors.pool_context() is multiprocessing.get_context()  # fork on Linux: at once
-    monkeypatch.setattr(executors.threading, "active_count", lambda: 2)
+    monkeypatch.setattr(executors, "other_python_threads", lambda: True)
     assert executors.pool_context().get_start_method() == "forkserver"
+
+
+def test_a_thread_started_with_the_thread_module_counts_as_another_thread():
+    """pytest-xdist's workers run such a thread, which threading does not list: Python's fork
+    warning counts it, and so must the choice."""
+    import _thread
+
+    release, started = threading.Event(), threading.Event()
+    _thread.start_new_thread(lambda: (started.set(), release.wait(30)), ())
+    try:
+        assert started.wait(10)
+        assert executors.other_python_threads()
+    finally:
+        release.set()
 
 
 def test_a_lock_another_thread_holds_is_not_held_in_the_workers():

@@ -9,6 +9,7 @@ order never shows in a table.
 
 from __future__ import annotations
 
+import _thread
 import multiprocessing
 import os
 import threading
@@ -39,6 +40,13 @@ class InProcess:
             yield fn(arg)
 
 
+def other_python_threads() -> bool:
+    """Whether a thread besides this one runs Python code here: a ``threading`` thread, or one
+    started with ``_thread`` directly (as pytest-xdist's execnet does), which ``threading``
+    does not list but Python's fork warning counts (``_thread._count()``)."""
+    return threading.active_count() > 1 or _thread._count() > 0
+
+
 def pool_context() -> BaseContext:
     """How the workers start: forked where this process runs one Python thread (the CLI, a
     script: they start at once), from a fork server where it runs more (a notebook with a
@@ -49,7 +57,7 @@ def pool_context() -> BaseContext:
     modules and loads the compiled maths once (study.fork_server), then forks each worker.
     (Native threads, such as OpenBLAS's, take no Python lock, and the libraries fork-proof
     their own.)"""
-    if threading.active_count() == 1 or "forkserver" not in multiprocessing.get_all_start_methods():
+    if not other_python_threads() or "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context()
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(FORK_SERVER_PRELOAD)
