@@ -232,7 +232,7 @@ def test_check_on_a_dask_cluster_gives_the_same_reports(capsys):
     assert main(["check", *files, "--workers", "1", "--json", "-", "--quiet"]) == 0
     local = json.loads(capsys.readouterr().out)["files"]
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
     ) as cluster:
         code = main(["check", *files, "--scheduler", cluster.scheduler_address, "--json", "-"])
     assert code == 0

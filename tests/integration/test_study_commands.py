@@ -63,7 +63,7 @@ def test_montecarlo_on_dask_is_one_extra_flag(tmp_path: Path) -> None:
     args += ["--duration", "1", "--output-dt", "0.1", "--no-figures"]
     assert main([*args, "--workers", "1", "--out", str(tmp_path / "local")]) == 0
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
     ) as cluster:
         flag = ["--scheduler", cluster.scheduler_address]
         assert main([*args, *flag, "--out", str(tmp_path / "dask")]) == 0

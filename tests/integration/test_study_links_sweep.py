@@ -54,7 +54,7 @@ def test_sweep_rows_are_the_runs_and_dask_gives_the_same_table(tmp_path):
     socials = {(r["rate"], r["loss"]): r["social"] for r in local.rows}
     assert socials[(10, 0.3)] != socials[(10, 0)]
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
     ) as cluster:
         executor = Dask(cluster.scheduler_address)
         try:

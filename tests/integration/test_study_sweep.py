@@ -55,7 +55,7 @@ def test_dask_cluster_gives_the_identical_table(
     local_sweep: tuple[Path, list[Row]], tmp_path: Path
 ) -> None:
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
     ) as cluster:
         executor = Dask(cluster.scheduler_address)
         try:
