@@ -13,6 +13,7 @@ from formation_playground.cli import main
 from support import serve_cli as serve
 
 
+@pytest.mark.slow  # a real serve process (the fast tier keeps the plain one)
 def test_serve_prints_url_and_warns_when_exposed() -> None:
     out = serve("--preset", "paper-nonsocial", "--port", "0", "--host", "0.0.0.0",
                 until=("serving", "secret token"))  # fmt: skip
@@ -22,6 +23,7 @@ def test_serve_prints_url_and_warns_when_exposed() -> None:
     assert out.count("http://") == 1 and "ws://" not in out
 
 
+@pytest.mark.slow  # a real serve process (the fast tier keeps the plain one)
 def test_serve_no_token_is_an_explicit_choice_with_a_warning() -> None:
     out = serve("--port", "0", "--host", "0.0.0.0", "--no-token",
                 until=("serving", "no authentication"))  # fmt: skip
@@ -29,6 +31,7 @@ def test_serve_no_token_is_an_explicit_choice_with_a_warning() -> None:
     assert "?token=" not in out
 
 
+@pytest.mark.slow  # a real serve process (the fast tier keeps the plain one)
 def test_serve_freezes_its_long_lived_objects_once_it_serves(tmp_path) -> None:
     """Full garbage collections walked some 130 000 long-lived objects with the GIL held and
     delayed a slider tick by up to 170 ms (README: A gain slider): serve freezes them once its
@@ -45,6 +48,7 @@ def test_serve_freezes_its_long_lived_objects_once_it_serves(tmp_path) -> None:
     assert out.index("serving 'paper-social'") < out.index("gc.freeze called")
 
 
+@pytest.mark.slow  # a real serve process (the fast tier keeps the plain one)
 def test_serve_fails_fast_on_an_address_it_cannot_bind(tmp_path) -> None:
     """It says why and exits, and leaves nothing behind: from an empty numba cache its two
     compiling children would go on for about 20 s; they stop with it."""

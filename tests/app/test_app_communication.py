@@ -109,6 +109,7 @@ def test_links_compare_runs_ideal_against_the_observer() -> None:
         assert session.fleet_scenario(0).communication is None
         assert session.fleet_scenario(1).communication.messages == "position"
         assert view.lesson is None  # the lesson is about the social / non-social fleets
+        session.set_speed(8.0)  # two seconds of flight in a quarter of one
         wait_until(lambda: session.status.t > 2.0, "two seconds of flight")
         got: list = []
         for k in range(2):
@@ -120,6 +121,7 @@ def test_links_compare_runs_ideal_against_the_observer() -> None:
         pg.close()
 
 
+@pytest.mark.slow  # a real serve process; compare_mode per flag is in the fast tier
 def test_serve_compare_links_says_it_runs_ideal_against_the_observer() -> None:
     out = support.serve_cli("--compare-links", "--port", "0", until=("compare mode",))
     assert "serving 'paper-social' at http://127.0.0.1:" in out

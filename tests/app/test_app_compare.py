@@ -241,6 +241,7 @@ def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:
     # "free" stops following: the world stays put and "Frame the fleet" re-centres on it.
     assert not view.root.follow
     before = np.array(cam._state.look_at)
+    client.set_value(view.panel.speed, "8×")  # two seconds of flight in a quarter of one
     wait_until(lambda: view.session.status.t > 2.0, "the fleet to fly on")
     client.click(view.panel.frame_button)
     wait_until(lambda: not np.allclose(cam._state.look_at, before), "the camera re-framed")

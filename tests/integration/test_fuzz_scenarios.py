@@ -206,6 +206,7 @@ def test_gui_edits_then_validation_never_crash(field, value, k, uav) -> None:
         (("formation", "velocity"), [1e308, 0, 0], "formation.line.velocity.0"),
     ],
 )
+@pytest.mark.slow  # three real processes; the same property in-process is in the fast tier
 def test_a_few_mutations_in_a_real_process(tmp_path, path, value, field) -> None:
     """The same property end to end, in a fresh process (the installed entry point's path)."""
     data = json.loads(presets.text("paper-social"))

@@ -127,8 +127,11 @@ def _interrupt_after_progress(argv: list[str], env: dict[str, str]) -> tuple[int
 
 @pytest.mark.parametrize(
     "integrator",
-    [{"method": "dop853", "rtol": 1e-13, "atol": 1e-15}, {"method": "rk4", "dt": 1e-5}],
-    ids=["dop853", "rk4"],
+    [
+        pytest.param({"method": "dop853", "rtol": 1e-13, "atol": 1e-15}, id="dop853"),
+        # a second real process: RKMK4's chunks, in the whole suite
+        pytest.param({"method": "rk4", "dt": 1e-5}, id="rk4", marks=pytest.mark.slow),
+    ],
 )
 def test_ctrl_c_stops_a_compiled_run_within_about_a_second(tmp_path: Path, integrator) -> None:
     data = json.loads(presets.text("paper-social"))
