@@ -29,6 +29,7 @@ from typing import Any
 
 from numba.core import caching, sigutils
 from numba.core import types as numba_types
+from numba.core.callwrapper import PyCallWrapper
 from numba.core.codegen import CPUCodeLibrary
 from numba.core.compiler_lock import global_compiler_lock
 from numba.core.dispatcher import Dispatcher
@@ -288,6 +289,27 @@ def _link_or_call(self: CPUCodeLibrary, library: CPUCodeLibrary) -> None:
 
 
 CPUCodeLibrary.add_linking_library = _link_or_call  # type: ignore[method-assign]
+
+# The Python entry of a maths function unpacks every array of the model's, the evaluation's
+# and the recording's tuples, each with its error path and the clean-up of the ones before it:
+# about 0.7 s of LLVM for (model, evaluation, recording), though its work per call is a few
+# microseconds of glue around numba's C helpers. LLVM leaves it unoptimised (optnone), and
+# translates it with its fast instruction selector: 0.36 s of LLVM for that entry, a Python
+# call about 1 us slower (README: Performance, "The Python entries"). Only this package's.
+_build_python_entry = PyCallWrapper.build
+
+
+def _unoptimised_python_entry(self: PyCallWrapper) -> Any:
+    built = _build_python_entry(self)
+    if self.fndesc.modname.startswith(f"{__package__}."):
+        for function in self.module.functions:
+            if not function.is_declaration:
+                function.attributes.add("noinline")  # LLVM's condition for optnone
+                function.attributes.add("optnone")
+    return built
+
+
+PyCallWrapper.build = _unoptimised_python_entry  # type: ignore[method-assign]
 
 
 class _NoCachedLoad:

@@ -293,6 +293,55 @@ def test_a_function_without_a_python_entry_refuses_a_python_call():
     assert np.array_equal(pos, np.full((2, 3), 0.01)) and np.array_equal(att[1], np.eye(3))
 
 
+def _attributes_of(ir: str, symbol: str) -> set[str]:
+    """The attributes of the function ``symbol`` defined in the LLVM IR ``ir``."""
+    import re
+
+    define = next(line for line in ir.splitlines() if line.startswith("define ") and symbol in line)
+    groups = re.findall(r"#(\d+)", define.rsplit(")", 1)[1])
+    words = set(define.rsplit(")", 1)[1].split())
+    for group in groups:
+        body = re.search(rf"^attributes #{group} = {{(.*)}}", ir, re.MULTILINE)
+        assert body is not None
+        words |= set(body.group(1).split())
+    return words
+
+
+def _rms_elsewhere(x, scale):
+    acc = 0.0
+    for a in range(len(x)):
+        acc += (x[a] / scale[a]) ** 2
+    return np.sqrt(acc / len(x))
+
+
+def test_the_maths_python_entries_are_not_optimised_but_the_maths_is():
+    """The Python entry of a maths function (unpacking its arguments from Python objects) is
+    translated without LLVM's optimisation; the function it calls is optimised as before, and
+    numba functions from elsewhere keep numba's way."""
+    import numba
+
+    from formation_playground import compiler, dop853
+
+    ours = compiler._Dispatcher(
+        py_func=dop853.rms.py_func, locals={}, targetoptions=dict(compiler._OPTIONS)
+    )  # not cached: compiled here, so that its IR is at hand
+    theirs = numba.njit(_rms_elsewhere)  # a function of another module
+    x, scale = np.array([3.0, 4.0]), np.array([1.0, 2.0])
+    expected = np.sqrt(((3.0 / 1.0) ** 2 + (4.0 / 2.0) ** 2) / 2)
+    assert ours(x, scale) == pytest.approx(expected, rel=1e-15)
+    assert theirs(x, scale) == pytest.approx(expected, rel=1e-15)
+    ours_version = next(iter(ours.overloads.values()))
+    theirs_version = next(iter(theirs.overloads.values()))
+    ir = ours_version.library.get_llvm_str()
+    entry = _attributes_of(ir, ours_version.fndesc.llvm_cpython_wrapper_name)
+    assert {"optnone", "noinline"} <= entry
+    assert "optnone" not in _attributes_of(ir, ours_version.fndesc.mangled_name)
+    theirs_ir = theirs_version.library.get_llvm_str()
+    assert "optnone" not in _attributes_of(
+        theirs_ir, theirs_version.fndesc.llvm_cpython_wrapper_name
+    )
+
+
 def _module_from(source):
     """A fresh module object executed from the file ``source`` (numba caches its functions
     by that file: a second one loads what the first compiled)."""
