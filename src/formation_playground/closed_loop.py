@@ -75,7 +75,11 @@ COMPILED = Kernels(
 def plain() -> Kernels:
     """The same entry points executed as plain Python (no compile)."""
     modules = [sys.modules[f"{__package__}.{name}"] for name in MODULES]
-    f = plain_python(modules)
+    return plain_entry_points(plain_python(modules))
+
+
+def plain_entry_points(f: dict[str, Callable[..., Any]]) -> Kernels:
+    """The entry points among compiler.plain_python's functions ``f``."""
     return Kernels(
         f["loop.evaluate_into"],
         f["reference.references"],

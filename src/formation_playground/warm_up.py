@@ -19,9 +19,11 @@ import sys
 import threading
 from collections.abc import Callable
 
+import numba
 import numpy as np
 
-from . import closed_loop, compiler, links
+from . import closed_loop, compiler, controller, links
+from .model import Control, Model
 from .presets import load_preset
 
 #: The lines the compiling children print when a stage is in the cache.
@@ -66,9 +68,8 @@ def warm_up_links() -> None:
 
     In the order that leaves the least to wait for when the first child compiles beside it:
     the scenario is set up on plain Python (its checks sample the references, which the first
-    child compiles first); what only the links use comes next, then the closed loop from the
-    messages, whose shared parts the first child has cached by then. (The broadcast and the
-    delivery have no Python entry, compiler.inner: they are compiled with the run.)"""
+    child compiles first); what only the links use comes next (:func:`_links_parts`), then the
+    closed loop from the messages, whose shared parts the first child has cached by then."""
     with closed_loop.compiled_in_this_thread(False):
         scenario = load_preset("range-wander")
         model = scenario.model()
@@ -78,9 +79,31 @@ def warm_up_links() -> None:
         control = closed_loop.evaluate(model, state).control
     links.hold(net, box, state.t)
     closed_loop.COMPILED.hybrid_start_observer(net, box, control.p_e)
+    for function, signature in _links_parts(model, net, box, control):
+        function.compile(signature)
     closed_loop.evaluate_received(model, net, box, state)
     closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
     closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
+
+
+def _links_parts(model: Model, net: links.Network, box: links.Inbox, control: Control) -> list:
+    """What only the closed loop with messages calls, and the versions it calls: compiled
+    first, while the first child compiles the parts both share. The links child, at the lowest
+    priority, would otherwise lock a shared part first (controller.virtual_input: numba types
+    both branches of the controller) and the first child would wait for it (0.8 s of its
+    stepping path, measured)."""
+    typeof = numba.typeof
+    rx = typeof(links.Received(net, box, box.observer, box.observer_rate))
+    vec, rows = typeof((0.0, 0.0, 0.0)), typeof(control.p_e)
+    sums = (typeof(model), rx, numba.int64, vec, vec, *(rows,) * 7)
+    return [
+        (links.observe, (typeof(net), rx, vec, vec, rows)),
+        (links.add_link_sums, sums),
+        (controller.received_input, sums),
+        (links.broadcast, (typeof(net), typeof(box), numba.int64, numba.float64, rows,
+                           typeof(control))),
+        (links.deliver, (typeof(net), typeof(box), numba.int64)),
+    ]  # fmt: skip
 
 
 def warm_up() -> None:

@@ -1,0 +1,60 @@
+"""The first start's compiling children: what the links child compiles before the closed loop
+with messages must be the very versions that loop calls, or it compiles them for nothing."""
+
+from __future__ import annotations
+
+import sys
+
+import numba
+import numpy as np
+import pytest
+
+from formation_playground import closed_loop, links, load_preset, warm_up
+from formation_playground.compiler import MODULES, plain_python
+
+#: Each part of warm_up._links_parts, and a function of the module that calls it.
+CALLERS = {
+    "observe": "links.add_link_sums",
+    "add_link_sums": "controller.received_input",
+    "received_input": "controller.control",
+    "broadcast": "hybrid.run",
+    "deliver": "hybrid.run",
+}
+
+
+def test_the_links_parts_compiled_first_are_the_versions_the_loop_with_messages_calls(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The plain execution calls each part with the types numba compiles it for: its
+    arguments' numba.typeof, recorded at each call, is the signature the child compiles."""
+    f = plain_python(sys.modules[f"formation_playground.{name}"] for name in MODULES)
+    seen: dict[str, set[tuple]] = {name: set() for name in CALLERS}
+
+    def spy(name: str, function):
+        def call(*args):
+            seen[name].add(tuple(numba.typeof(a) for a in args))
+            return function(*args)
+
+        return call
+
+    for name, caller in CALLERS.items():
+        namespace = f[caller].__globals__  # the caller's module, as the plain execution runs it
+        namespace[name] = spy(name, namespace[name])
+    monkeypatch.setattr(closed_loop, "kernels", lambda: closed_loop.plain_entry_points(f))
+
+    scenario = load_preset("range-wander")
+    model = scenario.model()
+    state = scenario.initial_state(model)
+    net = scenario.network(model)
+    box = closed_loop.start_inbox(model, net, state)
+    control = closed_loop.evaluate(model, state).control
+    closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)  # broadcasts too
+    positions = net._replace(mode=links.POSITION)  # the observer's messages: the same types
+    closed_loop.evaluate_received(
+        model, positions, closed_loop.start_inbox(model, positions, state), state
+    )
+
+    parts = warm_up._links_parts(model, net, box, control)
+    assert sorted(function.__name__ for function, _ in parts) == sorted(CALLERS)
+    for function, signature in parts:
+        assert seen[function.__name__] == {tuple(signature)}, function.__name__
