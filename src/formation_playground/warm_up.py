@@ -62,14 +62,15 @@ def warm_up_fixed_runs() -> None:
     closed_loop.run_fixed(model, state, 0.01, 2, 1)
 
 
-def warm_up_links() -> None:
+def warm_up_links(links_parts_first: bool = False) -> None:
     """The closed loop with messages (links.py, hybrid.py): a run, the stepping API's windows
     and an evaluation from the inbox (one set of types whatever the links' settings).
 
     In the order that leaves the least to wait for when the first child compiles beside it:
     the scenario is set up on plain Python (its checks sample the references, which the first
-    child compiles first); what only the links use comes next (:func:`_links_parts`), then the
-    closed loop from the messages, whose shared parts the first child has cached by then."""
+    child compiles first); what only the links use comes next (with ``links_parts_first``, as
+    the compiling child calls it: :func:`_links_parts` too), then the closed loop from the
+    messages, whose shared parts the first child has cached by then."""
     with closed_loop.compiled_in_this_thread(False):
         scenario = load_preset("range-wander")
         model = scenario.model()
@@ -79,8 +80,9 @@ def warm_up_links() -> None:
         control = closed_loop.evaluate(model, state).control
     links.hold(net, box, state.t)
     closed_loop.COMPILED.hybrid_start_observer(net, box, control.p_e)
-    for function, signature in _links_parts(model, net, box, control):
-        function.compile(signature)
+    if links_parts_first:  # (loading them would only cost a warm start time)
+        for function, signature in _links_parts(model, net, box, control):
+            function.compile(signature)
     closed_loop.evaluate_received(model, net, box, state)
     closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
     closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
@@ -243,5 +245,8 @@ if __name__ == "__main__":
     if links_child:
         os.nice(19)  # it takes what the page and the first child leave of the cores
     for ready, warm, _, _ in _LINKS_CHILD if links_child else _FIRST_CHILD:
-        warm()
+        if warm is warm_up_links:
+            warm_up_links(links_parts_first=True)
+        else:
+            warm()
         print(ready, flush=True)
