@@ -25,6 +25,7 @@ import numpy as np
 from . import closed_loop, compiler, controller, links
 from .model import Control, Model
 from .presets import load_preset
+from .state import State
 
 #: The lines the compiling children print when a stage is in the cache.
 STEPPING_READY = "stepping path compiled"
@@ -72,12 +73,7 @@ def warm_up_links(links_parts_first: bool = False) -> None:
     the compiling child calls it: :func:`_links_parts` too), then the closed loop from the
     messages, whose shared parts the first child has cached by then."""
     with closed_loop.compiled_in_this_thread(False):
-        scenario = load_preset("range-wander")
-        model = scenario.model()
-        state = scenario.initial_state(model)
-        net = scenario.network(model)
-        box = closed_loop.start_inbox(model, net, state)
-        control = closed_loop.evaluate(model, state).control
+        model, state, net, box, control = _links_scenario()
     links.hold(net, box, state.t)
     closed_loop.COMPILED.hybrid_start_observer(net, box, control.p_e)
     if links_parts_first:  # (loading them would only cost a warm start time)
@@ -86,6 +82,17 @@ def warm_up_links(links_parts_first: bool = False) -> None:
     closed_loop.evaluate_received(model, net, box, state)
     closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
     closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
+
+
+def _links_scenario() -> tuple[Model, State, links.Network, links.Inbox, Control]:
+    """What the links child compiles with: range-wander, its network, an inbox, and the
+    exact controller's signals at the start."""
+    scenario = load_preset("range-wander")
+    model = scenario.model()
+    state = scenario.initial_state(model)
+    net = scenario.network(model)
+    box = closed_loop.start_inbox(model, net, state)
+    return model, state, net, box, closed_loop.evaluate(model, state).control
 
 
 def _links_parts(model: Model, net: links.Network, box: links.Inbox, control: Control) -> list:

@@ -9,7 +9,7 @@ import numba
 import numpy as np
 import pytest
 
-from formation_playground import closed_loop, links, load_preset, warm_up
+from formation_playground import closed_loop, links, warm_up
 from formation_playground.compiler import MODULES, plain_python
 
 #: Each part of warm_up._links_parts, and a function of the module that calls it.
@@ -42,12 +42,7 @@ def test_the_links_parts_compiled_first_are_the_versions_the_loop_with_messages_
         namespace[name] = spy(name, namespace[name])
     monkeypatch.setattr(closed_loop, "kernels", lambda: closed_loop.plain_entry_points(f))
 
-    scenario = load_preset("range-wander")
-    model = scenario.model()
-    state = scenario.initial_state(model)
-    net = scenario.network(model)
-    box = closed_loop.start_inbox(model, net, state)
-    control = closed_loop.evaluate(model, state).control
+    model, state, net, box, control = warm_up._links_scenario()
     closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)  # broadcasts too
     positions = net._replace(mode=links.POSITION)  # the observer's messages: the same types
     closed_loop.evaluate_received(
