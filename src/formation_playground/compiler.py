@@ -294,8 +294,8 @@ CPUCodeLibrary.add_linking_library = _link_or_call  # type: ignore[method-assign
 # and the recording's tuples, each with its error path and the clean-up of the ones before it:
 # about 0.7 s of LLVM for (model, evaluation, recording), though its work per call is a few
 # microseconds of glue around numba's C helpers. LLVM leaves it unoptimised (optnone), and
-# translates it with its fast instruction selector: 0.36 s of LLVM for that entry, a Python
-# call about 1 us slower (README: Performance, "The Python entries"). Only this package's.
+# translates it with its fast instruction selector: 0.37 s of LLVM for that entry, a Python
+# call 0.5-0.9 us slower (README: Performance, The first start). Only this package's.
 _build_python_entry = PyCallWrapper.build
 
 
