@@ -21,7 +21,10 @@ import contextlib
 import fcntl
 import hashlib
 import importlib
+import os
+import sys
 import threading
+import time
 import types
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
@@ -192,6 +195,25 @@ def _load_cached(self: Dispatcher, sig: Any) -> Any:
         return cres.entry_point
 
 
+#: The environment variable naming a file where each process notes every wait of more than
+#: 10 ms for a version another process was compiling (a first start's children, for one): how
+#: a priority inversion between them was found (README: Performance, The first start).
+WAIT_LOG = "FORMATION_PLAYGROUND_WAIT_LOG"
+
+
+def _log_wait(dispatcher: Dispatcher, sig: Any, asked: float) -> None:
+    waited = time.time() - asked
+    log = os.environ.get(WAIT_LOG)
+    if log and waited > 0.01:
+        f = dispatcher.py_func
+        with open(log, "a") as out:  # one short line per write: whole lines, even from two
+            out.write(
+                f"{asked:.2f} {' '.join([Path(sys.argv[0]).name, *sys.argv[1:]])} "
+                f"(pid {os.getpid()}) waited "
+                f"{waited:.2f} s for {f.__module__}.{f.__qualname__}{tuple(sig)}\n"
+            )
+
+
 def _compile_once(self: Dispatcher, sig: Any) -> Any:
     if getattr(_loading, "only", False):
         try:
@@ -204,7 +226,9 @@ def _compile_once(self: Dispatcher, sig: Any) -> Any:
     with global_compiler_lock:
         if path in _held:
             return _compile_or_rebuild(self, sig)
+        asked = time.time()
         with _exclusive(path):
+            _log_wait(self, sig, asked)
             _held.add(path)
             try:
                 return _compile_or_rebuild(self, sig)  # loads it if another process compiled it

@@ -423,6 +423,42 @@ def test_numbas_cache_saves_and_loads_wait_for_the_index_lock(tmp_path):
     assert saved.is_set() and cache.load("key") == "data"
 
 
+def test_a_wait_for_a_version_is_logged_where_the_environment_asks(tmp_path, monkeypatch):
+    """With FORMATION_PLAYGROUND_WAIT_LOG set, a compile that waits for a version another
+    holder has locked notes the wait, its length and the version; without it, nothing."""
+    import fcntl
+    import threading
+    import time
+
+    import numba
+
+    from formation_playground import compiler
+
+    source = tmp_path / "waited_maths.py"
+    source.write_text("from formation_playground.compiler import jit\n\n\n"
+                      "@jit\ndef twice(x):\n    return 2.0 * x\n")  # fmt: skip
+    log = tmp_path / "waits.log"
+    results = []
+    for logged in (False, True):
+        if logged:
+            monkeypatch.setenv(compiler.WAIT_LOG, str(log))
+        twice = _module_from(source).twice
+        sig = (numba.int64,) if logged else (numba.float64,)  # a version not compiled yet
+        with open(compiler.version_lock(twice, sig), "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # as the other process would hold it
+            compiling = threading.Thread(target=lambda t=twice, s=sig: results.append(t.compile(s)))
+            compiling.start()
+            time.sleep(0.3)
+        compiling.join(30)
+        assert not compiling.is_alive()
+        assert log.exists() == logged
+    (line,) = log.read_text().splitlines()
+    assert "waited_maths.twice(int64,)" in line
+    waited = float(line.split(" waited ")[1].split(" s ")[0])
+    assert 0.25 <= waited < 30
+    assert twice(3) == 6.0
+
+
 def test_a_version_another_process_is_compiling_is_waited_for_then_loaded(tmp_path):
     """Two processes on an empty cache (a first start's two children, the test workers) share
     the compile: while one holds a version's compile lock, the other's compile of it waits,
