@@ -244,8 +244,8 @@ def step_sampled(
     rec = recording(due, model.n) if due else _NO_SAMPLES
     with np.errstate(all="ignore"):
         code, t, t_fail, uav, value, rows = kernels().rkmk4_advance(
-            model, float(state.t), float(dt), int(steps), pos, vel, att, omg, work, rec,
-            int(phase), int(every),
+            model, float(state.t), float(dt), int(steps), pos, vel, att, omg,
+            rkmk4.stages(model.n), work, rec, int(phase), int(every),
         )  # fmt: skip
     good = State(t, pos, vel, att, omg)
     samples = Recording(*(a[:rows] for a in rec))
@@ -339,13 +339,14 @@ def run_fixed(
     """``steps`` RKMK4 steps recording every ``every``-th state; raises DivergenceError."""
     pos, vel, att, omg = _arrays(state)
     ev, rec = evaluation(model.n), recording(steps // every + 1, model.n)
+    st = rkmk4.stages(model.n)
     run, t = kernels().rkmk4_run, float(state.t)
     chunk = steps_per_call(model.n)
     for k0 in range(0, steps + 1, chunk):
         k1 = min(k0 + chunk, steps + 1)
         with np.errstate(all="ignore"):
             code, t, uav, value = run(
-                model, t, float(dt), k0, k1, steps, every, pos, vel, att, omg, ev, rec
+                model, t, float(dt), k0, k1, steps, every, pos, vel, att, omg, st, ev, rec
             )
         if code:
             raise_divergence(code, t, uav, value)
@@ -411,6 +412,7 @@ def run_hybrid(
     times = np.ascontiguousarray(sample_times, dtype=float)
     bp = breakpoints(net, times)
     ev, rec = evaluation(model.n), recording(len(times), model.n)
+    st = rkmk4.stages(model.n)
     box = start_inbox(model, net, state)
     k = kernels()
     per_break = max(1.0, float(np.ceil(np.max(np.diff(bp.times), initial=0.0) / dt)))
@@ -421,7 +423,7 @@ def run_hybrid(
         with np.errstate(all="ignore"):
             code, t, uav, value = k.hybrid_run(
                 model, net, box, bp.times, bp.kinds, bp.index, b0, b1, float(dt),
-                pos, vel, att, omg, ev, rec,
+                pos, vel, att, omg, st, ev, rec,
             )  # fmt: skip
         if code:
             raise_divergence(code, t, uav, value)
@@ -494,7 +496,7 @@ def advance_hybrid(
     with np.errstate(all="ignore"):
         code, t, uav, value = kernels().hybrid_run(
             model, net, box, bp.times, bp.kinds, bp.index, 0, len(bp.times) - 1, float(dt),
-            pos, vel, att, omg, evaluation(model.n), recording(1, model.n),
+            pos, vel, att, omg, rkmk4.stages(model.n), evaluation(model.n), recording(1, model.n),
         )  # fmt: skip
     if code:
         try:

@@ -323,7 +323,21 @@ CPUCodeLibrary.add_linking_library = _link_or_call  # type: ignore[method-assign
 _build_python_entry = PyCallWrapper.build
 
 
+def _holds_array(t: Any) -> bool:
+    if isinstance(t, numba_types.Array):
+        return True
+    return isinstance(t, numba_types.BaseTuple) and any(_holds_array(x) for x in t.types)
+
+
 def _unoptimised_python_entry(self: PyCallWrapper) -> Any:
+    if not self.context.enable_nrt and _holds_array(self.fndesc.restype):
+        # Without reference counting numba boxes an array as the Python array it came from: a
+        # view in a returned tuple comes back as the whole array (checked; numba refuses only a
+        # view returned alone).
+        raise TypeError(
+            f"{self.fndesc.qualname} returns an array to Python: the maths is compiled without "
+            "reference counting (compiler._OPTIONS), so it writes into arrays it is given"
+        )
     built = _build_python_entry(self)
     if self.fndesc.modname.startswith(f"{__package__}."):
         for function in self.module.functions:
@@ -367,11 +381,20 @@ def _compile_or_rebuild(self: Dispatcher, sig: Any) -> Any:
 
 Dispatcher.compile = _compile_once  # type: ignore[method-assign]
 
-#: What every compiled function of the maths is compiled with: numpy's float semantics (a
-#: division by zero gives inf or nan, as in the plain execution), and no C entry point. numba
-#: builds one for each version, for passing the function as a value, which the maths never
-#: does (about 1.6 s of a first start's stepping path and DOP853 runs).
-_OPTIONS = {"error_model": "numpy", "no_cfunc_wrapper": True, "nopython": True}
+#: What every compiled function of the maths is compiled with:
+#: - numpy's float semantics: a division by zero gives inf or nan, as in the plain execution;
+#: - no C entry point: numba builds one for each version, for passing the function as a value,
+#:   which the maths never does (about 1.6 s of a first start's stepping path and DOP853 runs);
+#: - no reference counting (numba's NRT off). Every array the maths works in comes from the
+#:   Python caller, which holds it for the call, so counting its references is work for
+#:   nothing. numba counts each array of a tuple it passes, stores or unpacks, so for the
+#:   model's and the evaluation's tuples that was about a fifth of the compile: 28.0-28.4 s of
+#:   CPU for the whole compile against 34.4-34.6 s (README: Performance, The first start). The
+#:   price: the compiled maths cannot allocate an array (numba refuses to compile np.empty
+#:   then), so its work arrays are in the tuples (model.Frame, rkmk4.Stages, dop853.Solver,
+#:   links.Inbox), and it cannot hand an array back to Python (:func:`_unoptimised_python_entry`
+#:   refuses that).
+_OPTIONS = {"error_model": "numpy", "no_cfunc_wrapper": True, "nopython": True, "_nrt": False}
 
 
 class _Dispatcher(CPUDispatcher):

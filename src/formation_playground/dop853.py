@@ -55,6 +55,8 @@ class Solver(NamedTuple):
     F: Array  # (7, N) dense output
     y_new: Array
     sample: Array
+    tol: Array  # (N,) start's work: atol + |y0| rtol
+    y1: Array  # (N,) start's work: the trial state and the difference of the rates
     scalars: Array  # (8,)
 
 
@@ -66,7 +68,10 @@ ERROR_EXPONENT = -1.0 / 8.0  # error estimator of order 7
 def solver(size: int) -> Solver:
     e = np.empty
     scalars = np.full(8, np.nan)  # H_ABS stays nan until run() starts the solver
-    return Solver(e(size), e(size), e(size), e((16, size)), e((7, size)), e(size), e(size), scalars)
+    return Solver(
+        e(size), e(size), e(size), e((16, size)), e((7, size)), e(size), e(size), e(size),
+        e(size), scalars,
+    )  # fmt: skip
 
 
 @inner
@@ -115,7 +120,7 @@ def start(
     sc = sol.scalars
     y, f, size = sol.y, sol.f, len(sol.y)
     rhs(model, t0, y, f, ev)
-    tol, y1 = np.empty(size), np.empty(size)
+    tol, y1 = sol.tol, sol.y1
     for a in range(size):
         tol[a] = atol + abs(y[a]) * rtol
     d0, d1 = rms(y, tol), rms(f, tol)

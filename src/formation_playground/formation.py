@@ -39,11 +39,13 @@ def harmonic(theta, rate, k):
 
 
 @jit
-def frame_jet(motion: int, params, t: float, position, rotation) -> None:
-    """rho_f^(k) into position (5, 3) and R_f^(k) into rotation (5, 3, 3), k = 0..4."""
+def frame_jet(motion: int, params, t: float, frame) -> None:
+    """rho_f^(k) into frame.position (5, 3) and R_f^(k) into frame.rotation (5, 3, 3),
+    k = 0..4 (frame: a model.Frame)."""
     if motion == PATH:  # a route through waypoints (path.py)
-        path.frame_jet(params, t, position, rotation)
+        path.frame_jet(params, t, frame)
         return
+    position, rotation = frame.position, frame.rotation
     position[:] = 0.0
     rotation[:] = 0.0
     if motion == LINE:  # rho_f = origin + velocity t, R_f = I
@@ -98,15 +100,15 @@ def shape_scale(params, t: float):
 
 
 @jit
-def shape_maps(scale_params, t: float, rotation):
-    """M_k = sum_j C(k, j) s^(k-j) R_f^(j), so that rho_r^(k) = rho_f^(k) + M_k p_r (5, 3, 3)."""
+def shape_maps(scale_params, t: float, rotation, out) -> None:
+    """M_k = sum_j C(k, j) s^(k-j) R_f^(j) into out (5, 3, 3), so that
+    rho_r^(k) = rho_f^(k) + M_k p_r."""
     s = shape_scale(scale_params, t)
     binom = ((1, 0, 0, 0, 0), (1, 1, 0, 0, 0), (1, 2, 1, 0, 0), (1, 3, 3, 1, 0), (1, 4, 6, 4, 1))
-    out = np.zeros((ORDER + 1, 3, 3))
+    out[:] = 0.0
     for k in range(ORDER + 1):
         for j in range(k + 1):
             w = binom[k][j] * s[k - j]
             for a in range(3):
                 for b in range(3):
                     out[k, a, b] += w * rotation[j, a, b]
-    return out

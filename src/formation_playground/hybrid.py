@@ -19,13 +19,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from .compiler import inline, jit, separate
 from .links import POSITION, Inbox, Network, Received, broadcast, deliver
 from .loop import OK, divergence, evaluate_received
 from .model import Evaluation, Model, Recording, record
-from .rkmk4 import Stages, combine, keep_rates, stage_rotation, stage_state, stages
+from .rkmk4 import Stages, combine, keep_rates, stage_rotation, stage_state
 from .vec3 import copy_into
 
 # the kinds of a breakpoint (bits)
@@ -35,11 +33,11 @@ BROADCAST, ARRIVAL, OUTPUT = 1, 2, 4
 @inline
 def step(
     model: Model, net: Network, inbox: Inbox, t: float, dt: float, pos, vel, att, omg,
-    st: Stages, obs_st, obs_k, ev: Evaluation,
+    st: Stages, ev: Evaluation,
 ) -> None:  # fmt: skip
     """One RKMK4 step in place, the observer's state (inbox.observer) with RK4 alongside;
     ev and inbox.observer_rate must hold the evaluation at the state (stage 1)."""
-    observer = inbox.observer
+    observer, obs_st, obs_k = inbox.observer, inbox.observer_stage, inbox.observer_rates
     keep_rates(0, vel, omg, ev, st)
     copy_into(obs_k[0], inbox.observer_rate)
     copy_into(st.d[0], omg)
@@ -73,17 +71,13 @@ def evaluate_now(model: Model, net: Network, inbox: Inbox, t: float, pos, vel, a
 @jit
 def run(
     model: Model, net: Network, inbox: Inbox, times, kinds, index, b0: int, b1: int,
-    dt: float, pos, vel, att, omg, ev: Evaluation, rec: Recording,
+    dt: float, pos, vel, att, omg, st: Stages, ev: Evaluation, rec: Recording,
 ) -> tuple[int, float, int, float]:  # fmt: skip
     """Breakpoints b0 <= b < b1 (``times``, ``kinds`` bits, ``index``: (B, 3) the broadcast,
     arrival and output numbers): at each, broadcast, deliver, evaluate, check, record, then
     step to the next breakpoint in equal steps of at most dt. The state arrays hold the state
     at times[b0] on entry and at times[b1] (or the last good state) on return.
     Returns (code, t, uav, f_d3)."""
-    st = stages(len(pos))
-    links = len(inbox.observer)
-    obs_st = np.empty((links, 6))
-    obs_k = np.empty((4, links, 6))
     last = len(times) - 1
     for b in range(b0, b1):
         t = times[b]
@@ -110,7 +104,7 @@ def run(
                 code, uav, value = divergence(pos, vel, att, omg, ev)
                 if code != OK:
                     return code, t + s * h, uav, value
-            step(model, net, inbox, t + s * h, h, pos, vel, att, omg, st, obs_st, obs_k, ev)
+            step(model, net, inbox, t + s * h, h, pos, vel, att, omg, st, ev)
     return OK, times[b1] if b1 <= last else times[last], -1, 0.0
 
 

@@ -109,6 +109,8 @@ class Inbox(NamedTuple):
     accepted: I64  # (in_flight, L): 1 if that broadcast will be delivered on that link
     observer: Array  # (L, 6): (p^, v^) of the observer on each link
     observer_rate: Array  # (L, 6)
+    observer_stage: Array  # (L, 6): the observer's state at an RK4 stage (hybrid.step's work)
+    observer_rates: Array  # (4, L, 6): its rate at each stage
     log: Array  # (LOG_SIZE, 3): range switches (t, pair, 1 up / 0 down)
     log_count: I64  # (1,)
     counters: I64  # (4,): messages sent, delivered, lost, out of range (per link)
@@ -138,6 +140,8 @@ def inbox(net: Network, n: int) -> Inbox:
         accepted=e((net.in_flight, links), dtype=np.int64),
         observer=e((links, 6)),
         observer_rate=e((links, 6)),
+        observer_stage=e((links, 6)),
+        observer_rates=e((4, links, 6)),
         log=e((LOG_SIZE, 3)),
         log_count=e(1, dtype=np.int64),
         counters=e(4, dtype=np.int64),

@@ -60,8 +60,16 @@ class Model(NamedTuple):
 
 
 class Frame(NamedTuple):
+    """The formation frame's jet at one instant, and what the references build from it (the
+    compiled maths allocates nothing: its work arrays are here)."""
+
     position: Array  # rho_f^(k), k = 0..4 (5, 3)
     rotation: Array  # R_f^(k) (5, 3, 3)
+    maps: Array  # M_k (5, 3, 3): rho_r^(k) = rho_f^(k) + M_k p_r (formation.shape_maps)
+    heading: Array  # h^(k) = R_f^(k) d, k = 0..2, and d (4, 3) (reference.heading_jet)
+    route_position: Array  # a route's rho_f^(k), k = 0..5 (6, 3) (path.frame_jet)
+    route_tangent: Array  # u^(k), k = 0..4 (5, 3)
+    route_series: Array  # Taylor coefficients of v_x, v_y, q and r (4, 5) (path.tangent_jet)
 
 
 class Reference(NamedTuple):
@@ -129,11 +137,12 @@ class Evaluation(NamedTuple):
 
 
 def evaluation(n: int) -> Evaluation:
-    """Arrays for one evaluation of n UAVs (contents undefined until evaluated)."""
-    e = np.empty
+    """Arrays for one evaluation of n UAVs (contents undefined until evaluated; the frame's
+    work arrays that its motion does not use stay 0)."""
+    e, z = np.empty, np.zeros
     v, m, s = (n, 3), (n, 3, 3), (n,)
     return Evaluation(
-        Frame(e((5, 3)), e((5, 3, 3))),
+        Frame(z((5, 3)), z((5, 3, 3)), z((5, 3, 3)), z((4, 3)), z((6, 3)), z((5, 3)), z((4, 5))),
         Reference(e(v), e(v), e(v), e(m), e(v), e(v), e(s), e(s), e(s), e(s)),
         Control(*(e(s) if f.startswith("thrust") and "direction" not in f else
                   e(m) if f in ("m_rf", "m_rf_rate", "desired_rotation", "attitude_error") else

@@ -97,22 +97,22 @@ def position_jet(params, t: float, out) -> None:
 
 
 @jit
-def tangent_jet(velocity, out) -> None:
+def tangent_jet(velocity, out, series) -> None:
     """u = v_xy / |v_xy| and its derivatives 1..4 into out (5, 3), from v^(k), k = 0..4, in
     velocity (5, 3): Taylor coefficients w[k] = v_xy^(k) / k!, q = w . w (Cauchy product),
-    r = q^(-1/2) by k q[0] r[k] = sum_j (-j/2 - (k - j)) q[j] r[k - j], then u = w r."""
-    w = np.zeros((ORDER + 1, 2))
+    r = q^(-1/2) by k q[0] r[k] = sum_j (-j/2 - (k - j)) q[j] r[k - j], then u = w r.
+    ``series`` (4, 5) holds w_x, w_y, q and r."""
+    w_x, w_y, q, r = series[0], series[1], series[2], series[3]
     factorial = 1.0
     for k in range(ORDER + 1):
         if k > 0:
             factorial *= k
-        w[k, 0] = velocity[k, 0] / factorial
-        w[k, 1] = velocity[k, 1] / factorial
-    q = np.zeros(ORDER + 1)
+        w_x[k] = velocity[k, 0] / factorial
+        w_y[k] = velocity[k, 1] / factorial
     for k in range(ORDER + 1):
+        q[k] = 0.0
         for j in range(k + 1):
-            q[k] += w[j, 0] * w[k - j, 0] + w[j, 1] * w[k - j, 1]
-    r = np.zeros(ORDER + 1)
+            q[k] += w_x[j] * w_x[k - j] + w_y[j] * w_y[k - j]
     r[0] = 1.0 / math.sqrt(q[0])
     for k in range(1, ORDER + 1):
         total = 0.0
@@ -125,24 +125,23 @@ def tangent_jet(velocity, out) -> None:
         if k > 0:
             factorial *= k
         for j in range(k + 1):
-            out[k, 0] += w[j, 0] * r[k - j]
-            out[k, 1] += w[j, 1] * r[k - j]
+            out[k, 0] += w_x[j] * r[k - j]
+            out[k, 1] += w_y[j] * r[k - j]
         out[k, 0] *= factorial
         out[k, 1] *= factorial
 
 
 @jit
-def frame_jet(params, t: float, position, rotation) -> None:
-    """rho_f^(k) into position (5, 3) and R_f^(k) = [u^(k), (e3 x u)^(k), e3 δ_k0] (columns)
-    into rotation (5, 3, 3), k = 0..4."""
-    jet = np.zeros((6, 3))
+def frame_jet(params, t: float, frame) -> None:
+    """rho_f^(k) into frame.position (5, 3) and R_f^(k) = [u^(k), (e3 x u)^(k), e3 δ_k0]
+    (columns) into frame.rotation (5, 3, 3), k = 0..4 (frame: a model.Frame)."""
+    jet, u, rotation = frame.route_position, frame.route_tangent, frame.rotation
     position_jet(params, t, jet)
-    u = np.zeros((ORDER + 1, 3))
-    tangent_jet(jet[1:], u)
+    tangent_jet(jet[1:], u, frame.route_series)
     rotation[:] = 0.0
     for k in range(ORDER + 1):
         for a in range(3):
-            position[k, a] = jet[k, a]
+            frame.position[k, a] = jet[k, a]
         rotation[k, 0, 0], rotation[k, 1, 0] = u[k, 0], u[k, 1]  # x axis: u
         rotation[k, 0, 1], rotation[k, 1, 1] = -u[k, 1], u[k, 0]  # y axis: e3 x u
     rotation[0, 2, 2] = 1.0  # z axis: e3, constant

@@ -69,14 +69,12 @@ def pinned_attitude(z0, z1, z2, h, body_axis: int):
 
 
 @jit
-def heading_jet(direction, rotation):
-    """Rows 0..2: h^(k) = R_f^(k) d for the pinned heading; row 3: d itself."""
-    h = np.zeros((4, 3))
+def heading_jet(direction, rotation, h) -> None:
+    """Into h (4, 3): rows 0..2 h^(k) = R_f^(k) d for the pinned heading; row 3 d itself."""
     d = (direction[0], direction[1], direction[2])
     for k in range(3):
         store_vector(h, k, mat_vec(matrix(rotation, k), d))
     store_vector(h, 3, d)
-    return h
 
 
 @jit
@@ -105,13 +103,13 @@ def reference_of_uav(p, gravity: float, heading: int, body_axis: int, frame_posi
 @inline
 def references(model: Model, t: float, frame: Frame, out: Reference) -> None:
     """The frame jet and every UAV's reference at time t."""
-    frame_jet(model.motion, model.motion_params, t, frame.position, frame.rotation)
-    maps = shape_maps(model.scale_params, t, frame.rotation)
-    h = heading_jet(model.direction, frame.rotation)
+    frame_jet(model.motion, model.motion_params, t, frame)
+    shape_maps(model.scale_params, t, frame.rotation, frame.maps)
+    heading_jet(model.direction, frame.rotation, frame.heading)
     for i in range(len(model.mass)):
         rho0, rho1, rho2, r_r, omega, omega_dot, a_norm, clearance = reference_of_uav(
             vector(model.shape, i), model.gravity, model.heading, model.body_axis,
-            frame.position, maps, h,
+            frame.position, frame.maps, frame.heading,
         )  # fmt: skip
         store_vector(out.position, i, rho0)
         store_vector(out.velocity, i, rho1)

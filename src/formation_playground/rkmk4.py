@@ -35,8 +35,9 @@ from .vec3 import (
 
 
 class Stages(NamedTuple):
-    """Stage states and rates: k_* hold (rho', rho'', omega, omega') per stage, d the
-    dexp^{-1}-corrected body rates."""
+    """The work arrays of a step (the compiled maths allocates nothing): stage states and
+    rates, k_* holding (rho', rho'', omega, omega') per stage, d the dexp^{-1}-corrected body
+    rates, and next_* the step :func:`advance` takes before it checks it."""
 
     pos: Array
     vel: Array
@@ -47,13 +48,17 @@ class Stages(NamedTuple):
     k_omg: Array
     k_dom: Array
     d: Array
+    next_pos: Array  # (n, 3)
+    next_vel: Array
+    next_att: Array  # (n, 3, 3)
+    next_omg: Array
 
 
-@jit
 def stages(n: int) -> Stages:
+    """Work arrays for steps of n UAVs (contents undefined)."""
     e = np.empty
-    v, k = (n, 3), (4, n, 3)
-    return Stages(e(v), e(v), e((n, 3, 3)), e(v), e(k), e(k), e(k), e(k), e(k))
+    v, m, k = (n, 3), (n, 3, 3), (4, n, 3)
+    return Stages(e(v), e(v), e(m), e(v), e(k), e(k), e(k), e(k), e(k), e(v), e(v), e(m), e(v))
 
 
 @jit
@@ -124,8 +129,8 @@ def step(model: Model, t: float, dt: float, pos, vel, att, omg, st: Stages, ev: 
 
 @jit_holding_gil
 def advance(
-    model: Model, t: float, dt: float, steps: int, pos, vel, att, omg, ev: Evaluation,
-    rec: Recording, phase: int, every: int,
+    model: Model, t: float, dt: float, steps: int, pos, vel, att, omg, st: Stages,
+    ev: Evaluation, rec: Recording, phase: int, every: int,
 ) -> tuple[int, float, float, int, float, int]:  # fmt: skip
     """``steps`` steps in place with Simulation.step's checks: each state and its evaluation
     before a step, each new state after it. With ``every`` > 0 the state after step j
@@ -133,8 +138,7 @@ def advance(
     (phase + j) % every == 0 (the playground's plot samples, in the same call). Returns
     (code, t of the state kept, t of the failure, uav, f_d3, rows recorded); on failure the
     arrays hold the last good state."""
-    st = stages(len(pos))
-    new = (pos.copy(), vel.copy(), att.copy(), omg.copy())
+    new = (st.next_pos, st.next_vel, st.next_att, st.next_omg)
     rows = np.int64(0)  # not the literal 0: numba would compile record() once more for it
     for j in range(steps):
         evaluate_into(model, t, pos, vel, att, omg, ev)
@@ -167,11 +171,10 @@ def advance(
 @jit
 def run(
     model: Model, t: float, dt: float, k0: int, k1: int, steps: int, every: int, pos, vel, att,
-    omg, ev: Evaluation, rec: Recording,
+    omg, st: Stages, ev: Evaluation, rec: Recording,
 ) -> tuple[int, float, int, float]:  # fmt: skip
     """simulate() with rk4, for step indices k0 <= k < k1 (k = steps is the final state): check
     and, when k % every == 0, record each state, then step. Returns (code, t, uav, f_d3)."""
-    st = stages(len(pos))
     for k in range(k0, k1):
         evaluate_into(model, t, pos, vel, att, omg, ev)
         code, uav, value = divergence(pos, vel, att, omg, ev)

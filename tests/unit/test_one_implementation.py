@@ -351,6 +351,41 @@ def _module_from(source):
     return module
 
 
+def test_the_maths_counts_no_references(tmp_path):
+    """The maths is compiled without numba's reference counting (every array comes from the
+    Python caller); the same function compiled numba's way counts them."""
+    source = tmp_path / "counting.py"
+    source.write_text(
+        "import numba\nfrom formation_playground.compiler import jit\n"
+        "def total(pair):\n    return pair[0].sum() + pair[1][1:].sum()\n"
+        "ours = jit(total)\ntheirs = numba.njit(total)\n"
+    )
+    module = _module_from(source)
+    pair = (np.ones(3), np.arange(4.0))
+    assert module.ours(pair) == module.theirs(pair) == 9.0
+    ours, theirs = (
+        next(iter(d.overloads.values())).library.get_llvm_str()
+        for d in (module.ours, module.theirs)
+    )
+    assert "NRT_incref" not in ours and "NRT_decref" not in ours
+    assert "NRT_incref" in theirs and "NRT_decref" in theirs
+
+
+def test_a_maths_function_returning_an_array_to_python_is_refused(tmp_path):
+    """Without reference counting numba would return the whole array a view came from (here
+    [0, 1, 2, 3] for x[1:]); the maths refuses to build such a Python entry."""
+    source = tmp_path / "returning.py"
+    source.write_text(
+        "from formation_playground.compiler import jit\n"
+        "@jit\ndef tail(x):\n    return x[1:], 1.0\n"
+        "@jit\ndef head(x):\n    return x[0], 1.0\n"
+    )
+    module = _module_from(source)
+    assert module.head(np.arange(4.0)) == (0.0, 1.0)
+    with pytest.raises(TypeError, match="tail returns an array to Python"):
+        module.tail(np.arange(4.0))
+
+
 def test_a_function_called_with_literals_is_compiled_once_unless_per_literal(tmp_path):
     """numba would compile a callee once per literal argument (row 0, row 1, ...); the maths'
     dispatchers compile one version per argument type, and per_literal keeps numba's way."""

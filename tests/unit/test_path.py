@@ -11,6 +11,7 @@ from scipy.interpolate import make_interp_spline
 
 from formation_playground import Scenario, ScenarioError, simulate, so3
 from formation_playground import path as fpath
+from formation_playground.model import evaluation
 
 FIGURE_EIGHT = [
     [20.0 * np.sin(a), 10.0 * np.sin(2.0 * a), -5.0 - np.cos(a)]
@@ -89,7 +90,7 @@ def test_a_closed_route_is_smooth_through_its_seam():
 
 def test_tangent_derivatives_are_exact_on_a_circle():
     radius, rate, climb = 7.0, 0.45, -0.3
-    tangent = np.zeros((5, 3))
+    tangent, series = np.zeros((5, 3)), np.zeros((4, 5))
     for t in np.linspace(0.0, 12.0, 13):
         theta = rate * t
         velocity = np.array(
@@ -100,7 +101,7 @@ def test_tangent_derivatives_are_exact_on_a_circle():
                 for k in range(5)
             ]
         )  # fmt: skip
-        fpath.tangent_jet(velocity, tangent)
+        fpath.tangent_jet(velocity, tangent, series)
         # u = (-sin theta, cos theta): its k-th derivative is rate^k times a quarter turn each
         expected = [
             [rate**k * -np.sin(theta + k * np.pi / 2), rate**k * np.cos(theta + k * np.pi / 2), 0]
@@ -111,7 +112,7 @@ def test_tangent_derivatives_are_exact_on_a_circle():
 
 def test_tangent_derivatives_match_finite_differences_along_a_turning_route():
     _, _, params = route(FIGURE_EIGHT, closed=True)
-    jet, tangent = np.zeros((6, 3)), np.zeros((5, 3))
+    jet, tangent, series = np.zeros((6, 3)), np.zeros((5, 3)), np.zeros((4, 5))
 
     def unit_tangent(t: float) -> np.ndarray:
         fpath.position_jet(params, t, jet)
@@ -121,7 +122,7 @@ def test_tangent_derivatives_match_finite_differences_along_a_turning_route():
     h = 1e-2
     for t in (1.3, 7.7, 12.1, 20.4):
         fpath.position_jet(params, t, jet)
-        fpath.tangent_jet(jet[1:], tangent)
+        fpath.tangent_jet(jet[1:], tangent, series)
         samples = np.array([unit_tangent(t + (j - 4) * h) for j in range(9)])
         for k, weights in FD.items():
             fd = np.tensordot(weights, samples, axes=1) / h**k
@@ -130,10 +131,11 @@ def test_tangent_derivatives_match_finite_differences_along_a_turning_route():
 
 def test_the_frame_is_a_rotation_that_turns_at_a_changing_rate():
     _, knots, params = route(FIGURE_EIGHT, closed=True)
-    position, rotation = np.zeros((5, 3)), np.zeros((5, 3, 3))
+    frame = evaluation(1).frame
+    rotation = frame.rotation
     rates = []
     for t in np.linspace(0.0, knots[-1], 200):
-        fpath.frame_jet(params, t, position, rotation)
+        fpath.frame_jet(params, t, frame)
         r, dr, ddr = rotation[0], rotation[1], rotation[2]
         assert np.allclose(r.T @ r, np.eye(3), atol=1e-12) and np.linalg.det(r) > 0
         w = r.T @ dr
