@@ -1,24 +1,22 @@
 """Count the floating-point operations of one closed-loop evaluation per UAV.
 
-Runs the maths' Python source (numba disabled) on arrays of counting floats: every +, -, *,
-/ and sqrt on a UAV's data counts one flop (x**k counts k - 1 products, a fractional power
-one). The count for 2N UAVs minus the count for N, divided by N, is the cost per UAV including
-its share of the edges (ring graph: one position edge and one velocity edge per UAV), without
-the per-evaluation work (frame motion) that does not grow with n.
+Runs the maths' plain-Python execution (compiler.plain_python: the same functions, not
+compiled) on arrays of counting floats: every +, -, *, / and sqrt on a UAV's data counts one
+flop (x**k counts k - 1 products, a fractional power one). The count for 2N UAVs minus the count
+for N, divided by N, is the cost per UAV including its share of the edges (ring graph: one
+position edge and one velocity edge per UAV), without the per-evaluation work (frame motion)
+that does not grow with n.
 
-Usage: NUMBA_DISABLE_JIT=1 python benchmarks/flops.py  (benchmarks/run.py does this for you)
+Usage: python benchmarks/flops.py  (benchmarks/run.py runs it)
 """
 
 from __future__ import annotations
 
 import math
-import os
 import sys
 import types
 
 import numpy as np
-
-assert os.environ.get("NUMBA_DISABLE_JIT") == "1", "run with NUMBA_DISABLE_JIT=1"
 
 COUNT = [0]
 
@@ -87,23 +85,19 @@ def _counting(x: object) -> object:
 def per_uav_flops() -> float:
     import importlib
 
-    from formation_playground import Scenario, compiler, loop
+    from formation_playground import Scenario, compiler
     from formation_playground.model import evaluation
 
-    # with NUMBA_DISABLE_JIT the decorated functions are the plain Python ones: give every module
-    # of the maths a counting sqrt, and scratch arrays made inside the maths counting floats too
-    # (a numpy float64 operand would swallow the count)
-    for name in compiler.MODULES:
-        module = importlib.import_module(f"formation_playground.{name}")
+    # The plain execution runs each function in a copy of its module's globals, taken when it
+    # is built: give every module of the maths a counting sqrt first (the maths allocates no
+    # arrays, so every float it computes with comes from the counting arrays below).
+    modules = [importlib.import_module(f"formation_playground.{name}") for name in compiler.MODULES]
+    for module in modules:
         if hasattr(module, "math"):
             module.math = types.SimpleNamespace(
                 sqrt=_sqrt, sin=math.sin, cos=math.cos, copysign=math.copysign
             )
-        if hasattr(module, "np"):
-            module.np = types.SimpleNamespace(
-                **{k: getattr(np, k) for k in dir(np) if not k.startswith("__")}
-            )
-            module.np.zeros = lambda shape: _obj(np.zeros(shape))
+    evaluate_into = compiler.plain_python(modules)["loop.evaluate_into"]
 
     def count(n: int) -> int:
         ang = 2 * np.pi * np.arange(n) / n
@@ -117,7 +111,7 @@ def per_uav_flops() -> float:
         state = [_obj(st.position + rng.normal(size=(n, 3))), _obj(st.velocity), _obj(st.attitude),
                  _obj(st.angular_velocity)]  # fmt: skip
         COUNT[0] = 0
-        loop.evaluate_into(_counting(model), C(0.3), *state, ev)
+        evaluate_into(_counting(model), C(0.3), *state, ev)
         return COUNT[0]
 
     a, b = count(8), count(16)

@@ -226,13 +226,11 @@ def evaluation_cost(n: int, repeats: int) -> float:
 
 
 def flops_per_uav() -> float:
-    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     out = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / "flops.py")],
         check=True,
         capture_output=True,
         text=True,
-        env=env,
     )
     return float(out.stdout.strip().splitlines()[-1])
 
