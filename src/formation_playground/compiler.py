@@ -441,15 +441,17 @@ jit = _compiled(nogil=True)
 # call then waiting for it to come back (40 tabs: about 13.5 frames/s with the release, 14.7
 # without, benchmarks/classroom_load.py). Whole runs (a sweep, the trade-off curve) release it.
 jit_holding_gil = _compiled()
-# Small functions that take tuples of arrays are inlined where they are called: passing a tuple
-# of arrays to a compiled call costs a reference-count update per array. So are most steps
-# that call the closed loop (an integrator's stage, say): each compiled function of its own is
-# a library into which numba links, optimises and translates to machine code its callees again
-# (about 0.5 s of a first start each, measured with a function that only calls the closed
-# loop; :func:`separate` callees excepted). Against that, every inlined copy counts the
-# references of the model's and the evaluation's arrays again, so a step called from several
-# places can be cheaper compiled once (dop853.rhs; rkmk4.step, called by advance and run: 1 to
-# 2 s less of a first start, a step at n = 5 about 2 % slower); which one wins is measured.
+# Small functions that take tuples of arrays are inlined where they are called (first for
+# numba's reference counts per array of a passed tuple; without them, see _OPTIONS, inlining
+# still compiles faster: every ``inline`` function compiled as a function of its own, the whole
+# compile took 29.3 s of CPU against 27.4 s). So are most steps that call the closed loop (an
+# integrator's stage, say): each compiled function of its own is a library into which numba
+# links, optimises and translates to machine code its callees again (about 0.5 s of a first
+# start each, measured with a function that only calls the closed loop; :func:`separate`
+# callees excepted). Against that, every inlined copy is compiled again, so a step called from
+# several places can be cheaper compiled once (dop853.rhs; rkmk4.step, called by advance and
+# run: 1 to 2 s less of a first start, a step at n = 5 about 2 % slower); which one wins is
+# measured.
 inline = _compiled(nogil=True, inline="always")
 
 

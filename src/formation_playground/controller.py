@@ -75,8 +75,7 @@ def add_edge_sums(order: int, x0, x1, x2, edges, s: Sigma, out) -> None:
 @inline
 def own_terms(model: Model, order: int, p0, p1, p2, v0, v1, v2, out) -> None:
     """out_i <- -(out_i + alpha_i s_pi(p_e,i) + beta_i s_vi(v_e,i)), derivative ``order``: (14)
-    from its neighbour sums. (Inlined: a compiled call taking the Model, a tuple of ~25 arrays,
-    costs a reference-count update per array, 5 % of a step at n = 10.)"""
+    from its neighbour sums."""
     sp, sv = model.sigma_p, model.sigma_v
     for i in range(len(out)):
         own_p = sigma_jet(order, p0, p1, p2, i, -1, sp.k0[i], sp.c[i])

@@ -89,8 +89,8 @@ def split(y, n: int):
 @inner
 def rhs(model: Model, t: float, y, out, ev: Evaluation):
     """y' = (rho', rho'', R S(omega) (5c), omega'). Compiled once and called, not inlined in
-    its five places: inlined, each copy re-counts the references of the model's and the
-    evaluation's arrays (about 1 s of a first start; a run is 1 % slower as a call)."""
+    its five places: each inlined copy would be compiled again (about 1 s of a first start; a
+    run is 1 % slower as a call)."""
     n = len(model.mass)
     pos, vel, att, omg = split(y, n)
     evaluate_into(model, t, pos, vel, att, omg, ev)

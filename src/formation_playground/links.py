@@ -310,9 +310,7 @@ def observe(net: Network, rx: Received, w_f, dw_f, p_e) -> None:
 
 @inline
 def active(continuous: int, stamp, link: int) -> bool:
-    """Whether the receiver has something from the sender: always with continuous links.
-    (Arrays, not the Inbox: an inlined call with a tuple of arrays costs a reference count
-    update per array, which in this loop was 80 % of the evaluation.)"""
+    """Whether the receiver has something from the sender: always with continuous links."""
     return continuous == 1 or math.isfinite(stamp[link])
 
 

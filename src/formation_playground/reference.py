@@ -80,8 +80,7 @@ def heading_jet(direction, rotation, h) -> None:
 @jit
 def reference_of_uav(p, gravity: float, heading: int, body_axis: int, frame_position, maps, h):
     """The reference (6) for shape p: rho_r, rho_r', rho_r'', R_r, omega_r, omega_r', the jet of
-    |g e3 - rho_r''| (= f_r / m) and the heading clearance. (Plain values and arrays only: a
-    named tuple passed per UAV would cost a reference count per array.)"""
+    |g e3 - rho_r''| (= f_r / m) and the heading clearance."""
     rho2 = position_jet(p, frame_position, maps, 2)
     # (6b): f_r z_r = m a with a = g e3 - rho_r''; the jet of a needs the jerk and the snap
     a0 = (-rho2[0], -rho2[1], gravity - rho2[2])
