@@ -430,7 +430,7 @@ class Session:
             self._drain_commands()
             pace = self.pacer.pace
             now = time.monotonic()
-            self._advance(now - self._last, deadline=now + pace.frame)
+            self._advance(now - self._last, deadline=now + pace.frame, frame=pace.frame)
             self._last = now
             now = time.monotonic()
             # The simulation is stepped in chunks just before each frame, plot or status
@@ -623,15 +623,18 @@ class Session:
         self._publish_frame()
         self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
 
-    def _advance(self, wall_elapsed: float, deadline: float) -> None:
+    def _advance(self, wall_elapsed: float, deadline: float, frame: float) -> None:
         pacing = self._pacing
         if not pacing.running or self._halted():
             return
         pacing.debt += wall_elapsed * pacing.speed
-        # Never build an unbounded backlog: beyond MAX_BACKLOG the sim simply runs slower than
-        # asked, and the measured real-time factor (and the warning) says so. The governor
-        # hears of any time lost here, and of a backlog left after stepping (below).
-        cap = MAX_BACKLOG * pacing.speed + self.dt
+        # Never build an unbounded backlog: beyond MAX_BACKLOG past what a turn owes at this
+        # frame period the sim simply runs slower than asked, and the measured real-time
+        # factor (and the warning) says so. The governor hears of any time lost here, and of a
+        # backlog left after stepping (below). (A cap of MAX_BACKLOG alone was less than a turn
+        # owes below 4 frames/s: at the governor's 3 the sim ran at 0.78x real time, and the
+        # governor, told it was behind, kept the rate there.)
+        cap = (MAX_BACKLOG + frame) * pacing.speed + self.dt
         if pacing.debt > cap:
             self._backlog_peak = max(self._backlog_peak, (pacing.debt - cap) / pacing.speed)
         pacing.debt = min(pacing.debt, cap)

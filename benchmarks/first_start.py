@@ -1,6 +1,6 @@
 """The first start after a fresh install, from an empty numba cache (issue 10, item 2).
 
-    .venv/bin/python benchmarks/first_start.py [--page]
+    .venv/bin/python benchmarks/first_start.py [--page [--browser]]
 
 Points NUMBA_CACHE_DIR at a new temporary folder and does what `formation-playground serve` does:
 ``warm_up.compile_in_background`` (two child processes compile every entry point of the maths
@@ -14,6 +14,10 @@ Last, the compile alone in one process (no plain execution beside it), for compa
 of paper-social, scene and plots at their rates) from an empty cache, one headless tab open
 (viser's WebSocket protocol), and the simulation's real-time factor in each wall-clock second
 from the moment the URL exists until the compiled maths is in use and 5 s after.
+
+``--page --browser`` opens that tab in Debian's headless chromium instead, in its own process:
+the worst case for a machine with no GPU, where the page's WebGL is drawn in software on the
+same 2 cores as the compile.
 """
 
 from __future__ import annotations
@@ -27,6 +31,12 @@ import time
 
 CHILD = "child"
 PAGE = "page"
+TAB = "tab"
+#: Debian's chromium and the flags that work on these machines (as tests/support.py).
+CHROMIUM_ARGS = [
+    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]  # fmt: skip
 #: The entry points whose stages the console does not name (RK4's runs, the links).
 SILENT_STAGES = ("rkmk4_run", "hybrid_run")
 #: Every stage one after the other, in one process.
@@ -35,7 +45,21 @@ EVERY_ENTRY_POINT = [
 ]  # fmt: skip
 
 
-def page(cache: str) -> None:
+def tab(url: str) -> None:
+    """A headless chromium tab on ``url`` (1600 x 1000) until standard input closes."""
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory() as profile, sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            profile, executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS,
+            viewport={"width": 1600, "height": 1000},
+        )  # fmt: skip
+        (ctx.pages[0] if ctx.pages else ctx.new_page()).goto(url)
+        sys.stdin.read()
+        ctx.close()
+
+
+def page(cache: str, browser: bool) -> None:
     os.environ["NUMBA_CACHE_DIR"] = cache
     t0 = time.perf_counter()
     from formation_playground import closed_loop, load_preset
@@ -49,7 +73,10 @@ def page(cache: str) -> None:
     freeze_long_lived_objects()  # as serve does
     url_at = time.perf_counter()
     print(f"URL after {url_at - t0:.1f} s (imports, plain-Python set-up, server)")
-    client = ProtocolClient(pg.url)
+    if browser:
+        chromium = subprocess.Popen([sys.executable, __file__, TAB, pg.url], stdin=subprocess.PIPE)
+    else:
+        client = ProtocolClient(pg.url)
     while not pg.views:
         time.sleep(0.01)
     session = next(iter(pg.views.values())).session
@@ -86,7 +113,10 @@ def page(cache: str) -> None:
         f"(min {min(plain):.2f}x, {slow} of {len(plain)} one-second windows below 0.95x); "
         f"compiled: median {statistics.median(compiled):.2f}x"
     )
-    client.close()
+    if browser:
+        chromium.communicate(timeout=60)  # its standard input closes: it closes the tab
+    else:
+        client.close()
     pg.close()
 
 
@@ -125,14 +155,20 @@ def stepping(cache: str) -> None:
 
 
 def main() -> None:
-    if len(sys.argv) > 2 and sys.argv[1] in (CHILD, PAGE):
-        (stepping if sys.argv[1] == CHILD else page)(sys.argv[2])
+    if len(sys.argv) > 2 and sys.argv[1] == CHILD:
+        stepping(sys.argv[2])
+        return
+    if len(sys.argv) > 2 and sys.argv[1] == PAGE:
+        page(sys.argv[2], browser=sys.argv[3:] == ["--browser"])
+        return
+    if len(sys.argv) > 2 and sys.argv[1] == TAB:
+        tab(sys.argv[2])
         return
     load = " ".join(f"{x:.2f}" for x in os.getloadavg())
     print(f"# first start from an empty numba cache ({os.cpu_count()} cores, load {load})")
-    if sys.argv[1:] == ["--page"]:
+    if sys.argv[1:2] == ["--page"]:
         with tempfile.TemporaryDirectory() as cache:
-            subprocess.run([sys.executable, __file__, PAGE, cache], check=True)
+            subprocess.run([sys.executable, __file__, PAGE, cache, *sys.argv[2:]], check=True)
         return
     with tempfile.TemporaryDirectory() as cache:
         subprocess.run([sys.executable, __file__, CHILD, cache], check=True)

@@ -59,6 +59,34 @@ def test_the_governor_lowers_every_tab_evenly_and_recovers() -> None:
         g.close()
 
 
+def test_at_the_lowest_frame_rate_a_session_still_keeps_real_time() -> None:
+    """At the governor's lowest rate a turn owes a third of a second of sim time, more than
+    MAX_BACKLOG: capped at that alone, the simulation ran at 0.78x real time, and the governor,
+    told it was behind, kept the rate at its lowest (seen on a first start beside a
+    software-WebGL tab)."""
+    from formation_playground.app.session import Session
+
+    session = Session(
+        load_preset("paper-social"), frame_hz=fg.MIN_HZ, plot_hz=1.0, status_hz=1.0
+    ).start()
+    try:
+
+        def turn() -> tuple[float, float]:
+            """(sim time, wall time) just after the next turn stepped (the clock moves then)."""
+            before = session.clock
+            support.wait_until(lambda: session.clock != before, "a turn", 10)
+            return session.clock, time.monotonic()
+
+        turn()
+        session.take_backlog_peak()
+        (t0, w0), _ = turn(), time.sleep(2.0)
+        t1, w1 = turn()
+        assert (t1 - t0) / (w1 - w0) == pytest.approx(1.0, abs=0.05)
+        assert session.take_backlog_peak() <= fg.BEHIND  # the governor hears of no lag
+    finally:
+        session.close()
+
+
 def test_plots_and_status_run_at_fractions_of_the_frame_rate() -> None:
     full = fg.pace_at(30.0)
     assert full.frame == pytest.approx(1 / 30) and full.plot == pytest.approx(1 / 5)
