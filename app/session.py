@@ -430,7 +430,7 @@ class Session:
             self._drain_commands()
             pace = self.pacer.pace
             now = time.monotonic()
-            self._advance(now - self._last, deadline=now + pace.frame, frame=pace.frame)
+            self._advance(now - self._last, frame=pace.frame)
             self._last = now
             now = time.monotonic()
             # The simulation is stepped in chunks just before each frame, plot or status
@@ -623,7 +623,9 @@ class Session:
         self._publish_frame()
         self._call(self.hooks.on_plot, tuple(f.history for f in self._fleets))
 
-    def _advance(self, wall_elapsed: float, deadline: float, frame: float) -> None:
+    def _advance(self, wall_elapsed: float, frame: float) -> None:
+        """Step what ``wall_elapsed`` s of wall time owe, for at most one ``frame`` period."""
+        deadline = time.monotonic() + frame
         pacing = self._pacing
         if not pacing.running or self._halted():
             return
