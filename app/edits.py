@@ -14,8 +14,8 @@ from typing import Any
 from pydantic import ValidationError
 
 from formation_playground import GainChange
-from formation_playground.graph import TOPOLOGIES, topology
-from formation_playground.scenario import format_errors
+from formation_playground.errors import format_errors
+from formation_playground.scenario.graph import TOPOLOGIES, topology
 
 Draft = dict[str, Any]
 Edge = tuple[int, int]

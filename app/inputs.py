@@ -113,7 +113,7 @@ def kick_vector(value: Any, limit: float) -> tuple[float, float, float]:
 
 def check_pose(position: Any, wxyz: Any) -> None:
     """A drag-gizmo pose: a finite position within the scenario bound, a unit quaternion."""
-    from formation_playground.scenario import MAX_DISTANCE
+    from formation_playground.scenario.scenario import MAX_DISTANCE
 
     if not isinstance(position, list | tuple) or len(position) != 3:
         raise InputRejectedError("gizmo position: must be three numbers")

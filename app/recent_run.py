@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from formation_playground import Recording, Scenario
-from formation_playground.simulation import ARRAYS, Recorder
+from formation_playground.results.result import ARRAYS, Recorder
 
 #: Memory budget per session for the ring (bytes); bounds the sample count for large n.
 RING_BYTES = 20_000_000

@@ -26,7 +26,7 @@ MAX_FRAMES = 2400
 def load_run(path: str | Path) -> tuple[Scenario, dict[str, np.ndarray]]:
     """The scenario and arrays of an npz written by ``Result.save``, checked as untrusted
     input (ResultFileError names the file and the reason; see result_file.py)."""
-    from formation_playground.result_file import read_result
+    from formation_playground.results.result_file import read_result
 
     return read_result(path)
 

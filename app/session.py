@@ -34,7 +34,7 @@ from formation_playground import (
     Simulation,
     simulate,
 )
-from formation_playground.expect import Expectations, from_metrics
+from formation_playground.scenario.expect import Expectations, from_metrics
 
 from . import snapshot as snapshots
 from .edits import Draft

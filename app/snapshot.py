@@ -38,7 +38,7 @@ def formation_disagreements(p_e: Array) -> Array:
         d = p_e[:, :, None, :] - p_e[:, None, :, :]
         return np.sqrt((d * d).sum(-1).max(axis=(1, 2)))
     # exact: the diameter is between two vertices of the convex hull (metrics.diameter)
-    from formation_playground.metrics import diameter
+    from formation_playground.results.metrics import diameter
 
     return np.array([diameter(p) for p in p_e])
 

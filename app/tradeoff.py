@@ -22,7 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from formation_playground import Scenario, closed_loop
+from formation_playground import Scenario
+from formation_playground.engine import execution
 from formation_playground.study.grid import Grid, point_scenario
 from formation_playground.study.outcome import simulate_row
 
@@ -243,8 +244,8 @@ class TradeoffService:
         from the live simulations and from the compile itself. DOP853's whole runs with ideal
         links come second, the rest (RKMK4's, links other than ideal) last."""
         adaptive = scenario.communication is None and scenario.integrator.method == "dop853"
-        needs = closed_loop.ADAPTIVE_RUNS if adaptive else closed_loop.Kernels._fields
-        while not closed_loop.wait_until_compiled(timeout=0.5, names=needs):
+        needs = execution.ADAPTIVE_RUNS if adaptive else execution.Kernels._fields
+        while not execution.wait_until_compiled(timeout=0.5, names=needs):
             with self._cond:
                 if self._stop or key not in jobs:
                     return False

@@ -14,7 +14,8 @@ from dataclasses import dataclass
 from pydantic import ValidationError
 
 from formation_playground import Certificate, Scenario, ScenarioError, certify
-from formation_playground.scenario import format_errors, reference_thrust_per_mass
+from formation_playground.errors import format_errors
+from formation_playground.scenario.scenario import reference_thrust_per_mass
 
 from .edits import Draft
 

@@ -7,7 +7,7 @@ The fleet is benchmarks/run.py's ``swarm`` (a ring, UAV 0 off its reference), dt
 10 s of flight, output every 0.1 s. Each setting is timed as the least CPU time of several
 repeats of a whole run (compiled, JIT excluded by a warm-up run), divided by n x steps:
 
-- ideal: the existing path (closed_loop.run_fixed, edge sums with Lemma 3's antisymmetry);
+- ideal: the existing path (runs.run_fixed, edge sums with Lemma 3's antisymmetry);
 - the message layer with continuous state links (what ideal costs through the messages);
 - sampled state links at 50 Hz (zero-order and Taylor), with 0.05 s delay and 20 % loss,
   with a 20 m range; position-only messages with the observer (continuous, and at 50 Hz).
@@ -32,9 +32,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import best, machine, swarm
 
-from formation_playground import closed_loop, hybrid, links, loop
-from formation_playground.model import evaluation
-from formation_playground.scenario import Scenario
+from formation_playground.engine import runs
+from formation_playground.maths import closed_loop, hybrid, links
+from formation_playground.maths.model import evaluation
+from formation_playground.scenario.scenario import Scenario
 
 DT, DURATION, OUTPUT_DT = 0.01, 10.0, 0.1
 
@@ -64,15 +65,15 @@ def timer(s: Scenario):
     steps = round(DURATION / DT)
     if s.communication is None:
         per = round(OUTPUT_DT / DT)
-        return steps, lambda: closed_loop.run_fixed(model, state, DT, steps, per)
+        return steps, lambda: runs.run_fixed(model, state, DT, steps, per)
     net = s.network(model)
-    return steps, lambda: closed_loop.run_hybrid(model, net, state, times, DT)
+    return steps, lambda: runs.run_hybrid(model, net, state, times, DT)
 
 
 @numba.njit
 def _ideal_evaluations(model, pos, vel, att, omg, ev, count):
     for _ in range(count):
-        loop.evaluate_into(model, 0.1, pos, vel, att, omg, ev)
+        closed_loop.evaluate_into(model, 0.1, pos, vel, att, omg, ev)
 
 
 @numba.njit
@@ -84,15 +85,15 @@ def _message_evaluations(model, net, box, pos, vel, att, omg, ev, count):
 def evaluation_cost(s: Scenario, repeats: int, count: int = 200) -> float:
     """Seconds per UAV of one closed-loop evaluation at the initial state."""
     model, state = s.model(), s.initial_state()
-    pos, vel, att, omg = closed_loop._arrays(state)
+    pos, vel, att, omg = runs._arrays(state)
     ev = evaluation(model.n)
     if s.communication is None:
         run = lambda: _ideal_evaluations(model, pos, vel, att, omg, ev, count)  # noqa: E731
     else:
         net = s.network(model)
-        box = closed_loop.start_inbox(model, net, state)
+        box = runs.start_inbox(model, net, state)
         if not net.continuous:  # one broadcast at t = 0, delivered: every link holds a message
-            loop.evaluate_into(model, 0.0, pos, vel, att, omg, ev)
+            closed_loop.evaluate_into(model, 0.0, pos, vel, att, omg, ev)
             # compiled callers only (compiler.inner): once, as plain Python
             links.broadcast.py_func(net, box, 0, 0.0, pos, ev.control)
             links.deliver.py_func(net, box, 0)

@@ -14,7 +14,7 @@ import tracemalloc
 
 import numpy as np
 
-from formation_playground.metrics import _disagreement_all_pairs, disagreement
+from formation_playground.results.metrics import _disagreement_all_pairs, disagreement
 
 
 def measure(fn, p: np.ndarray) -> tuple[float, float]:

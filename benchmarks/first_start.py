@@ -62,9 +62,10 @@ def tab(url: str) -> None:
 def page(cache: str, browser: bool) -> None:
     os.environ["NUMBA_CACHE_DIR"] = cache
     t0 = time.perf_counter()
-    from formation_playground import closed_loop, load_preset
+    from formation_playground import load_preset
     from formation_playground.app.protocol_client import ProtocolClient
     from formation_playground.app.server import Playground, freeze_long_lived_objects
+    from formation_playground.engine import execution
     from formation_playground.warm_up import compile_in_background
 
     ready: list[tuple[float, str]] = []  # each stage: when, and what the console says
@@ -92,12 +93,12 @@ def page(cache: str, browser: bool) -> None:
         t_now, w_now = session.clock, time.perf_counter()
         factor = (t_now - t_prev) / (w_now - w_prev)
         t_prev, w_prev = t_now, w_now
-        k = closed_loop.kernels()
-        on = "plain" if k is closed_loop.plain() else "compiled"  # the stepping path at least
+        k = execution.kernels()
+        on = "plain" if k is execution.plain() else "compiled"  # the stepping path at least
         (compiled if on == "compiled" else plain).append(factor)
         print(f"t = {w_now - url_at:6.1f} s after the URL  {on:8s} real-time factor {factor:5.2f}")
         for name in SILENT_STAGES:
-            if name not in entry_at and getattr(k, name) is getattr(closed_loop.COMPILED, name):
+            if name not in entry_at and getattr(k, name) is getattr(execution.COMPILED, name):
                 entry_at[name] = w_now
         if curve_at is None and pg.tradeoff.curve_known(session.scenario):
             curve_at = w_now
@@ -123,7 +124,8 @@ def page(cache: str, browser: bool) -> None:
 def stepping(cache: str) -> None:
     os.environ["NUMBA_CACHE_DIR"] = cache
     t0 = time.perf_counter()
-    from formation_playground import Simulation, closed_loop, load_preset
+    from formation_playground import Simulation, load_preset
+    from formation_playground.engine import execution
     from formation_playground.warm_up import compile_in_background
 
     ready: list[tuple[float, str]] = []
@@ -139,8 +141,8 @@ def stepping(cache: str) -> None:
             sim.step(5)
             simulated += 5 * sim.dt
         factor = simulated / (time.perf_counter() - w0)
-        k = closed_loop.kernels()
-        on = "compiled" if k.rkmk4_advance is closed_loop.COMPILED.rkmk4_advance else "plain"
+        k = execution.kernels()
+        on = "compiled" if k.rkmk4_advance is execution.COMPILED.rkmk4_advance else "plain"
         (compiled if on == "compiled" else plain).append(factor)
         print(f"t = {time.perf_counter() - t0:6.1f} s  {on:8s} real-time factor {factor:8.2f}")
     while len(ready) < 3:

@@ -85,19 +85,22 @@ def _counting(x: object) -> object:
 def per_uav_flops() -> float:
     import importlib
 
-    from formation_playground import Scenario, compiler
-    from formation_playground.model import evaluation
+    from formation_playground import Scenario
+    from formation_playground.maths import compiler
+    from formation_playground.maths.model import evaluation
 
     # The plain execution runs each function in a copy of its module's globals, taken when it
     # is built: give every module of the maths a counting sqrt first (the maths allocates no
     # arrays, so every float it computes with comes from the counting arrays below).
-    modules = [importlib.import_module(f"formation_playground.{name}") for name in compiler.MODULES]
+    modules = [
+        importlib.import_module(f"formation_playground.maths.{name}") for name in compiler.MODULES
+    ]
     for module in modules:
         if hasattr(module, "math"):
             module.math = types.SimpleNamespace(
                 sqrt=_sqrt, sin=math.sin, cos=math.cos, copysign=math.copysign
             )
-    evaluate_into = compiler.plain_python(modules)["loop.evaluate_into"]
+    evaluate_into = compiler.plain_python(modules)["closed_loop.evaluate_into"]
 
     def count(n: int) -> int:
         ang = 2 * np.pi * np.arange(n) / n

@@ -29,7 +29,7 @@ from formation_playground import Scenario, load_preset
 from formation_playground.app import edits, load_clients
 from formation_playground.app.scene import FormationScene
 from formation_playground.app.session import Hooks, Session
-from formation_playground.graph import topology
+from formation_playground.scenario.graph import topology
 
 
 def fleet(n: int, graph: str = "chain") -> Scenario:

@@ -27,8 +27,9 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from formation_playground import Scenario, Simulation, closed_loop, load_preset, simulate
-from formation_playground.loop import evaluate_into
+from formation_playground import Scenario, Simulation, load_preset, simulate
+from formation_playground.engine import execution
+from formation_playground.maths.closed_loop import evaluate_into
 
 ROOT = Path(__file__).resolve().parent.parent
 DT_CANDIDATES = [0.02, 0.01, 0.005]  # the stepping API uses the largest with error < 1 mm
@@ -37,15 +38,11 @@ FLOPS_PER_CYCLE = 16  # AVX2 + FMA, two 256-bit FMA pipes: 2 x 4 doubles x 2 flo
 
 
 @contextlib.contextmanager
-def execution(name: str):
+def running_on(name: str):
     """Run the body on the compiled maths ("numba") or its plain-Python execution ("plain", what
     the playground runs while numba compiles on a first start)."""
-    saved = closed_loop.kernels
-    closed_loop.kernels = closed_loop.plain if name == "plain" else (lambda: closed_loop.COMPILED)
-    try:
+    with execution.compiled_in_this_thread(name != "plain"):
         yield name
-    finally:
-        closed_loop.kernels = saved
 
 
 def best(f: Callable[[], object], repeats: int) -> float:
@@ -112,7 +109,7 @@ def machine() -> dict[str, str]:
 
 def stepping_rtf(n: int, name: str, repeats: int, graph: str = "ring") -> tuple[float, float]:
     """(real-time factor, seconds per UAV-step) of Simulation.step at dt = DT."""
-    with execution(name):
+    with running_on(name):
         sim = Simulation(swarm(n, graph), dt=DT)
         sim.step(1)
         # about 0.3 s per repeat: ~7 us per UAV-step compiled, ~0.8 ms plain
@@ -125,7 +122,7 @@ def stepping_rtf(n: int, name: str, repeats: int, graph: str = "ring") -> tuple[
 def paced_cpu_fraction(n: int, repeats: int, frame_rate: float = 30.0) -> float:
     """CPU fraction of one core at real time when step() is called once per frame (as the
     playground does), so the per-call overhead counts: wall per call x frame rate."""
-    with execution("numba"):
+    with running_on("numba"):
         sim = Simulation(swarm(n), dt=DT)
         per_frame = max(1, round(1.0 / (frame_rate * DT)))
         sim.step(per_frame)
@@ -135,12 +132,12 @@ def paced_cpu_fraction(n: int, repeats: int, frame_rate: float = 30.0) -> float:
 
 
 def closed_loop_eval(n: int, name: str, repeats: int) -> float:
-    from formation_playground.closed_loop import evaluate
+    from formation_playground.engine.runs import evaluate
 
     s = swarm(n)
     model = s.model()
     st = s.initial_state(model)
-    with execution(name):
+    with running_on(name):
         evaluate(model, st)
         calls = 200 if name == "numba" else 20
         return best(lambda: [evaluate(model, st) for _ in range(calls)], repeats) / calls
@@ -162,7 +159,7 @@ def rk4_error(dts: list[float]) -> dict[float, float]:
 def work_precision(repeats: int, quick: bool) -> tuple[list[tuple[str, float, float]], float]:
     """(method, max position error against a tight reference, wall s) for paper-social 30 s."""
     s = load_preset("paper-social")
-    with execution("numba"):
+    with running_on("numba"):
         ref = simulate(with_integrator(s, method="dop853", rtol=1e-13, atol=1e-15))
         rows = []
         rtols = [1e-6, 1e-8, 1e-10] if quick else [1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11]
@@ -179,7 +176,7 @@ def work_precision(repeats: int, quick: bool) -> tuple[list[tuple[str, float, fl
             err = float(np.abs(r.position - ref.position).max())
             rows.append((f"numba rk4 dt {dt:g}", err, wall))
         preset = best(lambda: simulate(s), repeats)
-    with execution("plain"):
+    with running_on("plain"):
         t0 = time.perf_counter()
         r = simulate(s)
         wall = time.perf_counter() - t0
@@ -214,7 +211,7 @@ def _evaluations(model, pos, vel, att, omg, ev, count):
 
 def evaluation_cost(n: int, repeats: int) -> float:
     """Seconds per UAV of one closed-loop evaluation, inside compiled code (ring graph)."""
-    from formation_playground.model import evaluation
+    from formation_playground.maths.model import evaluation
 
     s = swarm(n)
     model = s.model()
@@ -255,13 +252,13 @@ def main() -> None:
 
     # warm up: load (or build) the numba cache
     t0 = time.perf_counter()
-    with execution("numba"):
+    with running_on("numba"):
         simulate(with_integrator(load_preset("paper-social"), method="rk4", dt=0.01))
         simulate(load_preset("paper-social"), duration=0.1)
         Simulation(swarm(5), dt=DT).step(2)
     print(f"warm-up (numba cache load or first compile): {time.perf_counter() - t0:.2f} s\n")
 
-    print("## Closed-loop evaluation (closed_loop.evaluate, n = 5, per call)")
+    print("## Closed-loop evaluation (runs.evaluate, n = 5, per call)")
     e_np, e_nb = closed_loop_eval(5, "plain", rep), closed_loop_eval(5, "numba", rep)
     print(f"plain {e_np * 1e6:8.1f} us   numba {e_nb * 1e6:8.1f} us   ratio {e_np / e_nb:5.1f}x")
     print("(both include allocating the Evaluation's arrays)\n")

@@ -17,9 +17,9 @@ import numpy as np
 from scipy.linalg import expm
 
 from formation_playground import Scenario
-from formation_playground.closed_loop import evaluate
-from formation_playground.model import Model
-from formation_playground.state import State
+from formation_playground.engine.runs import evaluate
+from formation_playground.engine.state import State
+from formation_playground.maths.model import Model
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = REPO / "tests" / "data"  # scenario files the tests read
@@ -210,7 +210,7 @@ def serve_cli(
 ) -> str:
     """Run ``formation-playground serve *args`` (``env``: variables added to this process's)
     until every string in ``until`` was printed (or it exits); its output."""
-    cmd = [sys.executable, "-m", "formation_playground.cli", "serve", *args]
+    cmd = [sys.executable, "-m", "formation_playground", "serve", *args]
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},

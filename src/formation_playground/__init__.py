@@ -7,16 +7,17 @@ Headless API::
     result.p_e.shape  # (T, n, 3)
 """
 
-from .closed_loop import DivergenceError
-from .gains import GainChange
-from .guarantee import Certificate, certify
-from .metrics import Metrics
-from .model import Recording
-from .presets import load_preset
-from .presets import names as preset_names
-from .scenario import Scenario, ScenarioError
-from .simulation import Result, Simulation, simulate
-from .state import State
+from .engine.state import State
+from .errors import DivergenceError, ScenarioError
+from .maths.model import Recording
+from .results.metrics import Metrics
+from .results.result import Result
+from .scenario.gains import GainChange
+from .scenario.guarantee import Certificate, certify
+from .scenario.presets import load_preset
+from .scenario.presets import names as preset_names
+from .scenario.scenario import Scenario
+from .simulation import Simulation, simulate
 
 __all__ = [
     "Certificate",

@@ -1,10 +1,15 @@
-"""The one error path of the CLI: which exceptions are bad input (exit 2), a diverging run
-(exit 3) or a bug (exit 1, one line asking for a report; the traceback only with --debug)."""
+"""Every error the package raises on purpose, and how the CLI reports each: bad input (exit 2), a
+diverging run (exit 3), Ctrl-C (130) or a bug (exit 1, one line asking for a report; the
+traceback only with --debug). This module imports nothing of the package, so every layer can
+raise these.
+"""
 
 from __future__ import annotations
 
 import sys
 import traceback
+
+from pydantic import ValidationError
 
 EXIT_OK, EXIT_BUG, EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
@@ -14,7 +19,7 @@ class UsageError(ValueError):
 
 
 class OutputTooLargeError(ValueError):
-    """A run whose results would not fit the memory limit (see simulation.output_bytes)."""
+    """A run whose results would not fit the memory limit (see scenario/budget.py)."""
 
 
 class StepLimitError(ValueError):
@@ -22,10 +27,64 @@ class StepLimitError(ValueError):
     change: the tolerances, dt, the duration, or the limit itself)."""
 
 
-def bad_input_types() -> tuple[type[BaseException], ...]:
-    from .files import InputFileError, OutputFileError
-    from .scenario import ScenarioError
+class DivergenceError(RuntimeError):
+    """The run left the region where the controller is defined; it was stopped, not returned."""
 
+    def __init__(self, t: float, uav: int, reason: str) -> None:
+        # ``uav`` is the 0-based index (-1: not one UAV's fault); the message says "UAV k",
+        # 1-based, as the GUI and the paper count.
+        self.t, self.uav, self.reason = t, uav, reason
+        who = f", UAV {uav + 1}" if uav >= 0 else ""
+        super().__init__(f"run diverged at t = {t:.4f} s{who}: {reason}")
+
+
+class InputFileError(ValueError):
+    """An input file that cannot be read as what it should be; the message says why."""
+
+
+class OutputFileError(ValueError):
+    """An output target that must not or cannot be written; the message says why."""
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message names each bad field and the reason."""
+
+
+#: Error types that only say "this union branch has the wrong shape"; when another branch of the
+#: same field has a more specific error (a NaN, a bound), they are noise.
+_SHAPE_ERRORS = frozenset({"tuple_type", "list_type", "too_short", "too_long"})
+
+
+def _location(loc: tuple) -> tuple[str, str, str]:
+    """(field path, the path up to a union branch, a note naming the UAV): pydantic's branch
+    tags are dropped."""
+    raw = [str(p) for p in loc if not str(p).startswith("function-")]
+    branch = next((k for k, p in enumerate(raw) if p.startswith(("tuple[", "list["))), len(raw))
+    parts = [p for p in raw if not p.startswith(("tuple[", "list["))]
+    note = ""
+    if len(parts) >= 2 and parts[0] == "uavs" and parts[1].isdigit():
+        note = f" (UAV {int(parts[1]) + 1})"  # file indices are 0-based; people count from 1
+    return ".".join(parts), ".".join(raw[:branch]), note
+
+
+def format_errors(exc: ValidationError, source: str = "scenario", what: str = "scenario") -> str:
+    """One line per bad field: its path in the file and the reason."""
+    errors = [(err, *_location(err["loc"])) for err in exc.errors()]
+    specific = {key for err, _, key, _ in errors if err["type"] not in _SHAPE_ERRORS}
+    lines, seen = [f"{source}: invalid {what}"], set()
+    for err, loc, key, note in errors:
+        if err["type"] in _SHAPE_ERRORS and key in specific:
+            continue
+        msg = err["msg"].removeprefix("Value error, ")
+        line = f"  {loc or '(top level)'}: {msg}{note}"
+        if line not in seen:
+            seen.add(line)
+            lines.append(line)
+    return "\n".join(lines)
+
+
+def bad_input_types() -> tuple[type[BaseException], ...]:
+    """The errors that are the input's fault (exit 2)."""
     return (
         ScenarioError,
         InputFileError,
@@ -38,10 +97,6 @@ def bad_input_types() -> tuple[type[BaseException], ...]:
 
 def exit_code(exc: BaseException, debug: bool = False, stream=None) -> int:
     """Print one clean message for ``exc`` and return the exit code."""
-    from pydantic import ValidationError
-
-    from .closed_loop import DivergenceError
-
     out = stream or sys.stderr
     if isinstance(exc, KeyboardInterrupt):
         print("interrupted: no output was written", file=out)
@@ -51,8 +106,6 @@ def exit_code(exc: BaseException, debug: bool = False, stream=None) -> int:
         print("no output was written", file=out)
         return EXIT_DIVERGED
     if isinstance(exc, ValidationError):
-        from .scenario import format_errors
-
         print(f"error: {format_errors(exc, 'arguments', 'settings')}", file=out)
         return EXIT_BAD_INPUT
     if isinstance(exc, bad_input_types()):

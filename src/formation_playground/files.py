@@ -23,18 +23,12 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
+from .errors import InputFileError, OutputFileError
+
 #: Largest input file read, bytes (a scenario of 20 000 UAVs is about 10 MB).
 MAX_INPUT_BYTES = 64 * 1024 * 1024
 #: Deepest JSON nesting accepted: scenario files are at most ~6 levels deep.
 MAX_JSON_DEPTH = 64
-
-
-class InputFileError(ValueError):
-    """An input file that cannot be read as what it should be; the message says why."""
-
-
-class OutputFileError(ValueError):
-    """An output target that must not or cannot be written; the message says why."""
 
 
 def read_text(path: str | Path, limit: int = MAX_INPUT_BYTES) -> str:

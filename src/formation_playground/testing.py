@@ -18,8 +18,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from .expect import Check, Expectations, evaluate
-from .simulation import Result
+from .results.result import Result
+from .scenario.expect import Check, Expectations, evaluate
 
 
 def failures(result: Result, expect: Expectations | Mapping | None = None) -> list[Check]:

@@ -22,10 +22,11 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
-from . import closed_loop, compiler, controller, links
-from .model import Control, Model
-from .presets import load_preset
-from .state import State
+from .engine import execution, runs
+from .engine.state import State
+from .maths import compiler, controller, links
+from .maths.model import Control, Model
+from .scenario.presets import load_preset
 
 #: The lines the compiling children print when a stage is in the cache.
 STEPPING_READY = "stepping path compiled"
@@ -46,21 +47,21 @@ def warm_up_stepping() -> None:
     """What the playground steps: evaluations, references and RKMK4 steps (about 40 % of the
     compile; a first start switches to it as soon as it is ready)."""
     model, state = _small()
-    closed_loop.evaluate(model, state)
-    closed_loop.reference_extrema(model, np.array([0.0, 0.01]))
-    closed_loop.step(model, state, 0.01, 2)
+    runs.evaluate(model, state)
+    runs.reference_extrema(model, np.array([0.0, 0.01]))
+    runs.step(model, state, 0.01, 2)
 
 
 def warm_up_runs() -> None:
     """DOP853's whole runs (simulate's default integrator, sweeps, the trade-off curve)."""
     model, state = _small()
-    closed_loop.run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
+    runs.run_adaptive(model, state, np.array([0.0, 0.01]), 1e-6, 1e-8)
 
 
 def warm_up_fixed_runs() -> None:
     """RKMK4's whole runs (simulate with ``rk4``)."""
     model, state = _small()
-    closed_loop.run_fixed(model, state, 0.01, 2, 1)
+    runs.run_fixed(model, state, 0.01, 2, 1)
 
 
 def warm_up_links(links_parts_first: bool = False) -> None:
@@ -72,16 +73,16 @@ def warm_up_links(links_parts_first: bool = False) -> None:
     child compiles first); what only the links use comes next (with ``links_parts_first``, as
     the compiling child calls it: :func:`_links_parts` too), then the closed loop from the
     messages, whose shared parts the first child has cached by then."""
-    with closed_loop.compiled_in_this_thread(False):
+    with execution.compiled_in_this_thread(False):
         model, state, net, box, control = _links_scenario()
     links.hold(net, box, state.t)
-    closed_loop.COMPILED.hybrid_start_observer(net, box, control.p_e)
+    execution.COMPILED.hybrid_start_observer(net, box, control.p_e)
     if links_parts_first:  # (loading them would only cost a warm start time)
         for function, signature in _links_parts(model, net, box, control):
             function.compile(signature)
-    closed_loop.evaluate_received(model, net, box, state)
-    closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
-    closed_loop.advance_hybrid(model, net, box, state, 0.01, 2)
+    runs.evaluate_received(model, net, box, state)
+    runs.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)
+    runs.advance_hybrid(model, net, box, state, 0.01, 2)
 
 
 def _links_scenario() -> tuple[Model, State, links.Network, links.Inbox, Control]:
@@ -91,8 +92,8 @@ def _links_scenario() -> tuple[Model, State, links.Network, links.Inbox, Control
     model = scenario.model()
     state = scenario.initial_state(model)
     net = scenario.network(model)
-    box = closed_loop.start_inbox(model, net, state)
-    return model, state, net, box, closed_loop.evaluate(model, state).control
+    box = runs.start_inbox(model, net, state)
+    return model, state, net, box, runs.evaluate(model, state).control
 
 
 def _links_parts(model: Model, net: links.Network, box: links.Inbox, control: Control) -> list:
@@ -127,11 +128,11 @@ def load_cached() -> bool:
     """Load every entry point from numba's cache into this process, compiling nothing: True if
     the cache held them all (a warm start), False at the first one it lacks (at once where an
     entry point has no index in the cache: a first start)."""
-    entries = [getattr(closed_loop.COMPILED, name) for name in closed_loop.Kernels._fields]
+    entries = [getattr(execution.COMPILED, name) for name in execution.Kernels._fields]
     if not all(compiler.has_cache_index(entry) for entry in entries):
         return False
     try:
-        with compiler.loading_only(), closed_loop.compiled_in_this_thread():
+        with compiler.loading_only(), execution.compiled_in_this_thread():
             warm_up()
     except compiler.NotCachedError:
         return False
@@ -154,8 +155,8 @@ def compile_in_background(
     everything is in about 20 s after the URL, README: Performance). ``on_ready`` gets a
     one-line message at the first two stages and when everything is in."""
     done = threading.Event()
-    closed_loop.plain()  # built now, before any request needs it
-    closed_loop.plain_until(done)
+    execution.plain()  # built now, before any request needs it
+    execution.plain_until(done)
     lines: queue.Queue[str | None] = queue.Queue()
 
     def say(message: str) -> None:
@@ -200,16 +201,16 @@ def compile_in_background(
                 continue
             loaded.append(line.strip())
             warm, _, message = stage
-            with closed_loop.compiled_in_this_thread():
+            with execution.compiled_in_this_thread():
                 warm()  # loads what the child cached
-            closed_loop.compiled_for(tuple(name for ready in loaded for name in stages[ready][1]))
+            execution.compiled_for(tuple(name for ready in loaded for name in stages[ready][1]))
             if message:
                 say(message)
         if any(child.wait() != 0 for child in children):
             say(f"warning: compiling failed, staying on plain Python: {''.join(other)[-2000:]}")
             return
         if set(loaded) != set(stages):  # a stage's line went missing: load what it had cached
-            with closed_loop.compiled_in_this_thread():
+            with execution.compiled_in_this_thread():
                 warm_up()
         done.set()
         say("compiled maths ready")
@@ -222,11 +223,11 @@ def compile_in_background(
 #: The first start's stages: (the child's line once it has cached them, what loads them, the
 #: entry points that then run compiled, what the console says then, if anything).
 _STAGES = (
-    (STEPPING_READY, warm_up_stepping, closed_loop.STEPPING,
+    (STEPPING_READY, warm_up_stepping, execution.STEPPING,
      "compiled maths ready for the live simulations"),
-    (RUNS_READY, warm_up_runs, closed_loop.ADAPTIVE_RUNS, "compiled DOP853 runs ready"),
-    (FIXED_READY, warm_up_fixed_runs, closed_loop.FIXED_RUNS, ""),
-    (LINKS_READY, warm_up_links, closed_loop.LINKS, ""),
+    (RUNS_READY, warm_up_runs, execution.ADAPTIVE_RUNS, "compiled DOP853 runs ready"),
+    (FIXED_READY, warm_up_fixed_runs, execution.FIXED_RUNS, ""),
+    (LINKS_READY, warm_up_links, execution.LINKS, ""),
 )  # fmt: skip
 #: What each child compiles, in order.
 _FIRST_CHILD, _LINKS_CHILD = _STAGES[:3], _STAGES[3:]

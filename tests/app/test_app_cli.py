@@ -9,7 +9,7 @@ import uuid
 import pytest
 
 import support
-from formation_playground.cli import main
+from formation_playground.commands.cli import main
 from support import serve_cli as serve
 
 

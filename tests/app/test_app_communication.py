@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import support
-from formation_playground import Simulation, closed_loop, load_preset
+from formation_playground import Simulation, load_preset
 from formation_playground.app import communication_panel as cp
 from formation_playground.app.fleet import LINKS_COMPARE_FLEETS
 from formation_playground.app.protocol_client import ProtocolClient
@@ -17,6 +17,7 @@ from formation_playground.app.server import Playground
 from formation_playground.app.session_view import SessionView
 from formation_playground.app.snapshot import build, links_of
 from formation_playground.app.validation import validate
+from formation_playground.engine import runs
 
 TIMEOUT = 150.0
 DEFAULTS = dict(rate=50.0, hold="zero_order", delay=0.0, loss=0.0, burst=1.0, radius=0.0,
@@ -65,7 +66,7 @@ def test_snapshot_carries_the_link_states_of_the_wandering_uav() -> None:
     sim.step(400)  # t = 4 s: UAV 5 is out of range (down from 1.85 s to 9.6 s)
     snap = build(sim.scenario, sim.state, sim.evaluation, links_of(sim))
     assert snap.link_pairs.tolist() == [[0, 1], [1, 2], [2, 3], [3, 4]]
-    assert snap.link_states.tolist() == [closed_loop.LIVE] * 3 + [closed_loop.DROPPED]
+    assert snap.link_states.tolist() == [runs.LIVE] * 3 + [runs.DROPPED]
     assert snap.graph_connected is False
     ideal = Simulation(load_preset("paper-social"), dt=0.01)
     assert build(ideal.scenario, ideal.state, ideal.evaluation, links_of(ideal)).link_states is None

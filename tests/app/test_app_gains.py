@@ -14,7 +14,7 @@ import support
 from formation_playground import GainChange, Scenario, certify, load_preset
 from formation_playground.app import edits, validation
 from formation_playground.app.session import Hooks, Session
-from formation_playground.model import Model
+from formation_playground.maths.model import Model
 
 
 def wait_until(condition, what: str) -> object:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from formation_playground import certify, load_preset
 from formation_playground.app.guarantee_panel import communication_lines, markdown, verdict
-from formation_playground.scenario import Scenario
+from formation_playground.scenario.scenario import Scenario
 
 
 def _with(communication: dict | None) -> Scenario:

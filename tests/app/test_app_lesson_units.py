@@ -255,21 +255,21 @@ def test_the_tradeoff_curve_and_dots_wait_for_the_compiled_whole_runs_on_a_first
 ):
     import threading
 
-    from formation_playground import closed_loop
     from formation_playground.app import tradeoff
+    from formation_playground.engine import execution
 
-    compiled = closed_loop.COMPILED
+    compiled = execution.COMPILED
     runs_on: list[tuple[bool, bool, bool]] = []  # per curve run: DOP853, RKMK4, links compiled?
 
     def run_point(scenario: Scenario) -> tradeoff.Point:
-        k = closed_loop.kernels()
+        k = execution.kernels()
         runs_on.append((k.dop853_run is compiled.dop853_run, k.rkmk4_run is compiled.rkmk4_run,
                         k.hybrid_run is compiled.hybrid_run))  # fmt: skip
         return tradeoff.Point(1.0, 1.0, "ok", 0.1, 1.0, 2.0)
 
     monkeypatch.setattr(tradeoff, "run_point", run_point)
     done = threading.Event()
-    closed_loop.plain_until(done)  # as serve does while numba compiles in a child process
+    execution.plain_until(done)  # as serve does while numba compiles in a child process
     service = tradeoff.TradeoffService(gains=(0.5, 2.0), name="test-tradeoff")
     ideal: list[tradeoff.Curve] = []
     rk4: list[tradeoff.Curve] = []
@@ -280,10 +280,10 @@ def test_the_tradeoff_curve_and_dots_wait_for_the_compiled_whole_runs_on_a_first
         dot = support.with_changes(load_preset("paper-social"), name="a-dot-not-in-the-cache")
         service.request_point(dot, object(), dots.append)
         service.request_curve(load_preset("paper-social"), object(), ideal.append)
-        closed_loop.compiled_for(closed_loop.STEPPING)  # the child's first stage
+        execution.compiled_for(execution.STEPPING)  # the child's first stage
         time.sleep(1.0)
         assert runs_on == [] and ideal == [] and dots == []  # nothing run as plain Python
-        closed_loop.compiled_for(closed_loop.ADAPTIVE_RUNS)  # the second: both start
+        execution.compiled_for(execution.ADAPTIVE_RUNS)  # the second: both start
         support.wait_until(lambda: ideal, "the curve once DOP853's runs are compiled", 60)
         assert len(dots) == 1  # the dot first, then the curve's two runs
         assert runs_on == [(True, False, False)] * 3 and len(ideal[0].points) == 2
@@ -297,7 +297,7 @@ def test_the_tradeoff_curve_and_dots_wait_for_the_compiled_whole_runs_on_a_first
         support.wait_until(lambda: rk4 and links, "both curves once everything is compiled", 60)
         assert runs_on[3:] == [(True, True, True)] * 4
     finally:
-        closed_loop.plain_until(None)
+        execution.plain_until(None)
         service.close()
 
 

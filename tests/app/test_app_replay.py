@@ -7,7 +7,7 @@ import pytest
 
 from formation_playground import load_preset, simulate
 from formation_playground.app.replay import frames, load_run, replay_html
-from formation_playground.cli import main
+from formation_playground.commands.cli import main
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from formation_playground.app import edits
 from formation_playground.app.protocol_client import ProtocolClient
 from formation_playground.app.server import Playground
 from formation_playground.app.session_view import SessionView
-from formation_playground.cli import main
+from formation_playground.commands.cli import main
 
 TIMEOUT = 150.0
 

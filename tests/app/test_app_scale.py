@@ -13,7 +13,7 @@ from formation_playground import load_preset
 from formation_playground.app import edits, scene, snapshot, tradeoff, tradeoff_plot
 from formation_playground.app.history import per_uav_series
 from formation_playground.app.validation import validate
-from formation_playground.graph import topology
+from formation_playground.scenario.graph import topology
 
 
 @pytest.fixture(scope="module")

@@ -237,7 +237,7 @@ def _children(pid: int) -> list[int]:
 @pytest.mark.slow
 def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on_ctrl_c() -> None:
     proc = subprocess.Popen(
-        [sys.executable, "-m", "formation_playground.cli", "serve", "--workers", "2",
+        [sys.executable, "-m", "formation_playground", "serve", "--workers", "2",
          "--port", "0", "--single", "--host", "0.0.0.0"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
         env={**os.environ, "PYTHONUNBUFFERED": "1"},

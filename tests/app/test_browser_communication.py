@@ -11,8 +11,9 @@ from pathlib import Path
 import pytest
 
 import support
-from formation_playground import closed_loop, load_preset
+from formation_playground import load_preset
 from formation_playground.app.server import Playground
+from formation_playground.engine import runs
 
 pytestmark = pytest.mark.browser
 
@@ -74,7 +75,7 @@ def test_range_wander_in_a_real_browser(tmp_path: Path) -> None:
             box: list = []
             session.call(lambda sim: box.append(sim.link_states()[1]), 0)
             wait_until(lambda: box, "the link states")
-            assert box[0].tolist() == [closed_loop.LIVE] * 3 + [closed_loop.DROPPED]
+            assert box[0].tolist() == [runs.LIVE] * 3 + [runs.DROPPED]
             # the folder: back to ideal links, the red link goes
             page.get_by_role("combobox", name="Links").click()
             page.get_by_role("option", name="ideal").click()

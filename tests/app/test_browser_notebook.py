@@ -16,9 +16,11 @@ def test_the_inline_replay_draws_the_scene_and_its_time_slider(tmp_path: Path) -
     support.require_chromium()
     from playwright.sync_api import sync_playwright
 
+    from formation_playground.app.notebook import show
+
     result = simulate(load_preset("paper-social").model_copy(update={"duration": 3.0}))
     page_file = tmp_path / "notebook-output.html"
-    page_file.write_text(f"<html><body>{result.show(height=480)._repr_html_()}</body></html>")
+    page_file.write_text(f"<html><body>{show(result, height=480)._repr_html_()}</body></html>")
     with sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
             str(tmp_path / "profile"), executable_path=CHROMIUM, headless=True, args=ARGS,

@@ -123,7 +123,7 @@ def test_replay_html_opens_from_file(tmp_path: Path, artifact_dir: Path) -> None
     from playwright.sync_api import sync_playwright
 
     from formation_playground import simulate
-    from formation_playground.cli import main
+    from formation_playground.commands.cli import main
 
     npz, html = tmp_path / "run.npz", tmp_path / "replay.html"
     simulate(load_preset("paper-social"), duration=2.0).save(npz)

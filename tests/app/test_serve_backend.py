@@ -5,23 +5,24 @@ from __future__ import annotations
 import pytest
 
 import support
-from formation_playground import Simulation, closed_loop, load_preset
+from formation_playground import Simulation, load_preset
 from formation_playground.commands.serve import _plain_python_until_compiled
+from formation_playground.engine import execution
 
 
 @pytest.fixture
 def restore():
     yield
-    closed_loop.plain_until(None)
+    execution.plain_until(None)
 
 
 def test_plain_python_first_then_compiled(restore):
     _plain_python_until_compiled()
-    assert closed_loop.kernels() is closed_loop.plain()  # at once: nothing waits for numba
+    assert execution.kernels() is execution.plain()  # at once: nothing waits for numba
     sim = Simulation(load_preset("paper-social"), dt=0.02)
     sim.step(5)  # runs meanwhile, on whichever execution is ready at each call
     support.wait_until(
-        lambda: closed_loop.kernels() is closed_loop.COMPILED, "the compiled maths", 600.0
+        lambda: execution.kernels() is execution.COMPILED, "the compiled maths", 600.0
     )
     sim.step(5)
     assert sim.t == pytest.approx(0.2)
@@ -32,23 +33,23 @@ def test_the_stepping_path_switches_first_then_the_whole_runs(restore):
     child, beside these stages, so they may already be in at either of the first two."""
     from formation_playground.warm_up import compile_in_background
 
-    seen: list[tuple[str, closed_loop.Kernels]] = []
+    seen: list[tuple[str, execution.Kernels]] = []
     # the children's stages, as from an empty cache (from a warm one nothing would be staged)
-    compile_in_background(lambda message: seen.append((message, closed_loop.kernels())),
+    compile_in_background(lambda message: seen.append((message, execution.kernels())),
                           cached_first=False)  # fmt: skip
-    assert closed_loop.kernels() is closed_loop.plain()
+    assert execution.kernels() is execution.plain()
     support.wait_until(lambda: len(seen) == 3, "the three stages", 600.0)
     (first, stepping), (second, runs), (third, after) = seen
-    compiled, plain = closed_loop.COMPILED, closed_loop.plain()
+    compiled, plain = execution.COMPILED, execution.plain()
 
-    def compiled_ones(kernels: closed_loop.Kernels) -> set[str]:
-        every = set(closed_loop.Kernels._fields)
+    def compiled_ones(kernels: execution.Kernels) -> set[str]:
+        every = set(execution.Kernels._fields)
         ready = {f for f in every if getattr(kernels, f) is getattr(compiled, f)}
         slow = {f for f in every if getattr(kernels, f) is getattr(plain, f)}
         assert slow == every - ready  # each entry point is one or the other
         return ready
 
-    links = set(closed_loop.LINKS)
+    links = set(execution.LINKS)
     assert first == "compiled maths ready for the live simulations"
     assert compiled_ones(stepping) - links == {"evaluate_into", "references",
                                                "reference_extrema", "rkmk4_advance"}  # fmt: skip
@@ -71,9 +72,9 @@ def test_a_warm_start_loads_the_cache_here_and_starts_no_compiling_process(resto
     monkeypatch.setattr(warm_up.subprocess, "Popen", no_child)
     said: list[str] = []
     warm_up.compile_in_background(said.append)
-    assert closed_loop.kernels() is closed_loop.plain()  # at once: the load runs meanwhile
+    assert execution.kernels() is execution.plain()  # at once: the load runs meanwhile
     support.wait_until(
-        lambda: closed_loop.kernels() is closed_loop.COMPILED, "the compiled maths", 60.0
+        lambda: execution.kernels() is execution.COMPILED, "the compiled maths", 60.0
     )
     support.wait_until(lambda: said, "the console's line", 10.0)
     assert said == ["compiled maths ready"]

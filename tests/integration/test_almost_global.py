@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from formation_playground import certify, simulate
-from formation_playground.so3 import random_rotations
+from formation_playground.maths.so3 import random_rotations
 from support import rotation as exp
 from support import scenario
 

@@ -16,8 +16,9 @@ from pathlib import Path
 import pytest
 
 import support
-from formation_playground import Scenario, ScenarioError, presets
-from formation_playground.cli import main
+from formation_playground import Scenario, ScenarioError
+from formation_playground.commands.cli import main
+from formation_playground.scenario import presets
 
 
 def preset_data(name: str = "paper-social") -> dict:
@@ -185,7 +186,7 @@ def test_divergence_exits_3(tmp_path, capsys) -> None:
 
 
 def test_a_bug_exits_1_with_one_line_and_the_traceback_only_with_debug(monkeypatch, capsys):
-    from formation_playground import metrics
+    from formation_playground.results import metrics
 
     def broken(*args, **kwargs):
         raise ZeroDivisionError("boom")

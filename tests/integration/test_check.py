@@ -11,9 +11,9 @@ import pytest
 
 import support
 from formation_playground import Scenario, ScenarioError, load_preset, simulate
-from formation_playground.cli import main
-from formation_playground.expect import Expectations, evaluate, from_metrics
-from formation_playground.metrics import Metrics
+from formation_playground.commands.cli import main
+from formation_playground.results.metrics import Metrics
+from formation_playground.scenario.expect import Expectations, evaluate, from_metrics
 from formation_playground.testing import assert_meets, failures
 
 EXAMPLES = support.EXAMPLES

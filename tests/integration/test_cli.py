@@ -1,5 +1,5 @@
 """The CLI as a user runs it: exit codes, printed messages, files written. A run and a stall
-go through a real subprocess (``python -m formation_playground.cli``, what the entry point
+go through a real subprocess (``python -m formation_playground``, what the entry point
 runs); the other cases call the same ``main`` in this process (a subprocess costs a second of
 start-up each: imports and numba's cache)."""
 
@@ -15,14 +15,14 @@ import pytest
 
 import support
 from formation_playground import load_preset
-from formation_playground.simulation import ARRAYS
+from formation_playground.results.result import ARRAYS
 
 DATA = support.DATA
 
 
 def cli(*args, cwd=None):
     return subprocess.run(
-        [sys.executable, "-m", "formation_playground.cli", *args],
+        [sys.executable, "-m", "formation_playground", *args],
         capture_output=True,
         text=True,
         cwd=cwd,
@@ -32,7 +32,7 @@ def cli(*args, cwd=None):
 
 def main(*args: str, cwd=None) -> subprocess.CompletedProcess:
     """``formation-playground *args`` in this process, with its output and exit code."""
-    from formation_playground.cli import main as cli_main
+    from formation_playground.commands.cli import main as cli_main
 
     out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -126,7 +126,7 @@ def test_divergence_between_output_samples_is_caught_not_stalled(tmp_path):
     every accepted DOP853 step is checked, so the run stops with an error instead of creeping
     towards the singularity of (17b). The subprocess timeout turns a stall into a failure."""
     p = subprocess.run(
-        [sys.executable, "-m", "formation_playground.cli", "run", str(DATA / "linear-stall.json"),
+        [sys.executable, "-m", "formation_playground", "run", str(DATA / "linear-stall.json"),
          "--quiet"],
         capture_output=True, text=True, timeout=300, cwd=tmp_path,
     )  # fmt: skip

@@ -9,8 +9,9 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.interpolate import CubicSpline
 
-from formation_playground import closed_loop, load_preset, preset_names
-from formation_playground.scenario import Scenario
+from formation_playground import load_preset, preset_names
+from formation_playground.engine import runs
+from formation_playground.scenario.scenario import Scenario
 from formation_playground.simulation import simulate
 
 
@@ -37,7 +38,7 @@ def test_ideal_links_through_the_messages_equal_the_exact_controller(name):
     model = s.model()
     exact = simulate(s)
     net = Scenario.model_validate({**s.model_dump(), "communication": {}}).network(model)
-    rec, stats, _ = closed_loop.run_hybrid(model, net, s.initial_state(model), exact.t, 0.01)
+    rec, stats, _ = runs.run_hybrid(model, net, s.initial_state(model), exact.t, 0.01)
     assert stats["steps"] == len(exact.t) - 1
     assert np.abs(rec.position - exact.position).max() <= 1e-9
     assert np.abs(rec.attitude - exact.attitude).max() <= 1e-9
@@ -100,7 +101,7 @@ def _observer_oracle(t, p_e, model, senders: list[int], lam: float) -> np.ndarra
     count = len(senders)
 
     def rhs(t, x):
-        frame, _ = closed_loop.reference_at(model, t)
+        frame, _ = runs.reference_at(model, t)
         skew = frame.rotation[0].T @ frame.rotation[1]  # S(omega_f), exactly
         p, v = x.reshape(count, 2, 3).transpose(1, 0, 2)
         innovation = y(t) - p
@@ -131,7 +132,7 @@ def test_observer_error_tends_to_zero_with_ideal_links_and_matches_scipy(name):
     errors = []
     for duration in (3.0, 10.0, 20.0, 40.0):
         k = int(np.searchsorted(whole.t, duration + 1e-9))
-        rec, _, box = closed_loop.run_hybrid(model, net, s.initial_state(model),
+        rec, _, box = runs.run_hybrid(model, net, s.initial_state(model),
                                              whole.t[:k], 0.002)  # fmt: skip
         assert np.array_equal(rec.position, whole.position[:k])
         errors.append(np.abs(box.observer[:, 3:] - rec.v_e[-1, senders]).max())
@@ -194,7 +195,7 @@ def test_range_preset_switches_the_edge_at_the_times_predicted_from_the_breathin
     model = s.model()
     net = s.network(model)
     times = np.linspace(0.0, s.duration, round(s.duration / s.output_dt) + 1)
-    rec, stats, box = closed_loop.run_hybrid(model, net, s.initial_state(model), times, 0.01)
+    rec, stats, box = runs.run_hybrid(model, net, s.initial_state(model), times, 0.01)
     assert np.abs(rec.p_e).max() < 1e-6  # on the reference throughout, as assumed
     got = [(round(t, 9), int(p), int(up)) for t, p, up in box.log[: box.log_count[0]]]
     broadcasts = np.arange(round(s.duration * 20) + 1) / 20.0
@@ -219,7 +220,7 @@ def test_range_preset_as_shipped_switches_where_its_own_distances_say():
     s = load_preset("range-wander")
     model = s.model()
     times = np.linspace(0.0, s.duration, round(s.duration / s.output_dt) + 1)
-    rec, _, box = closed_loop.run_hybrid(model, s.network(model), s.initial_state(model),
+    rec, _, box = runs.run_hybrid(model, s.network(model), s.initial_state(model),
                                          times, s.integrator.dt)  # fmt: skip
     at = np.abs(np.round(rec.t * 20) - rec.t * 20) < 1e-9  # the samples that are broadcasts
     assert at.sum() == round(s.duration * 20) + 1
@@ -264,7 +265,7 @@ def test_stepping_api_in_chunks_flies_the_run_of_simulate(communication):
     assert sim.live_graph_connected()
     if communication.get("rate"):
         # with 20 % loss some pair is stale now and then; at least the codes are the three
-        assert set(states.tolist()) <= {closed_loop.LIVE, closed_loop.STALE}
+        assert set(states.tolist()) <= {runs.LIVE, runs.STALE}
 
 
 def test_link_states_show_the_wandering_uav_dropped_then_live():
@@ -277,11 +278,11 @@ def test_link_states_show_the_wandering_uav_dropped_then_live():
         sim.step(50)
         states = sim.link_states()[1]
         seen.append((round(sim.t, 2), int(states[3]), sim.live_graph_connected()))
-        assert (states[:3] == closed_loop.LIVE).all()
+        assert (states[:3] == runs.LIVE).all()
     # the preset's switches: down at 1.85 s, back at 9.6 s (test above)
-    assert all(state == closed_loop.DROPPED and not connected
+    assert all(state == runs.DROPPED and not connected
                for t, state, connected in seen if 2.0 <= t <= 9.5)  # fmt: skip
-    assert all(state == closed_loop.LIVE and connected for t, state, connected in seen if t >= 10)
+    assert all(state == runs.LIVE and connected for t, state, connected in seen if t >= 10)
 
 
 def _attitude_lyapunov(sim) -> np.ndarray:

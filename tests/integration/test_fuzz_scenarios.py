@@ -24,8 +24,9 @@ import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from formation_playground import ScenarioError, presets
-from formation_playground.cli import main
+from formation_playground import ScenarioError
+from formation_playground.commands.cli import main
+from formation_playground.scenario import presets
 
 PRESETS = presets.names()
 NUMBERS = [math.nan, math.inf, -math.inf, 1e308, -1e308, 1e-300, -1e-300, 0.0, -1.0, 1e6,
@@ -217,7 +218,7 @@ def test_a_few_mutations_in_a_real_process(tmp_path, path, value, field) -> None
     src = tmp_path / "s.json"
     src.write_text(json.dumps(data).replace('"NaN"', "NaN"))
     proc = subprocess.run(
-        [sys.executable, "-m", "formation_playground.cli", "run", str(src), "--out",
+        [sys.executable, "-m", "formation_playground", "run", str(src), "--out",
          str(tmp_path / "r.npz")], capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 2, proc.stderr

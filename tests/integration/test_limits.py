@@ -16,10 +16,11 @@ from pathlib import Path
 import pytest
 
 import support
-from formation_playground import presets, simulate
-from formation_playground.cli import main
+from formation_playground import simulate
+from formation_playground.commands.cli import main
 from formation_playground.errors import OutputTooLargeError, StepLimitError
-from formation_playground.simulation import output_bytes
+from formation_playground.scenario import presets
+from formation_playground.scenario.budget import output_bytes
 
 
 def test_the_output_estimate_is_the_memory_the_arrays_take() -> None:
@@ -93,7 +94,7 @@ def _interrupt_after_progress(argv: list[str], env: dict[str, str]) -> tuple[int
     """Start the CLI, wait until its progress line shows the run under way, send SIGINT and
     return (exit code, seconds from SIGINT to exit, stderr)."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "formation_playground.cli", *argv],
+        [sys.executable, "-m", "formation_playground", *argv],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env={**os.environ, **env},
         # as from a terminal: a suite started in the background (`.ci/run &`) has SIGINT
         # ignored, and a child inherits that, so Ctrl-C would never reach the run
@@ -148,20 +149,20 @@ def test_ctrl_c_stops_a_compiled_run_within_about_a_second(tmp_path: Path, integ
 
 
 def test_kernel_calls_are_sized_for_a_prompt_ctrl_c() -> None:
-    from formation_playground import closed_loop as kb
+    from formation_playground.engine import runs
 
     # one call covers at most WORK_PER_CALL UAV-steps, whatever n (at least one step)
     for n in (1, 5, 200, 5000, 20000, 10**6):
-        steps = kb.steps_per_call(n)
-        assert 1 <= steps <= kb.CHUNK
-        assert steps * n <= max(kb.WORK_PER_CALL, n)
-    work = kb.steps_per_call(5000, cost=3) * 5000 * 3  # a DOP853 step costs about 3 RK4 steps
-    assert kb.WORK_PER_CALL - 3 * 5000 < work <= kb.WORK_PER_CALL
+        steps = runs.steps_per_call(n)
+        assert 1 <= steps <= runs.CHUNK
+        assert steps * n <= max(runs.WORK_PER_CALL, n)
+    work = runs.steps_per_call(5000, cost=3) * 5000 * 3  # a DOP853 step costs about 3 RK4 steps
+    assert runs.WORK_PER_CALL - 3 * 5000 < work <= runs.WORK_PER_CALL
 
 
 def test_an_overflow_the_checks_missed_is_a_divergence_not_a_nan_result() -> None:
-    from formation_playground.closed_loop import DivergenceError
-    from formation_playground.simulation import _check_finite
+    from formation_playground.errors import DivergenceError
+    from formation_playground.results.result import _check_finite
 
     result = simulate(support.scenario(duration=1.0, output_dt=0.1))
     arrays = {k: v.copy() for k, v in result.arrays().items()}

@@ -1,5 +1,6 @@
-"""Notebooks: ``Result.plot()``, ``Result.show()`` and the lesson notebook, run in a real
-Jupyter kernel (nbclient) with no server of ours running."""
+"""Notebooks: ``Result.plot()``, the inline 3D replay (``formation_playground.app.notebook.show``)
+and the lesson notebook, run in a real Jupyter kernel (nbclient) with no server of ours
+running."""
 
 from __future__ import annotations
 
@@ -38,7 +39,9 @@ def test_plot_draws_errors_thrust_and_attitude_angle_of_the_run(short_run):
 
 
 def test_show_is_a_self_contained_page_in_an_iframe(short_run, tmp_path):
-    replay = short_run.show(height=400)
+    from formation_playground.app.notebook import show
+
+    replay = show(short_run, height=400)
     markup = replay._repr_html_()
     assert markup.startswith('<iframe srcdoc="') and "height: 400px" in markup
     page = html.unescape(markup.split('srcdoc="', 1)[1].split('" style=', 1)[0])

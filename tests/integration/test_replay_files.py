@@ -13,8 +13,8 @@ import pytest
 
 import support
 from formation_playground import simulate
-from formation_playground.cli import main
-from formation_playground.simulation import ARRAYS
+from formation_playground.commands.cli import main
+from formation_playground.results.result import ARRAYS
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +124,7 @@ def _bomb(path: Path, base: dict, shape: tuple, payload: int) -> Path:
 
 
 def test_a_zip_bomb_is_refused_before_it_inflates(tmp_path, good) -> None:
-    from formation_playground.result_file import ResultFileError, read_result
+    from formation_playground.results.result_file import ResultFileError, read_result
 
     base = arrays_of(good)
     limit = 16 * 2**20  # the default is 2 GiB; a small limit keeps the test fast

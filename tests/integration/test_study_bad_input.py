@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from formation_playground.cli import main
+from formation_playground.commands.cli import main
 
 
 def fails(argv: list[str], capsys) -> str:

@@ -8,7 +8,7 @@ from pathlib import Path
 import distributed
 import pytest
 
-from formation_playground.cli import main
+from formation_playground.commands.cli import main
 from formation_playground.study import executors
 
 

@@ -65,8 +65,8 @@ def test_the_fork_server_loads_the_compiled_maths_once_for_its_workers():
     warm_up()  # the cache is warm (loaded, or compiled once)
     probe = (
         f"import {executors.FORK_SERVER_PRELOAD[0]}\n"
-        "from formation_playground import closed_loop\n"
-        "print([f.__name__ for f in closed_loop.COMPILED if not f.signatures])\n"
+        "from formation_playground.engine import execution\n"
+        "print([f.__name__ for f in execution.COMPILED if not f.signatures])\n"
     )
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           timeout=120, check=True)  # fmt: skip

@@ -8,7 +8,7 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import pytest
 
-from formation_playground.cli import main
+from formation_playground.commands.cli import main
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from formation_playground import Scenario, load_preset
-from formation_playground.closed_loop import reference_at
+from formation_playground.engine.runs import reference_at
 from formation_playground.study import variants
 from formation_playground.study.executors import LocalProcesses
 from formation_playground.study.montecarlo import (

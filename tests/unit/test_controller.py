@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from formation_playground import DivergenceError, Simulation, certify, load_preset, simulate
-from formation_playground.closed_loop import evaluate, step
-from formation_playground.so3 import random_rotations
+from formation_playground.engine.runs import evaluate, step
+from formation_playground.maths.so3 import random_rotations
 from support import aligned, scenario, vee, with_changes
 from support import rotation as exp
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from formation_playground.controller import add_edge_sums
-from formation_playground.graph import TOPOLOGIES, Graph, topology
-from formation_playground.model import Sigma
-from formation_playground.saturation import coefficient
+from formation_playground.maths.controller import add_edge_sums
+from formation_playground.maths.model import Sigma
+from formation_playground.maths.saturation import coefficient
+from formation_playground.scenario.graph import TOPOLOGIES, Graph, topology
 
 
 def dense_sum(n, edges, x, sig):

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from formation_playground import certify, load_preset
-from formation_playground.guarantee import disconnections, live_connectivity
-from formation_playground.scenario import Scenario
+from formation_playground.scenario.guarantee import disconnections, live_connectivity
+from formation_playground.scenario.scenario import Scenario
 
 
 def _with(communication: dict | None) -> Scenario:

@@ -8,8 +8,12 @@ import json
 import numpy as np
 import pytest
 
-from formation_playground import closed_loop, hybrid, links, load_preset, preset_names, presets
-from formation_playground.scenario import Scenario, ScenarioError
+from formation_playground import load_preset, preset_names
+from formation_playground.engine import execution, runs
+from formation_playground.errors import ScenarioError
+from formation_playground.maths import hybrid, links
+from formation_playground.scenario import presets
+from formation_playground.scenario.scenario import Scenario
 
 
 def _scenario(communication: dict | None, **extra: object) -> Scenario:
@@ -122,7 +126,7 @@ def test_breakpoints_hold_every_event_once_and_keep_the_sample_times():
     s = _scenario({"rate": 30, "delay": 0.05})
     net = s.network()
     times = np.linspace(0, 1, 11)
-    bp = closed_loop.breakpoints(net, times)
+    bp = runs.breakpoints(net, times)
     assert np.all(np.diff(bp.times) > 0)
     assert np.array_equal(bp.times[bp.index[:, 2] >= 0], times)
     broadcasts = bp.times[bp.index[:, 0] >= 0]
@@ -175,14 +179,11 @@ def test_plain_python_and_compiled_hybrid_runs_agree(communication):
     s = _scenario(communication, duration=0.4, output_dt=0.05)
     model, net = s.model(), s.network()
     times = np.linspace(0, 0.4, 9)
-    runs = []
-    for kernels in (closed_loop.COMPILED, closed_loop.plain()):
-        closed_loop._this_thread.kernels = kernels
-        try:
-            runs.append(closed_loop.run_hybrid(model, net, s.initial_state(model), times, 0.01))
-        finally:
-            closed_loop._this_thread.kernels = None
-    (a, sa, ba), (b, sb, bb) = runs
+    results = []
+    for kernels in (execution.COMPILED, execution.plain()):
+        with execution.forced(kernels):
+            results.append(runs.run_hybrid(model, net, s.initial_state(model), times, 0.01))
+    (a, sa, ba), (b, sb, bb) = results
     assert sa == sb
     assert np.allclose(a.position, b.position, rtol=0, atol=1e-12)
     assert np.allclose(ba.observer, bb.observer, rtol=0, atol=1e-12)

@@ -4,7 +4,7 @@ import itertools
 
 import numpy as np
 
-from formation_playground.metrics import compute, disagreement, settling_time
+from formation_playground.results.metrics import compute, disagreement, settling_time
 
 
 def test_disagreement_is_the_largest_pairwise_distance():
@@ -65,7 +65,7 @@ def point_sets(rng: np.random.Generator) -> list[np.ndarray]:
 
 
 def test_hull_diameter_equals_the_brute_force_on_small_sets() -> None:
-    from formation_playground.metrics import diameter
+    from formation_playground.results.metrics import diameter
 
     for x in point_sets(np.random.default_rng(3)):
         assert np.isclose(diameter(x), brute_force_diameter(x), rtol=1e-12, atol=0), x.shape

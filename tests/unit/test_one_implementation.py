@@ -10,19 +10,21 @@
 from __future__ import annotations
 
 import ast
+import contextlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.integrate import DOP853
 
-from formation_playground import Scenario, Simulation, closed_loop, load_preset, preset_names
-from formation_playground import dop853_tableau as ours
-from formation_playground.compiler import MODULES, PACKAGE
-from formation_playground.scenario import reference_thrust_per_mass
+from formation_playground import DivergenceError, Scenario, Simulation, load_preset, preset_names
+from formation_playground.engine import execution, runs
+from formation_playground.engine.state import State
+from formation_playground.maths import dop853_tableau as ours
+from formation_playground.maths.compiler import MODULES, PACKAGE
+from formation_playground.maths.so3 import random_rotations
+from formation_playground.scenario.scenario import reference_thrust_per_mass
 from formation_playground.simulation import simulate
-from formation_playground.so3 import random_rotations
-from formation_playground.state import State
 
 RTOL = 1e-12
 
@@ -119,7 +121,7 @@ CASES = sorted(preset_names()) + sorted(_options())
 def _perturbed(s: Scenario, t: float, seed: int) -> State:
     """The reference state at t moved off it: positions, velocities, attitudes, body rates."""
     rng = np.random.default_rng(seed)
-    _, ref = closed_loop.reference_at(s.model(), t)
+    _, ref = runs.reference_at(s.model(), t)
     n = s.n
     return State(
         t,
@@ -138,13 +140,10 @@ def _assert_close(a: object, b: object, what: str, rtol: float = RTOL) -> None:
 
 
 @pytest.fixture
-def plain(monkeypatch: pytest.MonkeyPatch):
+def plain():
     """Run the body on the plain-Python execution."""
-
-    def use() -> None:
-        monkeypatch.setattr(closed_loop, "kernels", closed_loop.plain)
-
-    return use
+    with contextlib.ExitStack() as stack:
+        yield lambda: stack.enter_context(execution.compiled_in_this_thread(False))
 
 
 @pytest.mark.parametrize("name", CASES)
@@ -152,9 +151,9 @@ def test_plain_and_compiled_agree_on_every_signal_and_step(name, plain):
     s = _scenario(name)
     model = s.model()
     state = _perturbed(s, 1.37, seed=len(name))
-    compiled = closed_loop.evaluate(model, state), closed_loop.step(model, state, 0.01, 3)
+    compiled = runs.evaluate(model, state), runs.step(model, state, 0.01, 3)
     plain()
-    slow = closed_loop.evaluate(model, state), closed_loop.step(model, state, 0.01, 3)
+    slow = runs.evaluate(model, state), runs.step(model, state, 0.01, 3)
     for group in compiled[0]._fields:
         a, b = getattr(compiled[0], group), getattr(slow[0], group)
         for field in a._fields:
@@ -190,15 +189,15 @@ def test_divergence_is_reported_the_same_way_by_both(plain):
             "duration": 5.0,
         }
     )
-    errors = []
+    reports = []
     for run_plain in (False, True):
         if run_plain:
             plain()
         sim = Simulation(s, dt=0.01)
-        with pytest.raises(closed_loop.DivergenceError) as info:
+        with pytest.raises(DivergenceError) as info:
             sim.step(500)
-        errors.append((str(info.value), sim.t))
-    assert errors[0] == errors[1]
+        reports.append((str(info.value), sim.t))
+    assert reports[0] == reports[1]
 
 
 def _scipy_dop853(s: Scenario):
@@ -215,7 +214,7 @@ def _scipy_dop853(s: Scenario):
 
     def fun(t, y):
         st = split(t, y)
-        rate = closed_loop.evaluate(model, st).rate
+        rate = runs.evaluate(model, st).rate
         w = rate.body_rate
         hat = np.zeros((n, 3, 3))
         hat[:, 0, 1], hat[:, 0, 2], hat[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
@@ -281,7 +280,7 @@ def test_every_module_with_compiled_maths_is_in_the_cache_stamp():
 def test_a_function_without_a_python_entry_refuses_a_python_call():
     """compiler.inner builds no Python entry (numba would jump into nothing and crash the
     process): a Python call is refused and says the way round; py_func runs the same code."""
-    from formation_playground import compiler, rkmk4
+    from formation_playground.maths import compiler, rkmk4
 
     st, pos = rkmk4.stages(2), np.zeros((2, 3))
     vel, omg, att = pos.copy(), pos.copy(), np.broadcast_to(np.eye(3), (2, 3, 3)).copy()
@@ -317,7 +316,7 @@ def test_the_maths_python_entries_are_not_optimised_but_the_maths_is():
     numba functions from elsewhere keep numba's way."""
     import numba
 
-    from formation_playground import compiler, dop853
+    from formation_playground.maths import compiler, dop853
 
     ours = compiler._Dispatcher(
         py_func=dop853.rms.py_func, locals={}, targetoptions=dict(compiler._OPTIONS)
@@ -356,7 +355,7 @@ def test_the_maths_counts_no_references(tmp_path):
     Python caller); the same function compiled numba's way counts them."""
     source = tmp_path / "counting.py"
     source.write_text(
-        "import numba\nfrom formation_playground.compiler import jit\n"
+        "import numba\nfrom formation_playground.maths.compiler import jit\n"
         "def total(pair):\n    return pair[0].sum() + pair[1][1:].sum()\n"
         "ours = jit(total)\ntheirs = numba.njit(total)\n"
     )
@@ -376,7 +375,7 @@ def test_a_maths_function_returning_an_array_to_python_is_refused(tmp_path):
     [0, 1, 2, 3] for x[1:]); the maths refuses to build such a Python entry."""
     source = tmp_path / "returning.py"
     source.write_text(
-        "from formation_playground.compiler import jit\n"
+        "from formation_playground.maths.compiler import jit\n"
         "@jit\ndef tail(x):\n    return x[1:], 1.0\n"
         "@jit\ndef head(x):\n    return x[0], 1.0\n"
     )
@@ -391,7 +390,7 @@ def test_a_function_called_with_literals_is_compiled_once_unless_per_literal(tmp
     dispatchers compile one version per argument type, and per_literal keeps numba's way."""
     source = tmp_path / "literal_calls.py"
     source.write_text(
-        "from formation_playground.compiler import jit, per_literal\n"
+        "from formation_playground.maths.compiler import jit, per_literal\n"
         "@jit\ndef row(x, i):\n    return x[i]\n"
         "@per_literal\n@jit\ndef row_per_literal(x, i):\n    return x[i]\n"
         "@jit\ndef caller(x):\n"
@@ -412,10 +411,10 @@ def test_loading_only_loads_a_cached_version_and_refuses_to_compile(tmp_path):
     it is cached a fresh dispatcher loads it (a cache hit, no miss)."""
     import pytest
 
-    from formation_playground import compiler
+    from formation_playground.maths import compiler
 
     source = tmp_path / "cached_maths.py"
-    source.write_text("from formation_playground.compiler import jit\n\n\n"
+    source.write_text("from formation_playground.maths.compiler import jit\n\n\n"
                       "@jit\ndef thrice(x):\n    return 3.0 * x\n")  # fmt: skip
     thrice = _module_from(source).thrice
     assert not compiler.has_cache_index(thrice)
@@ -441,7 +440,7 @@ def test_numbas_cache_saves_and_loads_wait_for_the_index_lock(tmp_path):
 
     from numba.core import caching
 
-    from formation_playground import compiler  # noqa: F401 (installs the lock)
+    from formation_playground.maths import compiler  # noqa: F401 (installs the lock)
 
     cache = caching.IndexDataCacheFile(str(tmp_path), "f-1.py311", "stamp")
     saved = threading.Event()
@@ -464,10 +463,10 @@ def test_a_wait_for_a_version_is_logged_where_the_environment_asks(tmp_path, mon
 
     import numba
 
-    from formation_playground import compiler
+    from formation_playground.maths import compiler
 
     source = tmp_path / "waited_maths.py"
-    source.write_text("from formation_playground.compiler import jit\n\n\n"
+    source.write_text("from formation_playground.maths.compiler import jit\n\n\n"
                       "@jit\ndef twice(x):\n    return 2.0 * x\n")  # fmt: skip
     log = tmp_path / "waits.log"
     results = []
@@ -505,10 +504,10 @@ def test_a_version_another_process_is_compiling_is_waited_for_then_loaded(tmp_pa
 
     import numba
 
-    from formation_playground import compiler
+    from formation_playground.maths import compiler
 
     (tmp_path / "shared_maths.py").write_text(
-        "from formation_playground.compiler import jit\n\n\n"
+        "from formation_playground.maths.compiler import jit\n\n\n"
         "@jit\ndef twice(x):\n    return 2.0 * x\n"
     )
     sys.path.insert(0, str(tmp_path))
@@ -550,7 +549,7 @@ def test_where_no_lock_can_be_taken_numbas_cache_works_unlocked(tmp_path, monkey
 
     from numba.core import caching
 
-    from formation_playground import compiler
+    from formation_playground.maths import compiler
 
     def no_locks(*_: object) -> None:
         raise OSError(errno.ENOLCK, "no locks here")
@@ -562,7 +561,7 @@ def test_where_no_lock_can_be_taken_numbas_cache_works_unlocked(tmp_path, monkey
 
 
 SEPARATE_MATHS = (
-    "from formation_playground.compiler import jit, separate\n\n\n"
+    "from formation_playground.maths.compiler import jit, separate\n\n\n"
     "@separate\n@jit\ndef big(x):\n    return 2.0 * x\n\n\n"
     "@jit\ndef small(x):\n    return x + 1.0\n\n\n"
     "@jit\ndef caller(x):\n    return big(x) + small(x)\n"
@@ -593,7 +592,7 @@ _LOAD_THE_CALLER = """
 import json, sys
 sys.path.insert(0, sys.argv[1])
 import numba
-from formation_playground import compiler
+from formation_playground.maths import compiler
 if sys.argv[2] == "recompiled":  # the callee compiled anew, under another symbol
     import glob, os
     for path in glob.glob(os.path.join(sys.argv[1], "__pycache__", "separate_maths.big-*")):

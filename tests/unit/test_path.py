@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy.interpolate import make_interp_spline
 
-from formation_playground import Scenario, ScenarioError, simulate, so3
-from formation_playground import path as fpath
-from formation_playground.model import evaluation
+from formation_playground import Scenario, ScenarioError, simulate
+from formation_playground.maths import path as fpath
+from formation_playground.maths import so3
+from formation_playground.maths.model import evaluation
 
 FIGURE_EIGHT = [
     [20.0 * np.sin(a), 10.0 * np.sin(2.0 * a), -5.0 - np.cos(a)]

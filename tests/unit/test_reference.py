@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 from formation_playground import load_preset, simulate
-from formation_playground.closed_loop import reference_at
-from formation_playground.so3 import orthogonality_error
+from formation_playground.engine.runs import reference_at
+from formation_playground.maths.so3 import orthogonality_error
 from support import scenario, vee, with_changes
 
 G = 9.81

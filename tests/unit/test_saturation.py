@@ -4,9 +4,9 @@ jets of order 2 against Leibniz' rule written out."""
 import numpy as np
 import pytest
 
-from formation_playground import jets
-from formation_playground.model import Sigma
-from formation_playground.saturation import (
+from formation_playground.maths import jets
+from formation_playground.maths.model import Sigma
+from formation_playground.maths.saturation import (
     bound,
     coefficient,
     sigma,

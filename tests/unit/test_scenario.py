@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from formation_playground import Scenario, ScenarioError, load_preset, preset_names
-from formation_playground.closed_loop import reference_at
-from formation_playground.guarantee import warnings_for
-from formation_playground.presets import path as preset_path
+from formation_playground.engine.runs import reference_at
+from formation_playground.scenario.guarantee import warnings_for
+from formation_playground.scenario.presets import path as preset_path
 from support import scenario
 
 BASE = {

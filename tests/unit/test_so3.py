@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from formation_playground import so3, vec3
-from formation_playground.dop853 import project
+from formation_playground.maths import so3, vec3
+from formation_playground.maths.dop853 import project
 from support import rows, skew
 
 RNG = np.random.default_rng(0)

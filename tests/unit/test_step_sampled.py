@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from formation_playground import DivergenceError, Scenario, Simulation, load_preset
-from formation_playground.simulation import ARRAYS
+from formation_playground.results.result import ARRAYS
 
 
 def oracle_rows(sim: Simulation, steps: int, every: int, phase: int) -> list[dict]:

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from formation_playground import tilt
-from formation_playground.so3 import orthogonality_error
+from formation_playground.maths import tilt
+from formation_playground.maths.so3 import orthogonality_error
 from support import rows, vee
 
 

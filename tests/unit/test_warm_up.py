@@ -7,10 +7,11 @@ import sys
 
 import numba
 import numpy as np
-import pytest
 
-from formation_playground import closed_loop, links, warm_up
-from formation_playground.compiler import MODULES, plain_python
+from formation_playground import warm_up
+from formation_playground.engine import execution, runs
+from formation_playground.maths import links
+from formation_playground.maths.compiler import MODULES, plain_python
 
 #: Each part of warm_up._links_parts, and a function of the module that calls it.
 CALLERS = {
@@ -22,12 +23,10 @@ CALLERS = {
 }
 
 
-def test_the_links_parts_compiled_first_are_the_versions_the_loop_with_messages_calls(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
+def test_the_links_parts_compiled_first_are_the_versions_the_loop_with_messages_calls() -> None:
     """The plain execution calls each part with the types numba compiles it for: its
     arguments' numba.typeof, recorded at each call, is the signature the child compiles."""
-    f = plain_python(sys.modules[f"formation_playground.{name}"] for name in MODULES)
+    f = plain_python(sys.modules[f"formation_playground.maths.{name}"] for name in MODULES)
     seen: dict[str, set[tuple]] = {name: set() for name in CALLERS}
 
     def spy(name: str, function):
@@ -40,16 +39,13 @@ def test_the_links_parts_compiled_first_are_the_versions_the_loop_with_messages_
     for name, caller in CALLERS.items():
         namespace = f[caller].__globals__  # the caller's module, as the plain execution runs it
         namespace[name] = spy(name, namespace[name])
-    monkeypatch.setattr(closed_loop, "kernels", lambda: closed_loop.plain_entry_points(f))
+    with execution.forced(execution.plain_entry_points(f)):
+        model, state, net, box, control = warm_up._links_scenario()
+        runs.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)  # broadcasts too
+        positions = net._replace(mode=links.POSITION)  # the observer's messages: the same types
+        runs.evaluate_received(model, positions, runs.start_inbox(model, positions, state), state)
 
-    model, state, net, box, control = warm_up._links_scenario()
-    closed_loop.run_hybrid(model, net, state, np.array([0.0, 0.05]), 0.01)  # broadcasts too
-    positions = net._replace(mode=links.POSITION)  # the observer's messages: the same types
-    closed_loop.evaluate_received(
-        model, positions, closed_loop.start_inbox(model, positions, state), state
-    )
-
-    parts = warm_up._links_parts(model, net, box, control)
-    assert sorted(function.__name__ for function, _ in parts) == sorted(CALLERS)
-    for function, signature in parts:
-        assert seen[function.__name__] == {tuple(signature)}, function.__name__
+        parts = warm_up._links_parts(model, net, box, control)
+        assert sorted(function.__name__ for function, _ in parts) == sorted(CALLERS)
+        for function, signature in parts:
+            assert seen[function.__name__] == {tuple(signature)}, function.__name__

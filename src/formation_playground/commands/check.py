@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..study import options
+from . import study_options
 
 NAME = "check"
 HELP = (
@@ -18,13 +18,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="+", metavar="FILE.json", help="scenario files to check")
     p.add_argument("--json", metavar="FILE", help="write the reports as JSON here ('-': stdout)")
     p.add_argument("--junit", metavar="FILE", help="write the reports as JUnit XML here")
-    options.add_executor(p)
+    study_options.add_executor(p)
 
 
 def run(args: argparse.Namespace) -> int:
     from .. import files
-    from ..check_report import FileReport, check_text, exit_code, summary, table, to_json, to_junit
     from ..progress import Progress
+    from ..study.check_report import (
+        FileReport,
+        check_text,
+        exit_code,
+        summary,
+        table,
+        to_json,
+        to_junit,
+    )
     from ..study.executors import InProcess, make_executor
 
     # Every output target is checked before any run, so a typo costs nothing.

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import arguments
-from ..study import options
+from . import arguments, study_options
 
 NAME = "figure"
 HELP = (
@@ -52,12 +51,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from ..presets import load_preset
-    from ..scenario import ScenarioError, format_errors
+    from ..errors import ScenarioError, format_errors
+    from ..scenario.presets import load_preset
     from ..simulation import simulate
     from ..study import figures, variants
 
-    out = options.out_folder(args.out)
+    out = study_options.out_folder(args.out)
     if out is None:
         return 2
     overrides = variants.set_run(args.duration, args.output_dt)
@@ -85,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
 def _baseline(args: argparse.Namespace, out: object) -> int:
     from pathlib import Path
 
-    from ..presets import load_preset
+    from ..scenario.presets import load_preset
     from ..study import baseline, figures
     from ..study.montecarlo import MonteCarloSpec, sample_scenario
 
@@ -117,7 +116,7 @@ def _links(args: argparse.Namespace, out: object) -> int:
     over the delay (each resumable in its own folder), the figure and the table."""
     from pathlib import Path
 
-    from ..presets import load_preset
+    from ..scenario.presets import load_preset
     from ..study import figures
     from ..study.executors import InProcess
     from ..study.grid import Grid

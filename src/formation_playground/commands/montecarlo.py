@@ -5,19 +5,18 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import arguments
-from ..study import options
+from . import arguments, study_options
 
 NAME = "montecarlo"
 HELP = "N random initial conditions (attitudes uniform on SO(3)): convergence and thrust statistics"
 
 
 def _range(text: str) -> list[str] | None:
-    return None if text.lower() in ("none", "scenario") else options.split_list(text)
+    return None if text.lower() in ("none", "scenario") else study_options.split_list(text)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    options.add_scenario(p, default_preset="paper-social")
+    study_options.add_scenario(p, default_preset="paper-social")
     p.add_argument(
         "-n",
         "--samples",
@@ -73,12 +72,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--worst", type=int, default=5, metavar="K", help="worst cases to write")
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (resumable)")
     p.add_argument("--no-figures", action="store_true", help="no histogram PNG")
-    options.add_executor(p)
-    options.add_timeout(p)
+    study_options.add_executor(p)
+    study_options.add_timeout(p)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..scenario import ScenarioError
+    from ..errors import ScenarioError
     from ..study import figures
     from ..study.montecarlo import (
         MonteCarloError,
@@ -103,14 +102,14 @@ def run(args: argparse.Namespace) -> int:
                 "output_dt": args.output_dt,
             }
         )
-        scenario = options.load_scenario(args)
+        scenario = study_options.load_scenario(args)
     except (MonteCarloError, ScenarioError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.worst < 0:
         print("error: --worst must be 0 or more", file=sys.stderr)
         return 2
-    prepared = options.output_and_executor(args)
+    prepared = study_options.output_and_executor(args)
     if prepared is None:
         return 2
     out, executor = prepared

@@ -15,7 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from ..presets import names, path, text
+    from ..scenario.presets import names, path, text
 
     for name in names():
         data = json.loads(text(name))

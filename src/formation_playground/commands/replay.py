@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from .. import arguments
+from . import arguments
 
 NAME = "replay"
 HELP = "write a standalone HTML 3D replay of a headless run (an npz from 'run --out')"

@@ -6,12 +6,12 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
-from .. import arguments
+from . import arguments
 
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from ..simulation import Result
+    from ..results.result import Result
 
 NAME = "run"
 HELP = "run a scenario headless, print its metrics and optionally write an npz"
@@ -64,11 +64,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Bad input raises (ScenarioError, OutputFileError, ...): cli.main reports it, exit 2."""
     from .. import files
-    from ..guarantee import warnings_for
-    from ..presets import load_preset
     from ..progress import Progress
-    from ..scenario import Scenario
-    from ..simulation import check_limits, simulate
+    from ..scenario.budget import check_limits
+    from ..scenario.guarantee import warnings_for
+    from ..scenario.presets import load_preset
+    from ..scenario.scenario import Scenario
+    from ..simulation import simulate
 
     out = files.check_output(args.out) if args.out else None
     json_out = None if args.json in (None, "-") else files.check_output(args.json, "--json")
@@ -114,7 +115,7 @@ def summary_json(result: Result, out: Path | None) -> str:
     """The run's summary: what ran, how, its metrics, and its checks if it has an expect."""
     import json
 
-    from ..expect import evaluate
+    from ..scenario.expect import evaluate
 
     scenario = result.scenario
     document = {

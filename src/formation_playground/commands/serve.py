@@ -9,10 +9,10 @@ import sys
 import threading
 from typing import TYPE_CHECKING
 
-from .. import arguments
+from . import arguments
 
 if TYPE_CHECKING:
-    from ..scenario import Scenario
+    from ..scenario.scenario import Scenario
 
 NAME = "serve"
 HELP = "start the real-time playground in the browser (viser)"
@@ -109,9 +109,10 @@ def compare_mode(args: argparse.Namespace) -> bool | str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .. import closed_loop
-    from ..presets import load_preset
-    from ..scenario import Scenario, ScenarioError
+    from ..engine import execution
+    from ..errors import ScenarioError
+    from ..scenario.presets import load_preset
+    from ..scenario.scenario import Scenario
 
     if not 0 < args.dt <= 0.1:
         print("error: --dt must be in (0, 0.1] s", file=sys.stderr)
@@ -123,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         # The checks sample the reference. On plain Python: from an empty cache the compiled
         # sampling would first compile (5 s, before the compiling children even start and the
         # URL is printed); plain, it takes 0.2-0.4 s.
-        with closed_loop.compiled_in_this_thread(False):
+        with execution.compiled_in_this_thread(False):
             if args.file:
                 scenario = Scenario.from_file(args.file)
             else:

@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import arguments
-from ..study import options
+from . import arguments, study_options
 
 NAME = "sweep"
 HELP = (
@@ -16,7 +15,7 @@ HELP = (
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    options.add_scenario(p, default_preset="paper-social")
+    study_options.add_scenario(p, default_preset="paper-social")
     g = p.add_argument_group("grid (comma-separated lists; or all of it in --grid)")
     g.add_argument(
         "--grid", metavar="GRID.json", help="the grid as JSON (see the README, Study tools)"
@@ -42,8 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", required=True, metavar="DIR", help="results folder (resumable)")
     p.add_argument("--no-figures", action="store_true", help="write the table only")
-    options.add_executor(p)
-    options.add_timeout(p)
+    study_options.add_executor(p)
+    study_options.add_timeout(p)
 
 
 AXES = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound", "messages", "rate",
@@ -51,12 +50,12 @@ AXES = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound", "mess
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..scenario import ScenarioError
+    from ..errors import ScenarioError
     from ..study import figures
     from ..study.grid import Grid, GridError
     from ..study.sweep import run_sweep, summary
 
-    given = {a: options.split_list(getattr(args, a)) for a in AXES}
+    given = {a: study_options.split_list(getattr(args, a)) for a in AXES}
     given = {a: v for a, v in given.items() if v is not None}
     for name in ("duration", "output_dt", "hold", "seed"):
         if getattr(args, name) is not None:
@@ -71,11 +70,11 @@ def run(args: argparse.Namespace) -> int:
             grid = Grid.from_file(args.grid)
         else:
             grid = Grid.parse(given, source="arguments")
-        scenario = options.load_scenario(args)
+        scenario = study_options.load_scenario(args)
     except (GridError, ScenarioError, KeyError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    prepared = options.output_and_executor(args)
+    prepared = study_options.output_and_executor(args)
     if prepared is None:
         return 2
     out, executor = prepared

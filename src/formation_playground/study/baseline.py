@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..closed_loop import DivergenceError
-from ..scenario import Scenario, reference_thrust_per_mass
+from ..errors import DivergenceError
+from ..scenario.scenario import Scenario, reference_thrust_per_mass
 from ..simulation import Simulation
 
 

@@ -11,25 +11,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import matplotlib
 import numpy as np
 from matplotlib import ticker
 from matplotlib.figure import Figure
 
-from .. import so3
-from ..guarantee import certify
-from ..metrics import disagreement
+from ..results.plot import DPI, palette, run_curves
 from .store import Row, savefig_atomic
 
 if TYPE_CHECKING:
-    from ..simulation import Result
-
-DPI = 100
-
-
-def _colors(n: int) -> list[Any]:
-    cmap = matplotlib.colormaps["tab10"]
-    return [cmap(i % 10) for i in range(n)]
+    from ..results.result import Result
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
@@ -45,7 +35,7 @@ def trajectories(result: Result, title: str, path: str | Path) -> Path:
     pos, ref = result.position, result.reference_position
     offset = -result.p_e  # p_i - p_r,i in F; NED, so altitude offset is -offset_z
     n = pos.shape[1]
-    colors = _colors(n)
+    colors = palette(n)
     fig = Figure(figsize=(16, 5.2))
     grid = fig.add_gridspec(1, 3, width_ratios=(1.5, 1, 1), wspace=0.25)
     ax3 = fig.add_subplot(grid[0], projection="3d")
@@ -86,89 +76,8 @@ def error_curves(results: Mapping[str, Result], path: str | Path) -> Path:
     fig = Figure(figsize=(5.5 * len(runs), 8.5))
     axes = fig.subplots(3, len(runs), sharex="col", squeeze=False)
     for col, (title, r) in enumerate(runs):
-        _run_curves(axes[:, col], title, r)
+        run_curves(axes[:, col], title, r)
     return _save(fig, path)
-
-
-def run_figure(result: Result) -> Figure:
-    """One run, for a notebook (``Result.plot``): the three rows of :func:`error_curves`,
-    then the attitude error angle of R~ (19) per UAV."""
-    fig = Figure(figsize=(7.5, 10.5), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
-    _run_curves(axes[:3], result.scenario.name, result)
-    colors = _colors(result.p_e.shape[1])
-    angle = np.degrees(so3.angle(result.attitude_error))
-    for i in range(angle.shape[1]):
-        axes[3].plot(result.t, angle[:, i], color=colors[i], lw=1.1)
-    axes[3].set_ylabel("angle of R̃_i, deg")
-    axes[3].grid(alpha=0.3)
-    axes[2].set_xlabel("")
-    axes[3].set_xlabel("t, s")
-    return fig
-
-
-def displayable(fig: Figure) -> Figure:
-    """``fig``, after making sure a running notebook shows Figures returned from a cell.
-
-    The figures here are built without pyplot, so that they appear exactly once and never touch
-    the global backend; IPython shows such a Figure only once a formatter for it is registered,
-    which pyplot's inline backend does only after a pyplot figure was drawn.
-    """
-    import sys
-
-    ipython = sys.modules.get("IPython")
-    shell = ipython.get_ipython() if ipython is not None else None
-    if shell is not None:
-        png = shell.display_formatter.formatters["image/png"]
-        try:
-            png.lookup_by_type(Figure)
-        except KeyError:
-            from IPython.core.pylabtools import select_figure_formats
-
-            select_figure_formats(shell, {"png"})
-    return fig
-
-
-def _run_curves(axes: Sequence[Any], title: str, r: Result) -> None:
-    """|p_e,i|, the disagreement and the thrust with its floors, on three axes."""
-    n = r.p_e.shape[1]
-    colors = _colors(n)
-    err = np.linalg.norm(r.p_e, axis=-1)
-    ax = axes[0]
-    for i in range(n):
-        ax.plot(r.t, err[:, i], color=colors[i], lw=1.3, label=f"UAV {i + 1}")
-    ax.set_ylabel("‖p_e,i‖, m")
-    ax.set_title(title)
-    ax.legend(fontsize=7, ncol=2)
-    ax = axes[1]
-    ax.plot(r.t, disagreement(r.p_e), color="k", lw=1.3)
-    tol = r.scenario.metrics.formation_tolerance
-    ax.axhline(tol, color="gray", ls=":", lw=1, label=f"tolerance {tol:g} m")
-    if r.metrics.formation_time is not None:
-        ax.axvline(r.metrics.formation_time, color="tab:green", ls="--", lw=1, label="formed")
-    ax.set_yscale("log")
-    ax.set_ylabel("max_ij ‖p_e,i − p_e,j‖, m")
-    ax.legend(fontsize=7)
-    ax = axes[2]
-    for i in range(n):
-        ax.plot(r.t, r.thrust[:, i], color=colors[i], lw=1.1)
-    eps = certify(r.scenario).epsilon
-    for i in range(n):
-        if eps[i] > 0:
-            ax.axhline(eps[i], color=colors[i], ls="--", lw=0.8)
-    uncertified = int(np.sum(eps <= 0))
-    note = (
-        f"dashed: ε_i (Prop. 15); {uncertified} UAV(s) not certified"
-        if uncertified
-        else ("dashed: ε_i, the guaranteed floor (Prop. 15)")
-    )
-    ax.axhline(0, color="red", lw=0.8)
-    ax.set_ylabel("thrust f_i, N")
-    ax.set_xlabel("t, s")
-    ax.set_title(note, fontsize=8)
-    ax.set_ylim(bottom=min(0.0, float(r.thrust.min())) - 0.5)
-    for ax in axes:
-        ax.grid(alpha=0.3)
 
 
 # ---- sweep ----------------------------------------------------------------------------------
@@ -201,7 +110,7 @@ def tradeoff(rows: Sequence[Row], path: str | Path) -> Path:
     # Label the points of one curve only (the widest): the curves share the same gains, and
     # labels on every curve pile up where the curves meet.
     labelled = max(groups, key=lambda name: spread(groups[name]))
-    for (name, rs), color in zip(groups.items(), _colors(len(groups)), strict=True):
+    for (name, rs), color in zip(groups.items(), palette(len(groups)), strict=True):
         ok = [r for r in rs if r["status"] == "ok" and r["tracking_time"] is not None]
         failed += len(rs) - len(ok)
         ok.sort(key=lambda r: (r["alpha"], r["beta"]))
@@ -251,7 +160,7 @@ def formation_time(rows: Sequence[Row], path: str | Path) -> Path:
                 sym = "β" if other == "beta" else "α"
                 key = f"{name}, {sym}={r[other]:.3g}" if split else name
                 curves.setdefault(key, []).append(r)
-        for (name, rs), color in zip(curves.items(), _colors(len(curves)), strict=True):
+        for (name, rs), color in zip(curves.items(), palette(len(curves)), strict=True):
             ok = sorted(
                 (r for r in rs if r["status"] == "ok" and r["formation_time"] is not None),
                 key=lambda r: r[gain],
@@ -397,7 +306,7 @@ def baseline(traces: Sequence[Any], title: str, path: str | Path) -> Path:
     axes = fig.subplots(3, len(traces), sharex=True, squeeze=False)
     for col, tr in enumerate(traces):
         n = tr.thrust.shape[1]
-        colors = _colors(n)
+        colors = palette(n)
         for i in range(n):
             axes[0, col].plot(tr.t, tr.thrust[:, i], color=colors[i], lw=1.1, label=f"UAV {i + 1}")
             axes[1, col].plot(tr.t, tr.fd3[:, i], color=colors[i], lw=1.1)
@@ -443,7 +352,7 @@ def links(rows: Sequence[Row], path: str | Path) -> Path:
         chosen = [r for r in rows if r.get(axis) is not None]
         gains = sorted({r["alpha"] for r in chosen}, reverse=True)
         for ax, (key, label) in zip(row_axes, quantities, strict=True):
-            for gain, color in zip(gains, _colors(len(gains)), strict=True):
+            for gain, color in zip(gains, palette(len(gains)), strict=True):
                 rs = sorted((r for r in chosen if r["alpha"] == gain), key=lambda r: r[axis])
                 ok = [r for r in rs if r["status"] == "ok" and r[key] is not None]
                 name = f"α = β = {gain:.3g}" + (" (non-social)" if gain > 1 else " (social)")

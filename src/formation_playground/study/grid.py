@@ -26,8 +26,9 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .. import files
-from ..graph import TOPOLOGIES
-from ..scenario import Scenario, ScenarioError
+from ..errors import ScenarioError
+from ..scenario.graph import TOPOLOGIES
+from ..scenario.scenario import Scenario
 from . import variants
 
 #: A grid larger than this is almost certainly a typo (use several sweeps for more).

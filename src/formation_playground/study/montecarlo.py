@@ -28,9 +28,10 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from ..closed_loop import reference_at
-from ..scenario import MAX_INERTIA, MAX_MASS, MIN_INERTIA, MIN_MASS, Scenario, ScenarioError
-from ..so3 import random_rotations
+from ..engine.runs import reference_at
+from ..errors import ScenarioError
+from ..maths.so3 import random_rotations
+from ..scenario.scenario import MAX_INERTIA, MAX_MASS, MIN_INERTIA, MIN_MASS, Scenario
 from . import variants
 from .batch import BatchReport, Task, run_batch
 from .executors import Executor

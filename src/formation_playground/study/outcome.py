@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from ..closed_loop import DivergenceError
-from ..errors import OutputTooLargeError, StepLimitError
-from ..guarantee import certify
-from ..scenario import Scenario
-from ..simulation import Result, simulate
+from ..errors import DivergenceError, OutputTooLargeError, StepLimitError
+from ..results.result import Result
+from ..scenario.guarantee import certify
+from ..scenario.scenario import Scenario
+from ..simulation import simulate
 from .store import Row
 
 #: Columns of an outcome row, in table order (``seconds``, the wall time, is kept in the

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ..scenario import Scenario
+from ..scenario.scenario import Scenario
 from .batch import BatchReport, Task, run_batch
 from .executors import Executor
 from .grid import COMMUNICATION_AXES, Grid, point_scenario

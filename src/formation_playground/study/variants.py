@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, Literal
 
-from ..graph import topology
-from ..saturation import bound
-from ..scenario import Scenario
+from ..maths.saturation import bound
+from ..scenario.graph import topology
+from ..scenario.scenario import Scenario
 
 Bound = float | Literal["linear"]
 Data = dict[str, Any]

@@ -18,7 +18,7 @@ import time
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, field
 
-from .errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_OK
+from ..errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_OK
 
 #: An expectation that a run did not meet.
 EXIT_FAILED = 4
@@ -59,11 +59,11 @@ def exit_code(reports: list[FileReport]) -> int:
 def check_text(task: tuple[str, str]) -> FileReport:
     """Run the scenario ``text`` read from ``file`` and check it (a top-level function, so that
     it can run in another process)."""
-    from .closed_loop import DivergenceError
-    from .errors import bad_input_types
-    from .expect import Expectations, evaluate, evaluate_divergence
-    from .scenario import Scenario
-    from .simulation import check_limits, simulate
+    from ..errors import DivergenceError, bad_input_types
+    from ..scenario.budget import check_limits
+    from ..scenario.expect import Expectations, evaluate, evaluate_divergence
+    from ..scenario.scenario import Scenario
+    from ..simulation import simulate
 
     file, text = task
     start = time.perf_counter()

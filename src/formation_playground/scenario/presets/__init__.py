@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from importlib import resources
 
-from ..scenario import Scenario, ScenarioError
+from ...errors import ScenarioError
+from ..scenario import Scenario
 
-_PACKAGE = "formation_playground.presets"
+_PACKAGE = "formation_playground.scenario.presets"
 
 
 class UnknownPresetError(ScenarioError):

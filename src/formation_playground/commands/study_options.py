@@ -10,11 +10,11 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .. import arguments
+from . import arguments
 
 if TYPE_CHECKING:
-    from ..scenario import Scenario
-    from .executors import Executor
+    from ..scenario.scenario import Scenario
+    from ..study.executors import Executor
 
 
 def add_scenario(p: argparse.ArgumentParser, default_preset: str) -> None:
@@ -40,7 +40,7 @@ def add_executor(p: argparse.ArgumentParser) -> None:
 
 
 def add_timeout(p: argparse.ArgumentParser) -> None:
-    from .outcome import DEFAULT_TIMEOUT
+    from ..study.outcome import DEFAULT_TIMEOUT
 
     p.add_argument(
         "--timeout",
@@ -54,8 +54,8 @@ def add_timeout(p: argparse.ArgumentParser) -> None:
 
 def load_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario named by --preset or FILE (raises ScenarioError, KeyError or OSError)."""
-    from ..presets import load_preset
-    from ..scenario import Scenario
+    from ..scenario.presets import load_preset
+    from ..scenario.scenario import Scenario
 
     if args.file:
         return Scenario.from_file(args.file)
@@ -64,7 +64,7 @@ def load_scenario(args: argparse.Namespace) -> Scenario:
 
 def executor(args: argparse.Namespace) -> Executor:
     """Dask with --scheduler, local processes otherwise (raises RuntimeError/ValueError)."""
-    from .executors import make_executor
+    from ..study.executors import make_executor
 
     return make_executor(args.scheduler, args.workers)
 

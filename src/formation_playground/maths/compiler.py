@@ -53,7 +53,7 @@ MODULES = (
     "reference",
     "controller",
     "dynamics",
-    "loop",
+    "closed_loop",
     "rkmk4",
     "hybrid",
     "dop853",

@@ -26,15 +26,18 @@ from pydantic import (
     model_validator,
 )
 
-from . import closed_loop, files, links
-from . import formation as fm
-from . import path as fpath
+from .. import files
+from ..engine import runs
+from ..engine.state import State
+from ..errors import ScenarioError, format_errors
+from ..maths import formation as fm
+from ..maths import links
+from ..maths import path as fpath
+from ..maths.model import AXIS_X, AXIS_Y, PIN, TILT, Model, Sigma
+from ..maths.saturation import coefficient
+from ..maths.so3 import is_rotation, orthogonality_error
 from .expect import Expectations
 from .graph import Graph
-from .model import AXIS_X, AXIS_Y, PIN, TILT, Model, Sigma
-from .saturation import coefficient
-from .so3 import is_rotation, orthogonality_error
-from .state import State
 
 # ---- physically meaningful bounds ---------------------------------------------------------
 # Every number of a scenario is finite (``allow_inf_nan=False`` on every model) and bounded: far
@@ -658,7 +661,7 @@ class Scenario(_Model):
     def initial_state(self, model: Model | None = None) -> State:
         """The state at t = 0; missing initial entries are taken from the reference."""
         model = self.model() if model is None else model
-        _, ref = closed_loop.reference_at(model, 0.0)
+        _, ref = runs.reference_at(model, 0.0)
         pos, vel = ref.position.copy(), ref.velocity.copy()
         att, omega = ref.attitude.copy(), ref.angular_velocity.copy()
         for i, u in enumerate(self.uavs):
@@ -706,43 +709,6 @@ class Scenario(_Model):
 
     def to_json(self) -> str:
         return self.model_dump_json(indent=2, exclude_none=True)
-
-
-class ScenarioError(ValueError):
-    """A scenario that cannot be run; the message names each bad field and the reason."""
-
-
-#: Error types that only say "this union branch has the wrong shape"; when another branch of the
-#: same field has a more specific error (a NaN, a bound), they are noise.
-_SHAPE_ERRORS = frozenset({"tuple_type", "list_type", "too_short", "too_long"})
-
-
-def _location(loc: tuple) -> tuple[str, str, str]:
-    """(field path, the path up to a union branch, a note naming the UAV): pydantic's branch
-    tags are dropped."""
-    raw = [str(p) for p in loc if not str(p).startswith("function-")]
-    branch = next((k for k, p in enumerate(raw) if p.startswith(("tuple[", "list["))), len(raw))
-    parts = [p for p in raw if not p.startswith(("tuple[", "list["))]
-    note = ""
-    if len(parts) >= 2 and parts[0] == "uavs" and parts[1].isdigit():
-        note = f" (UAV {int(parts[1]) + 1})"  # file indices are 0-based; people count from 1
-    return ".".join(parts), ".".join(raw[:branch]), note
-
-
-def format_errors(exc: ValidationError, source: str = "scenario", what: str = "scenario") -> str:
-    """One line per bad field: its path in the file and the reason."""
-    errors = [(err, *_location(err["loc"])) for err in exc.errors()]
-    specific = {key for err, _, key, _ in errors if err["type"] not in _SHAPE_ERRORS}
-    lines, seen = [f"{source}: invalid {what}"], set()
-    for err, loc, key, note in errors:
-        if err["type"] in _SHAPE_ERRORS and key in specific:
-            continue
-        msg = err["msg"].removeprefix("Value error, ")
-        line = f"  {loc or '(top level)'}: {msg}{note}"
-        if line not in seen:
-            seen.add(line)
-            lines.append(line)
-    return "\n".join(lines)
 
 
 def network(spec: CommunicationSpec, model: Model) -> links.Network:
@@ -841,7 +807,7 @@ def _check_route(s: Scenario) -> None:
 def reference_thrust_per_mass(scenario: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per UAV over the sample times: min |g e3 - rho_r''| (= f_r,i^min / m_i), the time of
     that minimum, and the smallest heading clearance (distance from the heading singularity)."""
-    return closed_loop.reference_extrema(scenario.model(), reference_sample_times(scenario))
+    return runs.reference_extrema(scenario.model(), reference_sample_times(scenario))
 
 
 def _check_reference(s: Scenario) -> None:

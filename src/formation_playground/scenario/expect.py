@@ -27,7 +27,7 @@ from typing import Annotated
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from .metrics import Metrics
+from ..results.metrics import Metrics
 
 #: Bounds beyond this are not a claim about a quadrotor run (m, s, N alike).
 MAX_BOUND = 1e9

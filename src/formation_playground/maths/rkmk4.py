@@ -16,9 +16,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .closed_loop import OK, divergence, evaluate_into
 from .compiler import inline, inner, jit, jit_holding_gil, separate
 from .jets import Array
-from .loop import OK, divergence, evaluate_into
 from .model import Evaluation, Model, Recording, record
 from .vec3 import (
     add,

@@ -12,7 +12,7 @@ import importlib
 import pkgutil
 import sys
 
-from . import commands
+from .. import commands
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -25,6 +25,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
+        if not hasattr(module, "NAME"):  # a helper of the commands, not one of them
+            continue
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
         p.add_argument(
             "--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS
@@ -45,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     except BaseException as exc:
         if isinstance(exc, SystemExit | GeneratorExit):
             raise
-        from .errors import exit_code
+        from ..errors import exit_code
 
         return exit_code(exc, debug=getattr(args, "debug", False))
 

@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..maths.jets import Array
+from ..maths.saturation import bound
 from .graph import Graph
-from .jets import Array
-from .saturation import bound
 from .scenario import Scenario, reference_thrust_per_mass
 
 

@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import InputFileError
-from .scenario import Scenario, ScenarioError
-from .simulation import ARRAYS, MAX_OUTPUT_BYTES
+from ..errors import InputFileError, ScenarioError
+from ..scenario.budget import MAX_OUTPUT_BYTES
+from ..scenario.scenario import Scenario
+from .result import ARRAYS
 
 #: The largest result read back (uncompressed), bytes: the largest a run writes by default.
 MAX_RESULT_BYTES = MAX_OUTPUT_BYTES

@@ -1,28 +1,18 @@
-"""The closed loop from Python: evaluations, stepping and whole runs on the compiled maths.
-
-The maths (loop.py and the modules it calls) is compiled by numba on first use and cached on
-disk. Until then it can run as plain Python (compiler.plain_python): the same functions, the
-same operations, slower. ``warm_up.compile_in_background`` makes a process use the plain
-execution while a child process compiles and caches the maths, then load it: the playground
-moves at once after a fresh install. Everything else compiles on first use (once per machine).
-"""
+"""The closed loop from Python: evaluations, stepping and whole runs on the maths (compiled or
+plain, as ``execution.kernels`` says), with their divergence checks and the work per call."""
 
 from __future__ import annotations
 
-import contextlib
-import functools
-import sys
-import threading
-from collections.abc import Callable, Iterator
-from typing import Any, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
-from . import dop853, dop853_tableau, hybrid, links, loop, reference, rkmk4
-from .compiler import MODULES, plain_python
-from .errors import StepLimitError
-from .jets import Array
-from .model import Evaluation, Frame, Model, Recording, Reference, evaluation, recording
+from ..errors import DivergenceError, StepLimitError
+from ..maths import closed_loop, dop853, dop853_tableau, hybrid, links, rkmk4
+from ..maths.jets import Array
+from ..maths.model import Evaluation, Frame, Model, Recording, Reference, evaluation, recording
+from .execution import kernels
 from .state import State
 
 #: The reason given when DOP853's step falls below the spacing of floating-point numbers (as
@@ -31,138 +21,6 @@ STEP_TOO_SMALL_REASON = (
     "DOP853's step fell below the spacing of floating-point numbers (the run is blowing up, "
     "or rtol/atol cannot be met: loosen integrator.rtol/atol or use method rk4)"
 )
-
-
-class DivergenceError(RuntimeError):
-    """The run left the region where the controller is defined; it was stopped, not returned."""
-
-    def __init__(self, t: float, uav: int, reason: str) -> None:
-        # ``uav`` is the 0-based index (-1: not one UAV's fault); the message says "UAV k",
-        # 1-based, as the GUI and the paper count.
-        self.t, self.uav, self.reason = t, uav, reason
-        who = f", UAV {uav + 1}" if uav >= 0 else ""
-        super().__init__(f"run diverged at t = {t:.4f} s{who}: {reason}")
-
-
-class Kernels(NamedTuple):
-    """The entry points into the maths, compiled or plain."""
-
-    evaluate_into: Callable[..., Any]
-    references: Callable[..., Any]
-    reference_extrema: Callable[..., Any]
-    rkmk4_advance: Callable[..., Any]
-    rkmk4_run: Callable[..., Any]
-    dop853_run: Callable[..., Any]
-    hybrid_run: Callable[..., Any]
-    hybrid_start_observer: Callable[..., Any]
-    hybrid_evaluate: Callable[..., Any]
-
-
-COMPILED = Kernels(
-    loop.evaluate_into,
-    reference.references,
-    reference.reference_extrema,
-    rkmk4.advance,
-    rkmk4.run,
-    dop853.run,
-    hybrid.run,
-    hybrid.start_observer,
-    hybrid.evaluate_now,
-)
-
-
-@functools.cache
-def plain() -> Kernels:
-    """The same entry points executed as plain Python (no compile)."""
-    modules = [sys.modules[f"{__package__}.{name}"] for name in MODULES]
-    return plain_entry_points(plain_python(modules))
-
-
-def plain_entry_points(f: dict[str, Callable[..., Any]]) -> Kernels:
-    """The entry points among compiler.plain_python's functions ``f``."""
-    return Kernels(
-        f["loop.evaluate_into"],
-        f["reference.references"],
-        f["reference.reference_extrema"],
-        f["rkmk4.advance"],
-        f["rkmk4.run"],
-        f["dop853.run"],
-        f["hybrid.run"],
-        f["hybrid.start_observer"],
-        f["hybrid.evaluate_now"],
-    )
-
-
-_compiling: threading.Event | None = None  # while set and not done: the plain execution
-_this_thread = threading.local()  # .kernels: an execution forced for one thread
-
-
-def kernels() -> Kernels:
-    """The compiled entry points, or the plain ones until ``plain_until``'s event is set
-    (with some of them compiled from ``compiled_for`` on)."""
-    forced = getattr(_this_thread, "kernels", None)
-    if forced is not None:
-        return forced
-    waiting = _compiling
-    if waiting is None or waiting.is_set():
-        return COMPILED
-    return plain() if _staged is None else _staged
-
-
-#: The entry points a first start compiles, in stages: what the playground steps (evaluations,
-#: references, RKMK4 steps), then DOP853's whole runs with ideal links (the trade-off curve,
-#: simulate's default), then RKMK4's whole runs; beside them, the closed loop with messages.
-STEPPING = ("evaluate_into", "references", "reference_extrema", "rkmk4_advance")
-ADAPTIVE_RUNS = (*STEPPING, "dop853_run")
-FIXED_RUNS = ("rkmk4_run",)
-LINKS = ("hybrid_run", "hybrid_start_observer", "hybrid_evaluate")
-#: Some entry points compiled, the others still plain: what a first start uses from the
-#: moment the compile has got that far (None: all plain).
-_staged: Kernels | None = None
-
-
-def compiled_for(names: tuple[str, ...]) -> None:
-    """Use the compiled entry points ``names`` from now on; the others stay plain until
-    ``plain_until``'s event is set."""
-    global _staged
-    ready, slow = COMPILED, plain()
-    _staged = Kernels(*(getattr(ready if f in names else slow, f) for f in Kernels._fields))
-
-
-@contextlib.contextmanager
-def compiled_in_this_thread(compiled: bool = True) -> Iterator[None]:
-    """Run the body on the compiled maths (``compiled=False``: the plain Python) in this
-    thread, whatever the others use."""
-    before = getattr(_this_thread, "kernels", None)
-    _this_thread.kernels = COMPILED if compiled else plain()
-    try:
-        yield
-    finally:
-        _this_thread.kernels = before
-
-
-def plain_until(done: threading.Event | None) -> None:
-    """Use the plain-Python execution until ``done`` is set (None: compiled from now on)."""
-    global _compiling, _staged
-    _compiling, _staged = done, None
-
-
-def wait_until_compiled(
-    timeout: float | None = None, names: tuple[str, ...] = Kernels._fields
-) -> bool:
-    """Wait (at most ``timeout`` s) until the entry points ``names`` (default: all) run
-    compiled; True once they do.
-
-    For background work that would be a hundred times slower as plain Python and would only
-    take the CPU from the live simulation during a first start (the playground's trade-off
-    curve)."""
-    waiting = _compiling
-    if waiting is None:
-        return True
-    staged = _staged  # read once: another thread may move it on
-    if staged is not None and all(getattr(staged, f) is getattr(COMPILED, f) for f in names):
-        return True
-    return waiting.wait(timeout)
 
 
 # ---- calls --------------------------------------------------------------------------------------
@@ -200,15 +58,15 @@ def reference_extrema(model: Model, times: Array) -> tuple[Array, Array, Array]:
 
 def raise_divergence(code: int, t: float, uav: int, value: float) -> None:
     """Turn a compiled run's return code into the exception it stands for."""
-    if code == loop.STATE_NOT_FINITE:
+    if code == closed_loop.STATE_NOT_FINITE:
         raise DivergenceError(t, uav, "state is not finite")
-    if code == loop.THRUST_DIRECTION:
+    if code == closed_loop.THRUST_DIRECTION:
         raise DivergenceError(
             t, uav, f"thrust direction left the half-space f_d3 > 0 (f_d3 = {value:.3g})"
         )
-    if code == loop.STEP_TOO_SMALL:
+    if code == closed_loop.STEP_TOO_SMALL:
         raise DivergenceError(t, -1, STEP_TOO_SMALL_REASON)
-    if code == loop.STOPPED:
+    if code == closed_loop.STOPPED:
         raise RuntimeError(f"DOP853 stopped at t = {t:.4f} s before the end")
 
 
@@ -298,7 +156,7 @@ def run_adaptive(
             code, index, t, uav, value = run(
                 model, ev, sol, TABLEAU, times, index, end, rtol, atol, rec, budget
             )
-        if code in (loop.OK, loop.BUDGET):
+        if code in (closed_loop.OK, closed_loop.BUDGET):
             if max_steps is not None and sol.scalars[dop853.STEPS] > max_steps:
                 error = StepLimitError(
                     f"DOP853 took more than {max_steps} steps and reached only t = {t:.4g} s of "
@@ -307,7 +165,7 @@ def run_adaptive(
                     "raise the limit (--max-steps)"
                 )
                 break
-            if code == loop.BUDGET:
+            if code == closed_loop.BUDGET:
                 if progress is not None:
                     progress(float(sol.scalars[dop853.T]))
                 continue

@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import math
 
+from .closed_loop import OK, divergence, evaluate_received
 from .compiler import inline, jit, separate
 from .links import POSITION, Inbox, Network, Received, broadcast, deliver
-from .loop import OK, divergence, evaluate_received
 from .model import Evaluation, Model, Recording, record
 from .rkmk4 import Stages, combine, keep_rates, stage_rotation, stage_state
 from .vec3 import copy_into

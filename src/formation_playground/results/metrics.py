@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .jets import Array
+from ..maths.jets import Array
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .closed_loop import BUDGET, OK, STEP_TOO_SMALL, STOPPED, divergence, evaluate_into
 from .compiler import inline, inner, jit, separate
 from .jets import Array
-from .loop import BUDGET, OK, STEP_TOO_SMALL, STOPPED, divergence, evaluate_into
 from .model import Evaluation, Model, Recording, record
 from .vec3 import (
     add,

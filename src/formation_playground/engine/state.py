@@ -6,7 +6,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .jets import Array
+from ..maths.jets import Array
 
 
 @dataclass(frozen=True)
