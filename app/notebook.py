@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING
 
 from formation_playground import files
 
-from .banner import quiet_viser
-from .replay import FPS, replay_html
+from .scene.replay import FPS, replay_html
+from .server.banner import quiet_viser
 
 if TYPE_CHECKING:
     from formation_playground import Result

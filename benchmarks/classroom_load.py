@@ -24,14 +24,15 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+import _devtools  # noqa: F401  (devtools/ on sys.path)
 import hook_timer
+import load_clients
 import thread_cpu
 from stack_sampler import StackSampler
 
 from formation_playground import load_preset
-from formation_playground.app import load_clients
-from formation_playground.app.server import MAX_SESSIONS, Playground
-from formation_playground.app.workers import WorkerPool
+from formation_playground.app.server.playground import MAX_SESSIONS, Playground
+from formation_playground.app.server.workers import WorkerPool
 
 
 def wait_for_curve(pg: Playground, timeout: float = 90.0) -> float:

@@ -29,14 +29,12 @@ import sys
 import tempfile
 import time
 
+import _devtools  # noqa: F401  (devtools/ on sys.path)
+from chromium import CHROMIUM, CHROMIUM_ARGS
+
 CHILD = "child"
 PAGE = "page"
 TAB = "tab"
-#: Debian's chromium and the flags that work on these machines (as tests/support.py).
-CHROMIUM_ARGS = [
-    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]  # fmt: skip
 #: The entry points whose stages the console does not name (RK4's runs, the links).
 SILENT_STAGES = ("rkmk4_run", "hybrid_run")
 #: Every stage one after the other, in one process.
@@ -51,7 +49,7 @@ def tab(url: str) -> None:
 
     with tempfile.TemporaryDirectory() as profile, sync_playwright() as p:
         ctx = p.chromium.launch_persistent_context(
-            profile, executable_path="/usr/bin/chromium", headless=True, args=CHROMIUM_ARGS,
+            profile, executable_path=CHROMIUM, headless=True, args=CHROMIUM_ARGS,
             viewport={"width": 1600, "height": 1000},
         )  # fmt: skip
         (ctx.pages[0] if ctx.pages else ctx.new_page()).goto(url)
@@ -62,9 +60,10 @@ def tab(url: str) -> None:
 def page(cache: str, browser: bool) -> None:
     os.environ["NUMBA_CACHE_DIR"] = cache
     t0 = time.perf_counter()
+    from protocol_client import ProtocolClient
+
     from formation_playground import load_preset
-    from formation_playground.app.protocol_client import ProtocolClient
-    from formation_playground.app.server import Playground, freeze_long_lived_objects
+    from formation_playground.app.server.playground import Playground, freeze_long_lived_objects
     from formation_playground.engine import execution
     from formation_playground.warm_up import compile_in_background
 

@@ -10,7 +10,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from formation_playground.app.session import Hooks
+from formation_playground.app.session.session import Hooks
 
 PARTS = ("step", "frame", "plot", "status")
 

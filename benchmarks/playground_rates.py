@@ -22,13 +22,15 @@ from __future__ import annotations
 import argparse
 import time
 
+import _devtools  # noqa: F401  (devtools/ on sys.path)
+import load_clients
 import numpy as np
 import viser
 
 from formation_playground import Scenario, load_preset
-from formation_playground.app import edits, load_clients
-from formation_playground.app.scene import FormationScene
-from formation_playground.app.session import Hooks, Session
+from formation_playground.app.scene.scene import FormationScene
+from formation_playground.app.session import edits
+from formation_playground.app.session.session import Hooks, Session
 from formation_playground.scenario.graph import topology
 
 
@@ -49,11 +51,11 @@ def live(n: int, seconds: float, settle: float) -> dict[str, float]:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import thread_cpu
 
-    from formation_playground.app.server import Playground
+    from formation_playground.app.server.playground import Playground
 
     pg = Playground(fleet(n, "ring"), port=0)
     try:
-        from formation_playground.app.tradeoff import has_curve
+        from formation_playground.app.session.tradeoff import has_curve
 
         while has_curve(pg.scenario) and not pg.tradeoff.curve_known(pg.scenario):
             time.sleep(0.2)  # the curve's 30 background runs: measure after them
@@ -145,7 +147,7 @@ def measure(
 
 def render_cost(scenario: Scenario, repeats: int = 100) -> float:
     from formation_playground import Simulation
-    from formation_playground.app.snapshot import build
+    from formation_playground.app.session.snapshot import build
 
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     scene = FormationScene(server.scene, atomic=server.atomic)
@@ -170,7 +172,7 @@ def edit_cost(scenario: Scenario, repeats: int = 200) -> float:
 
 def curve_seconds() -> tuple[float, int]:
     """Wall time of one trade-off curve for paper-social, computed as the page does."""
-    from formation_playground.app.tradeoff import TradeoffService
+    from formation_playground.app.session.tradeoff import TradeoffService
 
     service = TradeoffService()
     done: list = []
@@ -184,7 +186,7 @@ def curve_seconds() -> tuple[float, int]:
 
 
 def compare(seconds: float) -> None:
-    from formation_playground.app.fleet import COMPARE_FLEETS
+    from formation_playground.app.session.fleets import COMPARE_FLEETS
 
     scenario = load_preset("paper-social")
     print("compare mode: two fleets of 5 UAVs on one clock (non-social and social)")

@@ -17,11 +17,12 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import _devtools  # noqa: F401  (devtools/ on sys.path)
 import numpy as np
 from playground_rates import fleet
+from protocol_client import ProtocolClient
 
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Playground, freeze_long_lived_objects
+from formation_playground.app.server.playground import Playground, freeze_long_lived_objects
 
 
 def wait_for(condition: Callable[[], bool], timeout: float = 30.0) -> float:

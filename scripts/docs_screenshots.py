@@ -15,18 +15,17 @@ saves:
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-from formation_playground import load_preset
-from formation_playground.app.server import Playground
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "devtools"))
+from chromium import CHROMIUM, CHROMIUM_ARGS
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = [
-    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]  # fmt: skip
+from formation_playground import load_preset
+from formation_playground.app.server.playground import Playground
+
 VIEWPORT = {"width": 1600, "height": 1000}
 
 
@@ -51,7 +50,11 @@ def shoot(out: Path, compare: bool) -> None:
     try:
         with sync_playwright() as p, tempfile.TemporaryDirectory() as profile:
             ctx = p.chromium.launch_persistent_context(
-                profile, executable_path=CHROMIUM, headless=True, args=ARGS, viewport=VIEWPORT
+                profile,
+                executable_path=CHROMIUM,
+                headless=True,
+                args=CHROMIUM_ARGS,
+                viewport=VIEWPORT,
             )
             page = ctx.pages[0] if ctx.pages else ctx.new_page()
             page.goto(pg.url)

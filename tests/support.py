@@ -110,12 +110,9 @@ def wait_until(
 
 
 # ---- the playground in tests -------------------------------------------------------------------
-#: Debian's chromium and the flags that work on these machines (never a downloaded browser).
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-]  # fmt: skip
+#: Debian's chromium and the flags that work on these machines (never a downloaded browser):
+#: devtools/chromium.py, shared with the benchmarks and the screenshot script.
+from chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 
 
 @contextlib.contextmanager
@@ -135,7 +132,7 @@ def chromium(profile: Path, timeout: float, **options: Any) -> Iterator[tuple[An
 def open_tab(pg: object, timeout: float = 150.0) -> tuple[object, object]:
     """A protocol tab on Playground ``pg`` and its SessionView, once its simulation runs (the
     first step may compile the core: the deadline is generous)."""
-    from formation_playground.app.protocol_client import ProtocolClient
+    from protocol_client import ProtocolClient
 
     before = set(pg.views)  # type: ignore[attr-defined]
     client = ProtocolClient(pg.url)  # type: ignore[attr-defined]
@@ -253,8 +250,8 @@ class BehindAFront:
 
     def __init__(self, token: str | None = None, scenario: Scenario | None = None) -> None:
         from formation_playground import load_preset
-        from formation_playground.app.front import Front
-        from formation_playground.app.server import Behind, Playground
+        from formation_playground.app.server.front import Front
+        from formation_playground.app.server.playground import Behind, Playground
 
         self.front = Front("127.0.0.1", 0)
         self.token = token

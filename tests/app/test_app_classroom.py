@@ -13,21 +13,21 @@ import urllib.request
 from collections.abc import Callable
 from types import SimpleNamespace
 
+import load_clients
 import numpy as np
 import pytest
 import viser
+from load_clients import TabCount, run_tabs
+from protocol_client import ProtocolClient
 from viser import _messages
 
 import support
 from formation_playground import load_preset
-from formation_playground.app import frame_governor as fg
-from formation_playground.app import load_clients
-from formation_playground.app.load_clients import TabCount, run_tabs
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.scene_batch import FrameBatch
-from formation_playground.app.server import Playground
-from formation_playground.app.tab_reader import TabReader
-from formation_playground.app.workers import WorkerPool
+from formation_playground.app.scene.batch import FrameBatch
+from formation_playground.app.server import frame_governor as fg
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.server.workers import WorkerPool
+from formation_playground.app.tab.reader import TabReader
 from formation_playground.warm_up import warm_up_stepping
 
 
@@ -64,7 +64,7 @@ def test_at_the_lowest_frame_rate_a_session_still_keeps_real_time() -> None:
     MAX_BACKLOG: capped at that alone, the simulation ran at 0.78x real time, and the governor,
     told it was behind, kept the rate at its lowest (seen on a first start beside a
     software-WebGL tab)."""
-    from formation_playground.app.session import Session
+    from formation_playground.app.session.session import Session
 
     session = Session(
         load_preset("paper-social"), frame_hz=fg.MIN_HZ, plot_hz=1.0, status_hz=1.0
@@ -300,7 +300,7 @@ def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time(workers: int) -
 def test_the_cap_is_a_serve_flag_with_a_checked_range() -> None:
     import argparse
 
-    from formation_playground.commands import serve
+    from formation_playground.app.commands import serve
 
     parser = argparse.ArgumentParser()
     serve.add_arguments(parser)
@@ -315,7 +315,7 @@ def test_the_cap_is_a_serve_flag_with_a_checked_range() -> None:
 def test_plots_go_out_with_the_frames_when_the_tab_reads_between_ticks() -> None:
     """A tab that reads each frame before the next tick (the read check says "unread" just
     after a frame is queued) still gets its plots: both are asked for once per tick."""
-    from formation_playground.app.session import Hooks, Session
+    from formation_playground.app.session.session import Hooks, Session
 
     counts = {"frames": 0, "plots": 0, "unread": False}
 

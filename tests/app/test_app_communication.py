@@ -7,16 +7,16 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+from protocol_client import ProtocolClient
 
 import support
 from formation_playground import Simulation, load_preset
-from formation_playground.app import communication_panel as cp
-from formation_playground.app.fleet import LINKS_COMPARE_FLEETS
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Playground
-from formation_playground.app.session_view import SessionView
-from formation_playground.app.snapshot import build, links_of
-from formation_playground.app.validation import validate
+from formation_playground.app.panels import communication as cp
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.session.fleets import LINKS_COMPARE_FLEETS
+from formation_playground.app.session.snapshot import build, links_of
+from formation_playground.app.session.validation import validate
+from formation_playground.app.tab.view import SessionView
 from formation_playground.engine import runs
 
 TIMEOUT = 150.0

@@ -8,16 +8,16 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+from protocol_client import ProtocolClient
 
 import support
 from formation_playground import load_preset
-from formation_playground.app.fleet import COMPARE_FLEETS
-from formation_playground.app.lesson import STEPS
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Playground
-from formation_playground.app.session_view import SessionView
-from formation_playground.app.tradeoff import GAINS
-from formation_playground.commands import serve
+from formation_playground.app.commands import serve
+from formation_playground.app.panels.lesson_steps import STEPS
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.session.fleets import COMPARE_FLEETS
+from formation_playground.app.session.tradeoff import GAINS
+from formation_playground.app.tab.view import SessionView
 
 TIMEOUT = 150.0
 
@@ -223,7 +223,7 @@ def test_one_fleet_says_so_and_not_compare_mode(single: Playground) -> None:
 
 
 def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:
-    from formation_playground.app.camera import PRESETS
+    from formation_playground.app.scene.camera import PRESETS
 
     client, view = open_tab(compare)
     cam = next(iter(compare.server.get_clients().values())).camera

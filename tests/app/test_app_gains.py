@@ -12,8 +12,8 @@ import pytest
 
 import support
 from formation_playground import GainChange, Scenario, certify, load_preset
-from formation_playground.app import edits, validation
-from formation_playground.app.session import Hooks, Session
+from formation_playground.app.session import edits, validation
+from formation_playground.app.session.session import Hooks, Session
 from formation_playground.maths.model import Model
 
 

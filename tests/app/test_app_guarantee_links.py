@@ -4,7 +4,7 @@ hypothesis listed, the thrust floor that survives, the live connectivity line.""
 from __future__ import annotations
 
 from formation_playground import certify, load_preset
-from formation_playground.app.guarantee_panel import communication_lines, markdown, verdict
+from formation_playground.app.panels.guarantee import communication_lines, markdown, verdict
 from formation_playground.scenario.scenario import Scenario
 
 

@@ -10,11 +10,13 @@ import pytest
 
 import support
 from formation_playground import Scenario, certify, load_preset
-from formation_playground.app import camera, edits, lesson, plots, provenance, scene
-from formation_playground.app.fleet import COMPARE_FLEETS, uniform_gain, with_gains
-from formation_playground.app.lesson_panel import step_scenarios
-from formation_playground.app.session import window_samples
-from formation_playground.app.validation import validate
+from formation_playground.app.panels import lesson_steps, plots
+from formation_playground.app.panels.lesson import step_scenarios
+from formation_playground.app.scene import camera, scene
+from formation_playground.app.session import edits, provenance
+from formation_playground.app.session.fleets import COMPARE_FLEETS, uniform_gain, with_gains
+from formation_playground.app.session.session import window_samples
+from formation_playground.app.session.validation import validate
 
 
 # ---- labels (5.1, 5.11) --------------------------------------------------------------------
@@ -66,7 +68,7 @@ class _FakeScene:
 
 def _snap(n: int):
     from formation_playground import Simulation
-    from formation_playground.app.snapshot import build
+    from formation_playground.app.session.snapshot import build
 
     base = load_preset("paper-social").model_dump(mode="json")
     s = validate(edits.resize(base, n))
@@ -210,7 +212,7 @@ def test_an_edited_scenario_no_longer_claims_the_preset() -> None:
 @pytest.mark.parametrize("dt", [0.02, 0.01, 0.03, 0.005])
 def test_plot_window_holds_the_whole_run(dt: float) -> None:
     from formation_playground import Simulation
-    from formation_playground.app.session import steps_per_sample
+    from formation_playground.app.session.session import steps_per_sample
 
     # the samples a 30 s run really takes (the session samples so), and the window
     sim = Simulation(load_preset("paper-social"), dt=dt)
@@ -220,15 +222,15 @@ def test_plot_window_holds_the_whole_run(dt: float) -> None:
 
 
 def test_the_lesson_has_four_to_six_plain_steps() -> None:
-    assert 4 <= len(lesson.STEPS) <= 6
-    for step in lesson.STEPS:
+    assert 4 <= len(lesson_steps.STEPS) <= 6
+    for step in lesson_steps.STEPS:
         for jargon in ("(fails:", "D_i", "ε_i"):
             assert jargon not in step.text
         assert step.show_me.camera in camera.PRESETS
 
 
 def test_every_step_builds_valid_scenarios_that_differ_only_in_gains() -> None:
-    for step in lesson.STEPS:
+    for step in lesson_steps.STEPS:
         scenarios = step_scenarios(step, 2)
         assert all(isinstance(s, Scenario) for s in scenarios)
         a, b = (s.model_dump(mode="json") for s in scenarios)
@@ -240,7 +242,7 @@ def test_every_step_builds_valid_scenarios_that_differ_only_in_gains() -> None:
 
 
 def test_lesson_steps_change_what_they_say() -> None:
-    by_title = {s.title.split(". ", 1)[1]: step_scenarios(s, 2) for s in lesson.STEPS}
+    by_title = {s.title.split(". ", 1)[1]: step_scenarios(s, 2) for s in lesson_steps.STEPS}
     cut = by_title["What breaks it: a broken graph"][1]
     assert (1, 2) not in {tuple(e) for e in cut.position_edges}
     assert not certify(cut).position_graph_connected
@@ -255,7 +257,7 @@ def test_the_tradeoff_curve_and_dots_wait_for_the_compiled_whole_runs_on_a_first
 ):
     import threading
 
-    from formation_playground.app import tradeoff
+    from formation_playground.app.session import tradeoff
     from formation_playground.engine import execution
 
     compiled = execution.COMPILED
@@ -306,7 +308,7 @@ def test_closing_the_tradeoff_service_waits_for_the_run_in_progress(monkeypatch)
     ("FATAL: exception not rethrown"): close() returns only once the thread has ended."""
     import threading
 
-    from formation_playground.app import tradeoff
+    from formation_playground.app.session import tradeoff
 
     started, finished = threading.Event(), threading.Event()
 
@@ -326,7 +328,7 @@ def test_closing_the_tradeoff_service_waits_for_the_run_in_progress(monkeypatch)
 
 
 def test_long_plot_windows_are_thinned_to_what_a_chart_can_show() -> None:
-    from formation_playground.app.plots import MAX_POINTS, thinned
+    from formation_playground.app.panels.plots import MAX_POINTS, thinned
 
     for length in (0, 1, 2, MAX_POINTS, MAX_POINTS + 1, 2402):
         keep = thinned(length)

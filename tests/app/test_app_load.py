@@ -14,12 +14,12 @@ import time
 from collections.abc import Callable
 
 import pytest
+from protocol_client import ProtocolClient
 
 import support
 from formation_playground import load_preset
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Playground
-from formation_playground.app.session import Session
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.session.session import Session
 
 # Half a minute of 20 live tabs: outside the fast tier. Not ``alone``: it checks that every tab
 # stays live and the memory comes back, not a rate (test_app_classroom's ten tabs do that).

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from formation_playground import load_preset, simulate
-from formation_playground.app.replay import frames, load_run, replay_html
+from formation_playground.app.scene.replay import frames, load_run, replay_html
 from formation_playground.commands.cli import main
 
 

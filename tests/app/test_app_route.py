@@ -7,13 +7,13 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+from protocol_client import ProtocolClient
 
 import support
 from formation_playground import Scenario, load_preset
-from formation_playground.app import edits
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Playground
-from formation_playground.app.session_view import SessionView
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.session import edits
+from formation_playground.app.tab.view import SessionView
 from formation_playground.commands.cli import main
 
 TIMEOUT = 150.0

@@ -10,9 +10,11 @@ import pytest
 import viser
 
 from formation_playground import load_preset
-from formation_playground.app import edits, scene, snapshot, tradeoff, tradeoff_plot
-from formation_playground.app.history import per_uav_series
-from formation_playground.app.validation import validate
+from formation_playground.app.panels import tradeoff as tradeoff_panel
+from formation_playground.app.scene import scene
+from formation_playground.app.session import edits, snapshot, tradeoff
+from formation_playground.app.session.history import per_uav_series
+from formation_playground.app.session.validation import validate
 from formation_playground.scenario.graph import topology
 
 
@@ -125,10 +127,10 @@ def test_no_trade_off_curve_for_a_large_fleet(thousand: dict, social: dict) -> N
 
 
 def test_the_trade_off_picture_is_drawn_once_for_every_tab() -> None:
-    first = tradeoff_plot.render(None, (None,), ())
-    again = tradeoff_plot.render(None, [None], [])
+    first = tradeoff_panel.render(None, (None,), ())
+    again = tradeoff_panel.render(None, [None], [])
     assert first is again and not first.flags.writeable
-    other = tradeoff_plot.render(None, (None,), (), "another note")
+    other = tradeoff_panel.render(None, (None,), (), "another note")
     assert other is not first and other.shape == first.shape
 
 

@@ -10,12 +10,12 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
+from protocol_client import ProtocolClient
 
 import support
 from formation_playground import load_preset
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Playground
-from formation_playground.app.session_view import SessionView
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.tab.view import SessionView
 
 TIMEOUT = 150.0  # generous: the first step may JIT-compile the core for a minute
 

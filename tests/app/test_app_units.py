@@ -8,15 +8,17 @@ import numpy as np
 import pytest
 
 from formation_playground import Scenario, certify, load_preset
-from formation_playground.app import edits, guarantee_panel, quadrotor
-from formation_playground.app.history import PlotHistory, per_uav_series
-from formation_playground.app.security import exposure_warning
-from formation_playground.app.snapshot import (
+from formation_playground.app.panels import guarantee
+from formation_playground.app.scene import quadrotor
+from formation_playground.app.server.security import exposure_warning
+from formation_playground.app.session import edits
+from formation_playground.app.session.history import PlotHistory, per_uav_series
+from formation_playground.app.session.snapshot import (
     attitude_error_angle,
     formation_disagreement,
     formation_disagreements,
 )
-from formation_playground.app.validation import validate
+from formation_playground.app.session.validation import validate
 
 
 @pytest.fixture(scope="module")
@@ -67,11 +69,11 @@ def test_equal_k_is_rejected_with_the_field_name(social: dict) -> None:
 
 
 def test_guarantee_panel_matches_the_paper() -> None:
-    nonsocial = guarantee_panel.markdown(certify(load_preset("paper-nonsocial")))
+    nonsocial = guarantee.markdown(certify(load_preset("paper-nonsocial")))
     assert nonsocial.startswith("**Not certified**")
     assert "saturation bound fails for UAV 2, 3, 4" in nonsocial
     assert "Not certified ≠ unstable" in nonsocial
-    social = guarantee_panel.markdown(certify(load_preset("paper-social")))
+    social = guarantee.markdown(certify(load_preset("paper-social")))
     assert social.startswith("**Certified**")
     assert "two-hop" in social
 
@@ -127,7 +129,7 @@ def test_exposure_warning() -> None:
 
 
 def test_taken_port_is_reported() -> None:
-    from formation_playground.app.server import Playground
+    from formation_playground.app.server.playground import Playground
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

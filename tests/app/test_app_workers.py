@@ -23,14 +23,14 @@ from collections.abc import Iterator
 import msgspec.msgpack
 import pytest
 import viser
+from load_clients import CAMERA
+from protocol_client import ProtocolClient
 from websockets.sync.client import connect
 
 import support
 from formation_playground import Scenario, load_preset
-from formation_playground.app.front import parse_head, with_connection_close
-from formation_playground.app.load_clients import CAMERA
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import workers_hint
+from formation_playground.app.server.front import parse_head, with_connection_close
+from formation_playground.app.server.playground import workers_hint
 from support import ws_status
 
 Pair = support.BehindAFront  # a front and two workers, in this process

@@ -11,8 +11,8 @@ import pytest
 
 import support
 from formation_playground import load_preset
-from formation_playground.app.server import Playground
-from formation_playground.app.tab_visibility import HIDDEN_LABEL
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.tab.visibility import HIDDEN_LABEL
 
 CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
 TIMEOUT = 90.0

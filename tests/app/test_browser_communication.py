@@ -12,7 +12,7 @@ import pytest
 
 import support
 from formation_playground import load_preset
-from formation_playground.app.server import Playground
+from formation_playground.app.server.playground import Playground
 from formation_playground.engine import runs
 
 pytestmark = pytest.mark.browser

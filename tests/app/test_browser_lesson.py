@@ -20,10 +20,10 @@ import pytest
 
 import support
 from formation_playground import load_preset
-from formation_playground.app import camera
-from formation_playground.app.lesson import STEPS
-from formation_playground.app.server import Playground
-from formation_playground.app.session_view import SessionView
+from formation_playground.app.panels.lesson_steps import STEPS
+from formation_playground.app.scene import camera
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.tab.view import SessionView
 
 pytestmark = [pytest.mark.browser, pytest.mark.slow]
 

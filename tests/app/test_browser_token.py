@@ -12,7 +12,7 @@ import pytest
 
 import support
 from formation_playground import load_preset
-from formation_playground.app.server import Playground
+from formation_playground.app.server.playground import Playground
 
 CHROMIUM, ARGS = support.CHROMIUM, support.CHROMIUM_ARGS
 TIMEOUT = 90.0

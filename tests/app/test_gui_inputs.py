@@ -13,13 +13,14 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 import viser
+from protocol_client import ProtocolClient
 
 import support
 from formation_playground import load_preset
-from formation_playground.app import edits, inputs
-from formation_playground.app.gui import KICK_LIMIT
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.server import Playground
+from formation_playground.app.panels import inputs
+from formation_playground.app.panels.control_panel import KICK_LIMIT
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.session import edits
 
 TIMEOUT = 150.0
 

@@ -16,8 +16,8 @@ import pytest
 
 import support
 from formation_playground import load_preset
-from formation_playground.app import edits
-from formation_playground.app.server import Playground
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.session import edits
 
 TIMEOUT = 150.0
 

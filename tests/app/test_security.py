@@ -22,14 +22,14 @@ from collections.abc import Iterator
 import msgspec.msgpack
 import pytest
 import viser
+from protocol_client import ProtocolClient
 from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect
 
 import support
 from formation_playground import Scenario, load_preset
-from formation_playground.app.protocol_client import ProtocolClient
-from formation_playground.app.security import MAX_MESSAGE_BYTES, WebSocketGuard
-from formation_playground.app.server import Playground
+from formation_playground.app.server.playground import Playground
+from formation_playground.app.server.security import MAX_MESSAGE_BYTES, WebSocketGuard
 from support import ws_status
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"

@@ -6,7 +6,7 @@ import pytest
 
 import support
 from formation_playground import Simulation, load_preset
-from formation_playground.commands.serve import _plain_python_until_compiled
+from formation_playground.app.commands.serve import _plain_python_until_compiled
 from formation_playground.engine import execution
 
 

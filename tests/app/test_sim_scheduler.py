@@ -5,7 +5,7 @@ from __future__ import annotations
 import threading
 import time
 
-from formation_playground.app.sim_scheduler import SimScheduler
+from formation_playground.app.session.scheduler import SimScheduler
 from support import wait_until
 
 

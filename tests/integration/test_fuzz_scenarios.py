@@ -124,7 +124,7 @@ def test_run_on_a_mutated_preset_exits_cleanly(tmp_path_factory, capsys, text: s
 @settings(max_examples=150, deadline=None)
 @given(text=mutated_text())
 def test_the_gui_validation_path_gives_a_scenario_or_a_reason(text: str) -> None:
-    from formation_playground.app.validation import validate
+    from formation_playground.app.session.validation import validate
 
     data = json.loads(text)
     try:
@@ -145,7 +145,7 @@ VALUES = st.one_of(
 @settings(max_examples=300, deadline=None)
 @given(value=VALUES, which=st.sampled_from(["slider", "dropdown", "vector", "checkbox"]))
 def test_any_value_for_a_control_is_accepted_in_range_or_refused(value, which) -> None:
-    from formation_playground.app.inputs import InputRejectedError, check_update
+    from formation_playground.app.panels.inputs import InputRejectedError, check_update
 
     class Props:
         label = which
@@ -183,8 +183,8 @@ def test_any_value_for_a_control_is_accepted_in_range_or_refused(value, which) -
 def test_gui_edits_then_validation_never_crash(field, value, k, uav) -> None:
     """What the panel does with a value: a draft edit, then the models (the session's path)."""
     from formation_playground import load_preset
-    from formation_playground.app import edits
-    from formation_playground.app.validation import validate
+    from formation_playground.app.session import edits
+    from formation_playground.app.session.validation import validate
 
     draft = load_preset("paper-social").model_dump(mode="json")
     try:

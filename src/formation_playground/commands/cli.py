@@ -1,8 +1,11 @@
 """The ``formation-playground`` command.
 
-Each sub-command is a module in ``formation_playground.commands`` with ``NAME``, ``HELP``,
-``add_arguments(parser)`` and ``run(args) -> int``. Modules keep heavy imports inside ``run`` so
-that ``formation-playground run`` starts fast.
+Each sub-command is a module with ``NAME``, ``HELP``, ``add_arguments(parser)`` and
+``run(args) -> int``: the headless ones in ``formation_playground.commands``, and those of
+other layers (the playground's ``serve`` and ``replay``, in ``formation_playground.app``)
+registered as entry points of the group ``formation_playground.commands`` (pyproject.toml), so
+that the core never imports the app. Modules keep heavy imports inside ``run`` so that
+``formation-playground run`` starts fast.
 """
 
 from __future__ import annotations
@@ -10,23 +13,36 @@ from __future__ import annotations
 import argparse
 import importlib
 import pkgutil
-import sys
+from importlib.metadata import entry_points
+from types import ModuleType
 
 from .. import commands
+
+#: The entry-point group other layers add their commands to.
+GROUP = "formation_playground.commands"
+
+
+def command_modules() -> list[ModuleType]:
+    """Every sub-command's module: this package's, then the registered ones, by name."""
+    found = [
+        importlib.import_module(f"{commands.__name__}.{info.name}")
+        for info in pkgutil.iter_modules(commands.__path__)
+    ]
+    found += [entry.load() for entry in entry_points(group=GROUP)]
+    by_name = {m.NAME: m for m in found if hasattr(m, "NAME")}  # the rest are the commands' helpers
+    return [by_name[name] for name in sorted(by_name)]
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="formation-playground",
         description="Decentralised formation control of distinct quadrotors on SO(3). "
-        "Exit codes: 0 ok, 2 bad input, 3 a diverging run, 1 a bug.",
+        "Exit codes: 0 ok, 2 bad input, 3 a diverging run, 4 an expectation failed (check), "
+        "130 interrupted, 1 a bug.",
     )
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
-        module = importlib.import_module(f"{commands.__name__}.{info.name}")
-        if not hasattr(module, "NAME"):  # a helper of the commands, not one of them
-            continue
+    for module in command_modules():
         p = sub.add_parser(module.NAME, help=module.HELP, description=module.HELP)
         p.add_argument(
             "--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS
@@ -50,7 +66,3 @@ def main(argv: list[str] | None = None) -> int:
         from ..errors import exit_code
 
         return exit_code(exc, debug=getattr(args, "debug", False))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -13,10 +13,10 @@ import viser
 
 from formation_playground import Scenario
 
+from ..server.security import disable_share_url
+from ..session.snapshot import Snapshot, attitude_error_angle
+from ..tab.view import CAMERA_OFFSET
 from .scene import FormationScene
-from .security import disable_share_url
-from .session_view import CAMERA_OFFSET
-from .snapshot import Snapshot, attitude_error_angle
 
 #: Replay frames per second of simulated time, and a cap on the number of frames.
 FPS = 20.0

@@ -14,11 +14,11 @@ import viser
 
 from formation_playground import Scenario, load_preset
 
-from .fleet import with_gains
-from .lesson import STEPS, Step, apply_changes
-from .provenance import mark_edited
-from .session import Session
-from .validation import validate
+from ..session.fleets import with_gains
+from ..session.provenance import mark_edited
+from ..session.session import Session
+from ..session.validation import validate
+from .lesson_steps import STEPS, Step, apply_changes
 
 INTRO = (
     "Six short steps. Each **Show me** restarts both fleets on the same clock; the run stops "

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from .fleet import FleetSpec
-from .history import PlotHistory, per_uav_series
-from .scene import colors
+from ..scene.scene import colors
+from ..session.fleets import FleetSpec
+from ..session.history import PlotHistory, per_uav_series
 
 PLACEHOLDER_T = np.array([0.0, 1e-3])
 #: Room above the top tick so its label is not cut off (px: top, right, bottom, left).

@@ -12,8 +12,13 @@ import viser
 
 from formation_playground import Scenario, Simulation
 
-from . import inputs, viser_casts
-from .fleet import FleetSpec, compare_fleets
+from .. import viser_casts
+from ..panels import inputs
+from ..session.fleets import FleetSpec, compare_fleets
+from ..session.scheduler import SimScheduler
+from ..session.session import Session
+from ..session.tradeoff import TradeoffService, has_curve
+from ..tab.view import SessionView
 from .frame_governor import FrameGovernor
 from .security import (
     WebSocketGuard,
@@ -23,10 +28,6 @@ from .security import (
     guarded_viser_server,
     token_for,
 )
-from .session import Session
-from .session_view import SessionView
-from .sim_scheduler import SimScheduler
-from .tradeoff import TradeoffService, has_curve
 
 LOADING_NOTE = "**formation-playground**: loading the simulation…"
 #: Sessions (tabs with their own simulation; tabs watching in --shared mode) served at once.

@@ -12,7 +12,7 @@ from typing import Any
 
 import viser
 
-from .edits import Draft
+from ..session.edits import Draft
 
 MODES = ("ideal", "sampled", "position-only + observer")
 HOLDS = {"zero-order": "zero_order", "Taylor": "taylor"}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import arguments
+from formation_playground.commands import arguments
 
 NAME = "replay"
 HELP = "write a standalone HTML 3D replay of a headless run (an npz from 'run --out')"
@@ -24,10 +24,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """A bad npz or --out raises (ResultFileError, OutputFileError): cli.main says why, exit 2;
     the HTML is written atomically, so a failure leaves no file behind."""
-    from .. import files
+    from formation_playground import files
 
     out = files.check_output(args.out)
-    from ..app.replay import load_run, replay_html
+    from ..scene.replay import load_run, replay_html
 
     scenario, arrays = load_run(args.result)
     html = replay_html(scenario, arrays, fps=args.fps)

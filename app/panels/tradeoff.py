@@ -17,8 +17,8 @@ import viser
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .fleet import FleetSpec
-from .tradeoff import MAX_CURVE_UAVS, Curve, Point
+from ..session.fleets import FleetSpec
+from ..session.tradeoff import MAX_CURVE_UAVS, Curve, Point
 
 SIZE_PX = (560, 470)  # drawn at the panel's width or so, so that its text reads on a projector
 DPI = 100

@@ -187,7 +187,7 @@ def worker_main() -> int:
     """A worker: read the settings line, serve, stop when standard input closes."""
     from formation_playground.warm_up import warm_up
 
-    from .server import Behind, Playground, freeze_long_lived_objects
+    from .playground import Behind, Playground, freeze_long_lived_objects
 
     settings = json.loads(sys.stdin.readline())
     scenario = Scenario.from_json(settings["scenario"], source=settings["name"])

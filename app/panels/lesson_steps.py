@@ -10,8 +10,8 @@ from __future__ import annotations
 import copy
 from dataclasses import dataclass
 
-from . import edits
-from .edits import Draft
+from ..session import edits
+from ..session.edits import Draft
 
 NON_SOCIAL, SOCIAL = (3.0, 3.0), (1.0 / 3.0, 1.0 / 3.0)
 

@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from ..session.snapshot import Snapshot
 from . import quadrotor
-from .scene_batch import FrameBatch
-from .snapshot import Snapshot
+from .batch import FrameBatch
 
 #: The drawn width of a body (m, rotor tip to rotor tip) in single-fleet mode: larger than
 #: life so a formation reads at a glance. Compare mode draws smaller bodies (see gui.py).

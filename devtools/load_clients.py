@@ -6,7 +6,7 @@ the *scene updates* among them: frames (message windows) that move the UAV bodie
 ``SceneNodeUpdateMessage`` for a node ending in ``/uavs`` with ``batched_positions``. Run it in
 its own process so the clients' CPU is not counted as the server's:
 
-    python -m formation_playground.app.load_clients URL --tabs 40 --seconds 10 --settle 5
+    python devtools/load_clients.py URL --tabs 40 --seconds 10 --settle 5
 
 It prints one JSON object: per tab, scene updates/s and frames/s over the measured window
 (after ``--settle`` seconds), bytes received and whether the tab was refused or dropped.
@@ -139,7 +139,7 @@ def spawn(url: str, tabs: int, seconds: float, settle: float) -> subprocess.Pope
     """This module's tabs in a process of their own (their CPU is not the server's); read
     their counts with :func:`counts_of`."""
     return subprocess.Popen(
-        [sys.executable, "-m", __name__, url, "--tabs", str(tabs), "--seconds", str(seconds),
+        [sys.executable, __file__, url, "--tabs", str(tabs), "--seconds", str(seconds),
          "--settle", str(settle)],
         stdout=subprocess.PIPE, text=True,
     )  # fmt: skip

@@ -36,14 +36,14 @@ from formation_playground import (
 )
 from formation_playground.scenario.expect import Expectations, from_metrics
 
+from ..server.frame_governor import FixedPace, FrameGovernor
 from . import snapshot as snapshots
 from .edits import Draft
-from .fleet import SINGLE_FLEET, Fleet, FleetSpec, uniform_gain, with_communication, with_gains
-from .frame_governor import FixedPace, FrameGovernor
+from .fleets import SINGLE_FLEET, Fleet, FleetSpec, uniform_gain, with_communication, with_gains
 from .history import PlotHistory
 from .provenance import mark_edited, mark_scenario_edited
 from .recent_run import RecentRun
-from .sim_scheduler import SimScheduler
+from .scheduler import SimScheduler
 from .validation import Accepted, ScenarioWorker, validate
 
 SPEEDS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0)

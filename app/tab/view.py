@@ -20,19 +20,19 @@ from viser import _messages
 
 from formation_playground import Certificate, Scenario
 
-from . import camera as cameras_math
-from .fleet import COMPARE_FLEETS
-from .gui import COMPARE_BODY_SIZE, ControlPanel
-from .lesson import Step
-from .lesson_panel import LessonPanel
-from .plots import PlotPanel
-from .scene import FormationScene, SceneRoot, ViewOptions
-from .session import Hooks, Session
-from .snapshot import Snapshot
-from .tab_reader import TabReader
-from .tab_visibility import TabVisibility
-from .tradeoff import FleetTradeoff, TradeoffService
-from .tradeoff_plot import TradeoffPanel
+from ..panels.control_panel import COMPARE_BODY_SIZE, ControlPanel
+from ..panels.lesson import LessonPanel
+from ..panels.lesson_steps import Step
+from ..panels.plots import PlotPanel
+from ..panels.tradeoff import TradeoffPanel
+from ..scene import camera as cameras_math
+from ..scene.scene import FormationScene, SceneRoot, ViewOptions
+from ..session.fleets import COMPARE_FLEETS
+from ..session.session import Hooks, Session
+from ..session.snapshot import Snapshot
+from ..session.tradeoff import FleetTradeoff, TradeoffService
+from .reader import TabReader
+from .visibility import TabVisibility
 
 #: Where a new camera sits relative to the formation (NED: -z is up): behind, left, above.
 CAMERA_OFFSET = np.array([-6.0, -5.0, -4.5])

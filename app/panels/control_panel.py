@@ -27,11 +27,12 @@ import viser
 
 from formation_playground import Certificate, Scenario, load_preset, preset_names
 
-from . import communication_panel, edits, guarantee_panel, inputs
-from .camera import PRESETS
-from .edits import Draft
-from .scene import BODY_SIZE, ViewOptions
-from .session import SPEEDS, Session, Status
+from ..scene.camera import PRESETS
+from ..scene.scene import BODY_SIZE, ViewOptions
+from ..session import edits
+from ..session.edits import Draft
+from ..session.session import SPEEDS, Session, Status
+from . import communication, guarantee, inputs
 
 SPEED_LABELS = {
     "1/8×": 0.125,
@@ -113,7 +114,7 @@ class ControlPanel:
         with self.guarantee:
             self.guarantee_md = gui.add_markdown(self._guarantee_text())
         self._build_graphs()
-        self.communication = communication_panel.CommunicationPanel(
+        self.communication = communication.CommunicationPanel(
             gui, lambda change: self._edit(change), self._handler
         )
         self._build_disturb()
@@ -447,14 +448,12 @@ class ControlPanel:
     def _guarantee_text(self) -> str:
         session = self.session
         if not session.compare:
-            return guarantee_panel.markdown(
-                session.certificate, disconnected=self.live_disconnected
-            )
+            return guarantee.markdown(session.certificate, disconnected=self.live_disconnected)
         lines = [
-            f"- **{spec.title}**: {guarantee_panel.verdict(session.fleet_certificate(k))}"
+            f"- **{spec.title}**: {guarantee.verdict(session.fleet_certificate(k))}"
             for k, spec in enumerate(session.specs)
         ]
-        detail = guarantee_panel.markdown(session.fleet_certificate(self.fleet))
+        detail = guarantee.markdown(session.fleet_certificate(self.fleet))
         return "\n".join([*lines, "", f"Details for *{session.specs[self.fleet].title}*:", "",
                           detail])  # fmt: skip
 

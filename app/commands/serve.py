@@ -9,10 +9,10 @@ import sys
 import threading
 from typing import TYPE_CHECKING
 
-from . import arguments
+from formation_playground.commands import arguments
 
 if TYPE_CHECKING:
-    from ..scenario.scenario import Scenario
+    from formation_playground.scenario.scenario import Scenario
 
 NAME = "serve"
 HELP = "start the real-time playground in the browser (viser)"
@@ -94,7 +94,7 @@ def _plain_python_until_compiled() -> None:
     page moves at once; the compile runs in another process, so it does not compete for this
     one's GIL.
     """
-    from ..warm_up import compile_in_background
+    from formation_playground.warm_up import compile_in_background
 
     compile_in_background(_say)
 
@@ -109,10 +109,10 @@ def compare_mode(args: argparse.Namespace) -> bool | str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..engine import execution
-    from ..errors import ScenarioError
-    from ..scenario.presets import load_preset
-    from ..scenario.scenario import Scenario
+    from formation_playground.engine import execution
+    from formation_playground.errors import ScenarioError
+    from formation_playground.scenario.presets import load_preset
+    from formation_playground.scenario.scenario import Scenario
 
     if not 0 < args.dt <= 0.1:
         print("error: --dt must be in (0, 0.1] s", file=sys.stderr)
@@ -141,7 +141,7 @@ def run(args: argparse.Namespace) -> int:
     if args.workers > 1:
         return _serve_workers(args, scenario, compare)
 
-    from ..app.server import Playground, freeze_long_lived_objects
+    from ..server.playground import Playground, freeze_long_lived_objects
 
     _plain_python_until_compiled()
     try:
@@ -167,10 +167,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool | str) -> int:
     """``--workers N``: the front on --host/--port, N worker servers behind it (workers.py)."""
-    from ..app.fleet import compare_fleets
-    from ..app.security import token_for
-    from ..app.server import MAX_SESSIONS, start_messages
-    from ..app.workers import WorkerPool
+    from ..server.playground import MAX_SESSIONS, start_messages
+    from ..server.security import token_for
+    from ..server.workers import WorkerPool
+    from ..session.fleets import compare_fleets
 
     token = token_for(args.host, False if args.no_token else None)
     cap = MAX_SESSIONS if args.max_sessions is None else args.max_sessions
