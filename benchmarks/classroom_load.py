@@ -61,7 +61,7 @@ def one_round(
             time.monotonic(),
         )
         live = pg.sessions()
-        t0 = {id(s): s.clock for s in live}
+        t0 = {id(s): s.sim_time for s in live}
         spent = dict.fromkeys(hook_timer.PARTS, 0.0)
         if profile:
             for s in live:
@@ -74,7 +74,7 @@ def one_round(
         wall = time.monotonic() - wall0
         cpu = (thread_cpu.process_seconds() - cpu0) / wall
         groups1 = thread_cpu.by_group(named)
-        rtf = [(s.clock - t0[id(s)]) / wall for s in live if id(s) in t0]
+        rtf = [(s.sim_time - t0[id(s)]) / wall for s in live if id(s) in t0]
         frame_hz = pg.governor.frame_hz
         rss1 = thread_cpu.rss_mb()
         load = thread_cpu.load_average()

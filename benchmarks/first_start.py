@@ -84,12 +84,12 @@ def page(cache: str, browser: bool) -> None:
     plain, compiled = [], []
     curve_at = None
     entry_at: dict[str, float] = {}  # the stages the console does not name: when they switched
-    t_prev, w_prev = session.clock, time.perf_counter()
+    t_prev, w_prev = session.sim_time, time.perf_counter()
     while (len(compiled) < 5 or len(ready) < 3 or curve_at is None) and (
         time.perf_counter() - url_at < 600
     ):
         time.sleep(1.0)
-        t_now, w_now = session.clock, time.perf_counter()
+        t_now, w_now = session.sim_time, time.perf_counter()
         factor = (t_now - t_prev) / (w_now - w_prev)
         t_prev, w_prev = t_now, w_now
         k = execution.kernels()

@@ -67,10 +67,10 @@ def live(n: int, seconds: float, settle: float) -> dict[str, float]:
         import hook_timer
 
         timers = hook_timer.instrument(session)
-        g0, t0, w0 = thread_cpu.by_group(named), session.clock, time.monotonic()
+        g0, t0, w0 = thread_cpu.by_group(named), session.sim_time, time.monotonic()
         time.sleep(seconds)
         wall = time.monotonic() - w0
-        g1, t1 = thread_cpu.by_group(named), session.clock
+        g1, t1 = thread_cpu.by_group(named), session.sim_time
         load = thread_cpu.load_average()
         (count,) = load_clients.counts_of(tab, timeout=seconds + settle + 60)
     finally:
@@ -130,11 +130,11 @@ def measure(
     session.start()
     time.sleep(2.0)  # JIT warm-up and settling
     c0 = dict(counts)
-    t0 = session.clock
+    t0 = session.sim_time
     w0 = time.monotonic()
     time.sleep(seconds)
     wall = time.monotonic() - w0
-    rtf = (session.clock - t0) / wall
+    rtf = (session.sim_time - t0) / wall
     out = {
         "rtf": rtf,
         "frames_per_s": (counts["frames"] - c0["frames"]) / wall,

@@ -66,7 +66,7 @@ def measure(n: int, ticks: int) -> dict[str, list[float]]:
         wait_for(lambda: session.status.t > 0.5, 300)  # compiled and running
 
         def model() -> Any:
-            return session._fleets[0].sim.model  # the Model the controller reads
+            return session.fleets[0].sim.model  # the Model the controller reads
 
         out: dict[str, list[float]] = {}
         for name, (handle, holds, values) in sliders(view.panel).items():

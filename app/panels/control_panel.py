@@ -30,8 +30,9 @@ from formation_playground import Certificate, Scenario, load_preset, preset_name
 from ..scene.camera import PRESETS
 from ..scene.scene import BODY_SIZE, ViewOptions
 from ..session import edits
+from ..session.clock import SPEEDS, Status
 from ..session.edits import Draft
-from ..session.session import SPEEDS, Session, Status
+from ..session.session import Session
 from . import communication, guarantee, inputs
 
 SPEED_LABELS = {
@@ -421,7 +422,7 @@ class ControlPanel:
             self.on_rejected(str(exc))
             return
         self.show_message("")
-        self.session.change_gains(change, fleet=fleet)
+        self.session.set_gains(change, fleet=fleet)
 
     def _edit_all(self, field: str, value: float) -> None:
         self._change_gains(fleet=self.fleet, **{field: value})
@@ -467,7 +468,7 @@ class ControlPanel:
             self.on_rejected(str(exc))
             return
         self.show_message("")
-        self.session.change_gains(change)
+        self.session.set_gains(change)
 
     def _on_preset(self, event: Any) -> None:
         name = event.value
@@ -477,7 +478,7 @@ class ControlPanel:
 
     def _send_json(self, event: Any) -> None:
         text = self.session.export_json(self.fleet, with_expect=self.export_expect.value)
-        name = f"{self.session.fleet_scenario(self.fleet).name}.json"
+        name = f"{self.session.exported_scenario(self.fleet).name}.json"
         self._download(event, name, text.encode())
 
     def _send_npz(self, event: Any) -> None:
@@ -486,7 +487,7 @@ class ControlPanel:
         except ValueError as exc:
             self.show_message(f"⚠ {exc}")
             return
-        name = self.session.fleet_scenario(self.fleet).name
+        name = self.session.exported_scenario(self.fleet).name
         self._download(event, f"{name}-recent.npz", content)
 
     def _download(self, event: Any, name: str, content: bytes) -> None:

@@ -12,10 +12,8 @@ from typing import Any
 
 import viser
 
-from formation_playground import Scenario, load_preset
+from formation_playground import GainChange, Scenario, load_preset
 
-from ..session.fleets import with_gains
-from ..session.provenance import mark_edited
 from ..session.session import Session
 from ..session.validation import validate
 from .lesson_steps import STEPS, Step, apply_changes
@@ -30,15 +28,11 @@ INTRO = (
 def step_scenarios(step: Step, fleets: int) -> list[Scenario]:
     """One validated scenario per fleet for ``step`` (the fleets differ only in α, β)."""
     show = step.show_me
-    base = load_preset(show.preset).model_dump(mode="json")
-    changed = apply_changes(base, show)
+    changed = validate(apply_changes(load_preset(show.preset).model_dump(mode="json"), show))
     out = []
     for k in range(fleets):
         alpha, beta = show.gains[min(k, len(show.gains) - 1)]
-        draft = with_gains(changed, alpha, beta)
-        if draft != base:
-            draft = mark_edited(draft)
-        out.append(validate(draft))
+        out.append(GainChange(alpha=alpha, beta=beta).apply(changed))
     return out
 
 
@@ -70,7 +64,7 @@ class LessonPanel:
             self.note.content = f"⚠ {type(exc).__name__}: {exc}"
             return
         self.session.set_stop_at_end(True)
-        self.session.load_fleets(scenarios)
+        self.session.load_fleets(scenarios, origin=load_preset(step.show_me.preset))
         self.shown = step
         self.note.content = f"Showing **{step.title}**"
         self.on_camera(step.show_me.camera, getattr(event, "client", None))

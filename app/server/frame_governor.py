@@ -22,8 +22,9 @@ import threading
 import time
 import weakref
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
+
+from ..session.clock import Pace
 
 #: Frame rates a tab may get (frames/s).
 MAX_HZ, MIN_HZ = 30.0, 3.0
@@ -47,26 +48,10 @@ LOOP_LATE = 0.1
 TURNS_LATE = 0.25
 
 
-@dataclass(frozen=True)
-class Pace:
-    """Periods (s) for a session's frames, plots and status line."""
-
-    frame: float
-    plot: float
-    status: float
-
-
 def pace_at(frame_hz: float) -> Pace:
     plot_hz = min(MAX_PLOT_HZ, PLOT_FRACTION * frame_hz)
     status_hz = min(MAX_STATUS_HZ, STATUS_FRACTION * frame_hz)
     return Pace(1.0 / frame_hz, 1.0 / plot_hz, 1.0 / status_hz)
-
-
-class FixedPace:
-    """A constant pace (a session on its own, tests)."""
-
-    def __init__(self, frame_hz: float = 30.0, plot_hz: float = 10.0, status_hz: float = 4.0):
-        self.pace = Pace(1.0 / frame_hz, 1.0 / plot_hz, 1.0 / status_hz)
 
 
 class FrameGovernor:

@@ -330,7 +330,7 @@ class Playground:
             "simulations": [
                 {
                     "name": s.name,
-                    "t": s.clock,
+                    "t": s.sim_time,
                     "real_time_factor": s.status.real_time_factor,
                     "frames": s.frames_published,
                 }

@@ -1,4 +1,4 @@
-"""A fleet: one Simulation with its draft, its title, colour and drawing offset.
+"""The fleets of a session: each one Simulation with its title, colour and drawing offset.
 
 A session steps one or more fleets on one clock. In compare mode every fleet starts from the
 same scenario (the same initial state, graph and reference) and differs only in its gains
@@ -7,6 +7,8 @@ same scenario (the same initial state, graph and reference) and differs only in 
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,7 +19,7 @@ from formation_playground import Certificate, GainChange, Scenario, Simulation
 from .edits import Draft
 from .history import PlotHistory
 from .recent_run import RecentRun
-from .validation import CertificateCache
+from .validation import CertificateCache, Edit, Request
 
 #: RGB of the compare-mode fleets, in order (also their plot colours).
 FLEET_COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189))
@@ -73,46 +75,169 @@ def with_communication(draft: Draft, communication: tuple[tuple[str, Any], ...])
     return out
 
 
-def with_gains(draft: Draft, alpha: float | None, beta: float | None) -> Draft:
-    """The draft with α_i = alpha and β_i = beta on every UAV (None leaves a gain alone)."""
-    return GainChange(alpha=alpha, beta=beta).apply_to_data(draft)
-
-
-def uniform_gain(draft: Draft, name: str) -> float:
-    """The fleet's α or β: the common value, or the mean when the UAVs differ."""
-    return float(np.mean([u[name] for u in draft["uavs"]]))
+def mean_gains(scenario: Scenario) -> tuple[float, float]:
+    """The fleet's (α, β): the common values, or the means when the UAVs differ."""
+    return (
+        float(np.mean([u.alpha for u in scenario.uavs])),
+        float(np.mean([u.beta for u in scenario.uavs])),
+    )
 
 
 @dataclass
 class Fleet:
-    """The live state of one fleet; owned and mutated by the session's sim thread only
-    (the draft, scenario and certificate are read under the session's lock)."""
+    """One fleet: its simulation (the truth of its settings, stepped on the session's thread
+    only), what tabs read of it, and the edits on their way through the validation worker.
+
+    ``scenario`` and ``certificate`` are the simulation's, published for any thread under the
+    store's lock; so are the bookkeeping fields below it, which let an edit validated off the
+    simulation's thread land on top of the gain changes made meanwhile."""
 
     spec: FleetSpec
     sim: Simulation
-    draft: Draft
+    #: The scenario as loaded (a preset, a file, a lesson step's preset), before any edit: an
+    #: export of a fleet that no longer runs it says so (provenance.py).
+    origin: Scenario
     scenario: Scenario
     certificate: Certificate
     history: PlotHistory
     recent: RecentRun
     diverged: str | None = None
     held: tuple[int, np.ndarray] | None = None
-    # Draft versions: every edit numbers the draft; the worker validates drafts up to
-    # ``submitted``; ``applied`` is the last one the sim took. Gain changes go to the sim
-    # directly, so those newer than an accepted draft are applied again on top of it.
+    #: Gain changes the simulation has applied (each counts one).
+    gains: int = 0
+    #: Numbers the edits (and loads) in the order they were asked for.
     version: int = 0
-    submitted: int = 0
-    applied: int = 0
+    #: Edits not yet accepted, with their numbers: a new request holds them all.
+    edits: list[tuple[int, Edit]] = field(default_factory=list)
+    #: A load (a preset, a lesson step) not yet accepted: the base of the requests after it,
+    #: and the scenario it was made from.
+    loading: Draft | None = None
+    loading_origin: Scenario | None = None
+    #: The request in the worker (the latest submitted), None when all are answered.
+    in_flight: Request | None = None
+    #: The gain changes applied since ``in_flight``'s base was read, numbered as ``gains``:
+    #: applied again on top of its scenario when it is accepted.
     gain_log: list[tuple[int, GainChange]] = field(default_factory=list)
 
     @classmethod
-    def start(cls, spec: FleetSpec, scenario: Scenario, dt: float, window: int) -> Fleet:
+    def start(
+        cls, spec: FleetSpec, scenario: Scenario, origin: Scenario, dt: float, window: int
+    ) -> Fleet:
         return cls(
             spec=spec,
             sim=Simulation(scenario, dt=dt),
-            draft=scenario.model_dump(mode="json"),
+            origin=origin,
             scenario=scenario,
             certificate=CertificateCache().certify(scenario),
             history=PlotHistory(scenario.n, window),
             recent=RecentRun(scenario.n),
         )
+
+
+class Fleets:
+    """The fleets of a session and the lock under which other threads read them.
+
+    The simulation thread owns each fleet's ``sim``; every other field that another thread
+    reads or writes is read or written under :attr:`lock`."""
+
+    def __init__(self, fleets: list[Fleet]) -> None:
+        self._fleets = fleets
+        self.lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return len(self._fleets)
+
+    def __getitem__(self, k: int) -> Fleet:
+        return self._fleets[k]
+
+    def __iter__(self) -> Iterator[Fleet]:
+        return iter(self._fleets)
+
+    def targets(self, fleet: int | None) -> range:
+        """The fleets a request is for (None: every fleet)."""
+        if fleet is None:
+            return range(len(self._fleets))
+        if not 0 <= fleet < len(self._fleets):
+            raise ValueError(f"fleet must be in [0, {len(self._fleets) - 1}], not {fleet}")
+        return range(fleet, fleet + 1)
+
+    # ---- any thread --------------------------------------------------------------------------
+    def scenario(self, k: int) -> Scenario:
+        with self.lock:
+            return self._fleets[k].scenario
+
+    def certificate(self, k: int) -> Certificate:
+        with self.lock:
+            return self._fleets[k].certificate
+
+    def draft(self, k: int) -> Draft:
+        """Fleet ``k``'s settings as they will be once its edits are accepted (plain data)."""
+        with self.lock:
+            request = self._request(self._fleets[k])
+        return request.draft()
+
+    def request(
+        self,
+        k: int,
+        edit: Edit | None = None,
+        load: Draft | None = None,
+        origin: Scenario | None = None,
+    ) -> Request:
+        """Number a new edit of fleet ``k`` (or a load of ``origin`` as the draft ``load``,
+        which replaces the edits before it) and return the request that holds it, to submit
+        to the worker."""
+        with self.lock:
+            f = self._fleets[k]
+            f.version += 1
+            if load is not None:
+                f.loading, f.loading_origin, f.edits = load, origin, []
+            if edit is not None:
+                f.edits.append((f.version, edit))
+            f.in_flight = self._request(f)
+            return f.in_flight
+
+    @staticmethod
+    def _request(f: Fleet) -> Request:
+        edits = tuple(e for _, e in f.edits)
+        if f.loading is None:
+            return Request(f.scenario, edits, f.version, f.gains)
+        return Request(f.loading, edits, f.version, f.gains, reset=True, origin=f.loading_origin)
+
+    # ---- the simulation thread ---------------------------------------------------------------
+    def publish(self, f: Fleet, certificate: Certificate | None = None) -> None:
+        """Make the simulation's scenario (and a certificate) the one other threads read."""
+        with self.lock:
+            f.scenario = f.sim.scenario
+            if certificate is not None:
+                f.certificate = certificate
+
+    def gains_applied(self, f: Fleet, change: GainChange) -> None:
+        """Count a gain change the simulation has just applied, and publish it."""
+        with self.lock:
+            f.gains += 1
+            if f.in_flight is not None:
+                f.gain_log.append((f.gains, change))
+            f.scenario = f.sim.scenario
+
+    def made_since(self, f: Fleet, request: Request) -> list[GainChange]:
+        """The gain changes applied after ``request``'s base was read: to apply again on top of
+        its scenario when it is accepted."""
+        with self.lock:
+            return [change for n, change in f.gain_log if n > request.gains]
+
+    def answered(self, f: Fleet, request: Request, certificate: Certificate | None = None) -> None:
+        """``request`` is accepted (the simulation runs its scenario now: it and
+        ``certificate`` are published with the same lock) or refused: its edits are done
+        with."""
+        with self.lock:
+            f.edits = [(v, e) for v, e in f.edits if v > request.version]
+            if request.reset and f.loading is request.base:
+                f.loading = f.loading_origin = None
+            if certificate is not None and request.origin is not None:
+                f.origin = request.origin
+            if f.in_flight is request:
+                f.in_flight = None
+            base = f.in_flight.gains if f.in_flight is not None else f.gains
+            f.gain_log = [(n, c) for n, c in f.gain_log if n > base]
+            if certificate is not None:
+                f.scenario, f.certificate = f.sim.scenario, certificate

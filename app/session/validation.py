@@ -1,7 +1,7 @@
 """Turning scenario drafts into validated Scenarios and certificates, off the GUI hot path.
 
-Validating a Scenario samples its reference (~0.3 s) and so does ``certify``; a worker thread
-does both, coalescing bursts of slider moves into one validation of the latest draft.
+Validating a Scenario samples its reference (about 0.3 s) and so does ``certify``; a worker
+thread does both, coalescing bursts of edits into one validation of the latest draft.
 """
 
 from __future__ import annotations
@@ -49,48 +49,71 @@ class CertificateCache:
         return certify(scenario, capacity=self._capacity)
 
 
+#: A pure edit of a draft (edits.py): the plain dict in, a new one out.
+Edit = Callable[[Draft], Draft]
+
+
+@dataclass(frozen=True)
+class Request:
+    """A draft to validate: ``base`` (a Scenario, or a plain draft) with ``edits`` applied in
+    order. ``version`` numbers the newest edit (Fleets), ``gains`` counts the gain changes the
+    base already holds, ``reset`` restarts the fleet from its initial state, and ``origin`` is
+    the scenario a load was made from."""
+
+    base: Scenario | Draft
+    edits: tuple[Edit, ...] = ()
+    version: int = 0
+    gains: int = 0
+    reset: bool = False
+    origin: Scenario | None = None
+
+    def draft(self) -> Draft:
+        """The draft: off the GUI's and the simulation's threads (a dump of 1000 UAVs)."""
+        out = self.base.model_dump(mode="json") if isinstance(self.base, Scenario) else self.base
+        for edit in self.edits:
+            out = edit(out)
+        return out
+
+
 @dataclass(frozen=True)
 class Accepted:
     scenario: Scenario
     certificate: Certificate
-    reset: bool
-    version: int = 0  # the draft's number (Fleet.version) when it was submitted
+    request: Request
 
 
 class ScenarioWorker:
-    """Validates the latest draft in a thread; reports Accepted or a rejection message (with
-    the draft's version).
+    """Validates the latest request in a thread; reports Accepted, or a refusal message with
+    the request.
 
-    ``submit`` only stores the draft and wakes the thread: it is safe to call from any GUI
-    callback. Drafts submitted while one is being validated are coalesced (latest wins; a
-    pending reset request is kept). ``certify`` asks for the certificate of a scenario that is
-    already valid (after a gain change), reported to ``on_certified``; drafts go first.
+    ``submit`` only stores the request and wakes the thread: it is safe to call from any GUI
+    callback. Requests submitted while one is being validated are coalesced (the latest wins:
+    it holds every edit of the ones it replaces). ``certify`` asks for the certificate of a
+    scenario that is already valid (after a gain change), reported to ``on_certified``;
+    requests go first.
     """
 
     def __init__(
         self,
         on_accepted: Callable[[Accepted], None],
-        on_rejected: Callable[[str, int], None],
+        on_rejected: Callable[[str, Request], None],
         name: str = "scenario-worker",
         on_certified: Callable[[Scenario, Certificate], None] | None = None,
     ) -> None:
         self._on_accepted, self._on_rejected = on_accepted, on_rejected
         self._on_certified = on_certified
         self._cond = threading.Condition()
-        self._draft: Draft | None = None
-        self._version = 0
+        self._request: Request | None = None
         self._to_certify: Scenario | None = None
-        self._reset = False
         self._busy = False
         self._stop = False
         self._cache = CertificateCache()
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
-    def submit(self, draft: Draft, reset: bool = False, version: int = 0) -> None:
+    def submit(self, request: Request) -> None:
         with self._cond:
-            self._draft, self._version = draft, version
-            self._reset = self._reset or reset
+            self._request = request
             self._cond.notify()
 
     def certify(self, scenario: Scenario) -> None:
@@ -100,7 +123,7 @@ class ScenarioWorker:
 
     def idle(self) -> bool:
         with self._cond:
-            return self._draft is None and self._to_certify is None and not self._busy
+            return self._request is None and self._to_certify is None and not self._busy
 
     def close(self) -> None:
         with self._cond:
@@ -111,27 +134,27 @@ class ScenarioWorker:
     def _run(self) -> None:
         while True:
             with self._cond:
-                while self._draft is None and self._to_certify is None and not self._stop:
+                while self._request is None and self._to_certify is None and not self._stop:
                     self._cond.wait()
                 if self._stop:
                     return
-                draft, reset, version = self._draft, self._reset, self._version
-                to_certify = self._to_certify if draft is None else None
-                if draft is None:
-                    self._to_certify = None
-                self._draft, self._reset, self._busy = None, False, True
+                request, to_certify = self._request, None
+                if request is None:
+                    to_certify, self._to_certify = self._to_certify, None
+                self._request, self._busy = None, True
             try:
                 if to_certify is not None:
                     cert = self._cache.certify(to_certify)
                     if self._on_certified is not None:
                         self._report(self._on_certified, to_certify, cert)
                     continue
-                scenario = validate(draft)  # type: ignore[arg-type]
+                assert request is not None
+                scenario = validate(request.draft())
                 cert = self._cache.certify(scenario)
             except (ScenarioError, ValueError, TypeError, KeyError, IndexError) as exc:
-                self._report(self._on_rejected, str(exc), version)
+                self._report(self._on_rejected, str(exc), request)
             else:
-                self._report(self._on_accepted, Accepted(scenario, cert, reset, version))
+                self._report(self._on_accepted, Accepted(scenario, cert, request))
             finally:
                 with self._cond:
                     self._busy = False

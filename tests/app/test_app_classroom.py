@@ -73,9 +73,9 @@ def test_at_the_lowest_frame_rate_a_session_still_keeps_real_time() -> None:
 
         def turn() -> tuple[float, float]:
             """(sim time, wall time) just after the next turn stepped (the clock moves then)."""
-            before = session.clock
-            support.wait_until(lambda: session.clock != before, "a turn", 10)
-            return session.clock, time.monotonic()
+            before = session.sim_time
+            support.wait_until(lambda: session.sim_time != before, "a turn", 10)
+            return session.sim_time, time.monotonic()
 
         turn()
         session.take_backlog_peak()
@@ -262,7 +262,7 @@ def test_ten_tabs_each_keep_a_watchable_frame_rate_and_real_time(workers: int) -
         url, stop = pg.url, pg.close
 
         def clocks() -> dict[str, float]:
-            return {v.session.name: v.session.clock for v in list(pg.views.values())}
+            return {v.session.name: v.session.sim_time for v in list(pg.views.values())}
 
         support.wait_until(lambda: pg.tradeoff.curve_known(pg.scenario), "the trade-off curve", 120)
     else:

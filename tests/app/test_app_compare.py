@@ -80,7 +80,7 @@ def test_each_fleets_gains_stay_editable(compare: Playground) -> None:
     client.set_value(view.panel.alpha_all, 1.5)
     wait_until(lambda: session.fleet_scenario(1).uavs[0].alpha == 1.5, "social α = 1.5")
     assert session.fleet_scenario(0).uavs[0].alpha == 3.0  # the other fleet is untouched
-    assert session.fleet_scenario(1).name == "paper-social-edited"
+    assert session.exported_scenario(1).name == "paper-social-edited"  # not the preset
     # A structure edit applies to every fleet: they stay comparable.
     client.set_value(view.panel.count, 4)
     wait_until(lambda: all(session.fleet_scenario(k).n == 4 for k in range(2)), "4 UAVs each")
@@ -128,7 +128,7 @@ def test_reset_after_a_divergence_runs_again_with_a_fresh_plot(single: Playgroun
     client.click(view.panel.reset_button)
     wait_until(lambda: not session.status.diverged, "reset clears it")
     wait_until(lambda: session.status.running and session.status.t > 0.2, "running again")
-    assert session._fleets[0].history.t[0] < 1.0  # the plot window restarted with the run
+    assert session.fleets[0].history.t[0] < 1.0  # the plot window restarted with the run
     client.close()
 
 

@@ -61,14 +61,14 @@ def session() -> Iterator[Session]:
 
 
 def test_a_gain_reaches_the_controller_without_the_worker(gate, session) -> None:
-    session.change_gains(GainChange(alpha=2.5, beta=0.5))
+    session.set_gains(GainChange(alpha=2.5, beta=0.5))
     # The worker is held, so this can only have come by the short path.
     wait_until(lambda: np.all(live_model(session).alpha == 2.5), "α in the running Model")
     model = live_model(session)
     assert np.all(model.beta == 0.5)
     scenario = session.fleet_scenario(0)
     assert [u.alpha for u in scenario.uavs] == [2.5] * 5
-    assert scenario.name == "paper-social-edited"  # an export says it is not the preset
+    assert session.exported_scenario(0).name == "paper-social-edited"  # not the preset
     # The guarantee is certified for the new gains, in the background (the worker's certify
     # job is not a draft: it does not wait for the gate).
     wait_until(lambda: session.accepted and session.accepted[-1] is scenario, "certified")
@@ -77,8 +77,8 @@ def test_a_gain_reaches_the_controller_without_the_worker(gate, session) -> None
 
 def test_a_gain_change_survives_a_draft_in_validation(gate, session) -> None:
     session.edit(lambda d: edits.set_uav_field(d, None, "mass", 1.5))  # held in the worker
-    session.change_gains(GainChange(alpha=2.5))
-    session.change_gains(GainChange(uav=1, beta=4.0))
+    session.set_gains(GainChange(alpha=2.5))
+    session.set_gains(GainChange(uav=1, beta=4.0))
     wait_until(lambda: live_model(session).alpha[0] == 2.5, "α applied meanwhile")
     gate.set()  # the draft (mass 1.5, submitted before the gains) is applied now
     wait_until(lambda: live_model(session).mass[0] == 1.5, "the mass draft applied")
@@ -99,7 +99,7 @@ def test_a_gain_change_survives_a_draft_in_validation(gate, session) -> None:
 
 def test_a_rejected_draft_keeps_later_gains(gate, session) -> None:
     session.edit(lambda d: {**d, "gravity": -1.0})  # refused by the worker
-    session.change_gains(GainChange(alpha=0.75))
+    session.set_gains(GainChange(alpha=0.75))
     gate.set()
     wait_until(session.settled, "the rejection and the gain applied")
     assert np.all(live_model(session).alpha == 0.75)

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import support
-from formation_playground import Scenario, certify, load_preset
+from formation_playground import GainChange, Scenario, certify, load_preset
 from formation_playground.app.panels import lesson_steps, plots
 from formation_playground.app.panels.lesson import step_scenarios
 from formation_playground.app.scene import camera, scene
 from formation_playground.app.session import edits, provenance
-from formation_playground.app.session.fleets import COMPARE_FLEETS, uniform_gain, with_gains
-from formation_playground.app.session.session import window_samples
+from formation_playground.app.session.clock import window_samples
+from formation_playground.app.session.fleets import COMPARE_FLEETS, mean_gains
 from formation_playground.app.session.validation import validate
 
 
@@ -186,12 +186,11 @@ def test_framed_points_land_inside_the_visible_part_of_the_canvas() -> None:
 
 
 # ---- fleets, names, the lesson ----------------------------------------------------------------
-def test_with_gains_sets_every_uav_and_leaves_the_input_alone() -> None:
-    base = load_preset("paper-social").model_dump(mode="json")
-    out = with_gains(base, 3.0, 2.0)
-    assert [u["alpha"] for u in out["uavs"]] == [3.0] * 5
-    assert uniform_gain(out, "beta") == 2.0
-    assert base["uavs"][0]["alpha"] == pytest.approx(1 / 3)
+def test_a_fleets_gains_are_the_common_values_or_the_means() -> None:
+    s = load_preset("paper-social")
+    assert mean_gains(s) == (pytest.approx(1 / 3), pytest.approx(1 / 3))
+    one = GainChange(uav=0, alpha=3.0, beta=2.0).apply(s)  # UAV 1 differs from the others
+    assert mean_gains(one) == (pytest.approx((3.0 + 4 / 3) / 5), pytest.approx((2.0 + 4 / 3) / 5))
 
 
 def test_compare_fleets_are_the_papers_two_runs() -> None:
@@ -201,18 +200,22 @@ def test_compare_fleets_are_the_papers_two_runs() -> None:
 
 
 def test_an_edited_scenario_no_longer_claims_the_preset() -> None:
-    base = load_preset("paper-social").model_dump(mode="json")
-    edited = provenance.mark_edited(edits.set_uav_field(base, None, "alpha", 2.0))
-    s = validate(edited)
+    preset = load_preset("paper-social")
+    assert "1/3" in (preset.description or "")
+    same = validate(preset.model_dump(mode="json"))  # loaded again, not edited
+    assert provenance.exported(same, preset) is same
+    edited = validate(edits.set_uav_field(preset.model_dump(mode="json"), None, "alpha", 2.0))
+    s = provenance.exported(edited, preset)
     assert s.name == "paper-social-edited"
     assert "1/3" not in (s.description or "") and "paper-social" in (s.description or "")
-    assert provenance.mark_edited(edited) == edited  # idempotent
+    assert s.uavs == edited.uavs  # only the name and description say it
+    assert provenance.exported(s, preset) is s  # an export loaded again keeps its name
 
 
 @pytest.mark.parametrize("dt", [0.02, 0.01, 0.03, 0.005])
 def test_plot_window_holds_the_whole_run(dt: float) -> None:
     from formation_playground import Simulation
-    from formation_playground.app.session.session import steps_per_sample
+    from formation_playground.app.session.clock import steps_per_sample
 
     # the samples a 30 s run really takes (the session samples so), and the window
     sim = Simulation(load_preset("paper-social"), dt=dt)

@@ -176,7 +176,7 @@ def test_exports_run_headless(playground: Playground, tmp_path) -> None:
     assert scenario.uavs[0].alpha == 2.5
     result = simulate(scenario, duration=0.2)
     assert result.p_e.shape[1] == 5
-    wait_until(lambda: len(view.session._recent) > 3, "recorded samples")
+    wait_until(lambda: len(view.session.fleets[0].recent) > 3, "recorded samples")
     data = view.session.export_npz()
     path = tmp_path / "recent.npz"
     path.write_bytes(data)
@@ -244,7 +244,7 @@ def test_download_buttons_send_the_files(playground: Playground) -> None:
     client.click(view.panel.download_json)
     wait_until(lambda: "paper-social.json" in sent, "the scenario download")
     assert Scenario.model_validate_json(sent["paper-social.json"]).name == "paper-social"
-    wait_until(lambda: len(view.session._recent) > 2, "recorded samples")
+    wait_until(lambda: len(view.session.fleets[0].recent) > 2, "recorded samples")
     client.click(view.panel.download_npz)
     wait_until(lambda: "paper-social-recent.npz" in sent, "the run download")
     assert sent["paper-social-recent.npz"][:2] == b"PK"  # an npz is a zip

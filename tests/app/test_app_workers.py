@@ -107,7 +107,7 @@ def test_tabs_through_the_front_are_spread_evenly_and_each_one_moves(pair: Pair)
                            "two sessions on each worker", 60)  # fmt: skip
         assert pair.front.tabs() == {"worker1": 2, "worker2": 2}
         sessions = [v.session for pg in pair.workers for v in pg.views.values()]
-        support.wait_until(lambda: all(s.clock > 0.5 for s in sessions), "every simulation", 60)
+        support.wait_until(lambda: all(s.sim_time > 0.5 for s in sessions), "every simulation", 60)
         before = [c.frames for c in clients]
         time.sleep(1.0)
         assert all(c.frames > b + 5 for c, b in zip(clients, before, strict=True))

@@ -39,10 +39,10 @@ def test_a_background_tab_gets_no_frames_until_it_comes_back(tmp_path: Path) -> 
             page.evaluate(SET_VISIBILITY, "hidden")
             support.wait_until(lambda: view.hidden, "the server told the tab is hidden", 30)
             time.sleep(0.5)  # a frame already on its way
-            frames, t = view.session.frames_published, view.session.clock
+            frames, t = view.session.frames_published, view.session.sim_time
             time.sleep(2.0)
             assert view.session.frames_published == frames  # nothing drawn for it
-            assert view.session.clock > t + 1.0  # while its simulation runs on
+            assert view.session.sim_time > t + 1.0  # while its simulation runs on
             page.evaluate(SET_VISIBILITY, "visible")
             support.wait_until(lambda: not view.hidden, "the tab back", 30)
             support.wait_until(lambda: view.session.frames_published > frames + 10,
@@ -77,8 +77,8 @@ def test_two_tabs_through_the_front_of_two_workers_each_get_a_live_page(tmp_path
                 "one simulation paused", 30,
             )  # fmt: skip
             other = next(v for v in views if v is not paused)
-            t = other.session.clock
-            support.wait_until(lambda: other.session.clock > t + 1.0, "the other runs on", 30)
+            t = other.session.sim_time
+            support.wait_until(lambda: other.session.sim_time > t + 1.0, "the other runs on", 30)
             ctx.close()
     finally:
         pair.close()
