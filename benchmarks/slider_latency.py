@@ -49,9 +49,9 @@ def sliders(panel: Any) -> dict[str, tuple[Any, Callable[[Any, float], bool], li
         return bool(np.allclose(model.sigma_p.c, (k0 / v) ** 2, rtol=1e-12))
 
     return {
-        "alpha (all UAVs)": (panel.alpha_all, alpha, [0.5, 2.0]),
-        "K_omega": (panel.K_omega, k_omega, [1.5, 2.5]),
-        "sigma kinf": (panel.sigma_kinf, sigma_kinf, [1.5, 3.0]),
+        "alpha (all UAVs)": (panel.gains.alpha_all, alpha, [0.5, 2.0]),
+        "K_omega": (panel.gains.K_omega, k_omega, [1.5, 2.5]),
+        "sigma kinf": (panel.gains.sigma_kinf, sigma_kinf, [1.5, 3.0]),
     }
 
 

@@ -1,11 +1,16 @@
-"""The guarantee panel's text: which hypotheses of Proposition 15 hold (pure, markdown)."""
+"""The Guarantee folder: which hypotheses of Proposition 15 hold (``Certificate.hypotheses``,
+the one place they are worded), per fleet in compare mode, with the saturation check per UAV."""
 
 from __future__ import annotations
 
 import numpy as np
+import viser
 
 from formation_playground import Certificate
 
+from ..session.session import Session
+
+FOLDER = "Guarantee (Proposition 15)"
 REMARK_16 = (
     "Honest note (Remark 16): the exact controller needs **two-hop** information. "
     "UAV i's ü_e,i uses ḟ_j of its neighbours, which needs u̇_e of *their* neighbours."
@@ -16,58 +21,27 @@ def _mark(ok: bool) -> str:
     return "✓" if ok else "✗ **fails**"  # plain glyphs: emoji fonts are often missing
 
 
-def _uavs(mask: np.ndarray) -> str:
-    """1-based UAV numbers where mask is False (the GUI labels UAVs from 1)."""
-    bad = [str(i + 1) for i in np.flatnonzero(~mask)]
-    return "all" if not bad else ", ".join(bad)
+def _numbers(uavs: tuple[int, ...]) -> str:
+    return ", ".join(str(i + 1) for i in uavs)  # the GUI counts UAVs from 1
 
 
 def verdict(cert: Certificate) -> str:
     """One plain line: certified, or not certified and why (UAVs numbered from 1)."""
-    if cert.certified:
+    failed = [h for h in cert.hypotheses() if not h.holds]
+    if not failed:
         return "**Certified**: every hypothesis of Proposition 15 holds."
-    reasons = []
-    if not cert.position_graph_connected:
-        reasons.append("position graph A not connected")
-    if not cert.velocity_graph_connected:
-        reasons.append("velocity graph B not connected")
-    if not cert.alpha_sum_positive:
-        reasons.append("Σα = 0")
-    if not cert.beta_sum_positive:
-        reasons.append("Σβ = 0")
-    if not cert.k_distinct.all():
-        reasons.append(f"k not distinct for UAV {_bad(cert.k_distinct)}")
-    if not cert.K_omega_positive.all():
-        reasons.append(f"K_ω not positive for UAV {_bad(cert.K_omega_positive)}")
-    sat = cert.saturation_ok
-    if not sat.all():
-        reasons.append(f"saturation bound fails for UAV {_bad(sat)}")
-    if cert.communication:
-        reasons.append("the links are not ideal")
+    reasons = [h.broken + (f" for UAV {_numbers(h.uavs)}" if h.uavs else "") for h in failed]
     return "**Not certified** (" + "; ".join(reasons) + "). Not certified ≠ unstable."
-
-
-def _bad(mask: np.ndarray) -> str:
-    return ", ".join(str(i + 1) for i in np.flatnonzero(~mask))
 
 
 def markdown(cert: Certificate, max_rows: int = 12, disconnected: bool | None = None) -> str:
     """The full panel: each hypothesis with a mark, the saturation check per UAV, the verdict."""
-    lines = [
-        verdict(cert),
-        "",
-        f"- {_mark(cert.position_graph_connected)} position graph A connected",
-        f"- {_mark(cert.velocity_graph_connected)} velocity graph B connected",
-        f"- {_mark(cert.alpha_sum_positive)} Σα > 0",
-        f"- {_mark(cert.beta_sum_positive)} Σβ > 0",
-        f"- {_mark(bool(cert.k_distinct.all()))} k1, k2, k3 distinct and positive",
-        f"- {_mark(bool(cert.K_omega_positive.all()))} K_ω > 0",
-        f"- {_mark(bool(cert.saturation_ok.all()))} saturation bound D_i < f_r,min/m_i "
-        f"(fails: {_bad(cert.saturation_ok) or 'none'})",
-        "",
-        "| UAV | D_i | f_r,min/m | ε_i (N) | |",
-        "|---|---|---|---|---|",
-    ]
+    *gains, _links = cert.hypotheses()  # the links: communication_lines, below
+    lines = [verdict(cert), ""]
+    for h in gains:
+        fails = f" (fails: {_numbers(h.uavs) or 'none'})" if h.name.startswith("saturation") else ""
+        lines.append(f"- {_mark(h.holds)} {h.name}{fails}")
+    lines += ["", "| UAV | D_i | f_r,min/m | ε_i (N) | |", "|---|---|---|---|---|"]
     n = len(cert.demand)
     for i in range(min(n, max_rows)):
         d = "∞" if np.isinf(cert.demand[i]) else f"{cert.demand[i]:.3g}"
@@ -99,3 +73,31 @@ def communication_lines(cert: Certificate, disconnected: bool | None = None) -> 
         "whatever the messages say); convergence is not"
     )
     return lines
+
+
+class GuaranteePanel:
+    def __init__(self, gui: viser.GuiApi, session: Session) -> None:
+        self.session = session
+        #: Range-limited links: whether the live graph is disconnected now (None: not known).
+        self.disconnected: bool | None = None
+        self.folder = gui.add_folder(FOLDER, expand_by_default=False)
+        with self.folder:
+            self.guarantee_md = gui.add_markdown(self.text(0))
+
+    def text(self, fleet: int) -> str:
+        """One fleet's panel; in compare mode every fleet's verdict first, then ``fleet``'s."""
+        session = self.session
+        if not session.compare:
+            return markdown(session.certificate, disconnected=self.disconnected)
+        lines = [
+            f"- **{spec.title}**: {verdict(session.fleet_certificate(k))}"
+            for k, spec in enumerate(session.specs)
+        ]
+        detail = markdown(session.fleet_certificate(fleet))
+        title = session.specs[fleet].title
+        return "\n".join([*lines, "", f"Details for *{title}*:", "", detail])
+
+    def show(self, fleet: int) -> None:
+        text = self.text(fleet)
+        if self.guarantee_md.content != text:
+            self.guarantee_md.content = text

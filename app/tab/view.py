@@ -20,11 +20,13 @@ from viser import _messages
 
 from formation_playground import Certificate, Scenario
 
-from ..panels.control_panel import COMPARE_BODY_SIZE, ControlPanel
+from ..panels import guarantee
+from ..panels.control_panel import ControlPanel
 from ..panels.lesson import LessonPanel
 from ..panels.lesson_steps import Step
 from ..panels.plots import PlotPanel
 from ..panels.tradeoff import TradeoffPanel
+from ..panels.view import COMPARE_BODY_SIZE
 from ..scene import camera as cameras_math
 from ..scene.scene import FormationScene, SceneRoot, ViewOptions
 from ..session.fleets import COMPARE_FLEETS
@@ -237,9 +239,9 @@ class SessionView:
                 self.tradeoff.show_not_computed(n)
 
     def _on_lesson(self, step: Step) -> None:
-        self.panel.show_value(self.panel.stop_at_end, True)
-        if step.show_me.open_folder == "Guarantee (Proposition 15)":
-            self.panel.guarantee.expand_by_default = True
+        self.panel.show_value(self.panel.run.stop_at_end, True)
+        if step.show_me.open_folder == guarantee.FOLDER:
+            self.panel.guarantee.folder.expand_by_default = True
 
     # ---- GUI-side events ---------------------------------------------------------------------
     def _on_view(self, options: ViewOptions, follow: bool) -> None:
@@ -293,7 +295,7 @@ class SessionView:
         preset = cameras_math.PRESETS[preset_name]
         self.camera_preset = preset_name
         self.root.set_follow(preset.follow)
-        self.panel.show_value(self.panel.follow, preset.follow)
+        self.panel.show_value(self.panel.view.follow, preset.follow)
         for cam in self._targets(client):
             self._place(cam, preset, self._initial or self._last)
 

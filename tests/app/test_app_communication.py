@@ -93,8 +93,10 @@ def test_the_folder_switches_the_running_simulation_to_messages_and_back(single)
     wait_until(lambda: box, "the network")
     assert box[-1] is not None and box[-1].period == pytest.approx(0.02)
     wait_until(lambda: "live" in panel.live.content, "the live line")
-    wait_until(lambda: "sampled links (50 Hz" in view.panel.guarantee_md.content, "the panel")
-    assert "Not certified" in view.panel.guarantee_md.content
+    wait_until(
+        lambda: "sampled links (50 Hz" in view.panel.guarantee.guarantee_md.content, "the panel"
+    )
+    assert "Not certified" in view.panel.guarantee.guarantee_md.content
     client.set_value(panel.mode, "ideal")
     wait_until(lambda: session.fleet_scenario(0).communication is None, "ideal again")
     wait_until(lambda: panel.live.content == "", "no live line for ideal links")

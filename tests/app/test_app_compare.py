@@ -57,32 +57,32 @@ def test_two_fleets_share_one_clock_and_start_alike(compare: Playground) -> None
     assert session.fleet_count == 2
     gains = [session.gains(k) for k in range(2)]
     assert gains == [(3.0, 3.0), (pytest.approx(1 / 3), pytest.approx(1 / 3))]
-    client.click(view.panel.pause_button)
+    client.click(view.panel.run.pause_button)
     wait_until(lambda: not session.status.running, "paused")
-    client.click(view.panel.reset_button)  # "Restart all"
+    client.click(view.panel.run.reset_button)  # "Restart all"
     wait_until(lambda: session.status.t == 0.0, "both fleets back at t = 0")
     (t0, p0), (t1, p1) = positions(view, 0), positions(view, 1)
     assert t0 == t1 == 0.0 and np.array_equal(p0, p1)  # the same initial state
-    client.click(view.panel.step_button)
+    client.click(view.panel.run.step_button)
     wait_until(lambda: session.status.t > 0, "one step")
     (t0, p0), (t1, p1) = positions(view, 0), positions(view, 1)
     assert t0 == t1 == pytest.approx(session.dt)
     assert not np.array_equal(p0, p1)  # different gains, different motion
-    assert view.panel.reset_button.label == "Restart all"
+    assert view.panel.run.reset_button.label == "Restart all"
     client.close()
 
 
 def test_each_fleets_gains_stay_editable(compare: Playground) -> None:
     client, view = open_tab(compare)
     session = view.session
-    client.set_value(view.panel.fleet_choice, COMPARE_FLEETS[1].title)
+    client.set_value(view.panel.gains.fleet_choice, COMPARE_FLEETS[1].title)
     wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen")
-    client.set_value(view.panel.alpha_all, 1.5)
+    client.set_value(view.panel.gains.alpha_all, 1.5)
     wait_until(lambda: session.fleet_scenario(1).uavs[0].alpha == 1.5, "social α = 1.5")
     assert session.fleet_scenario(0).uavs[0].alpha == 3.0  # the other fleet is untouched
     assert session.exported_scenario(1).name == "paper-social-edited"  # not the preset
     # A structure edit applies to every fleet: they stay comparable.
-    client.set_value(view.panel.count, 4)
+    client.set_value(view.panel.gains.count, 4)
     wait_until(lambda: all(session.fleet_scenario(k).n == 4 for k in range(2)), "4 UAVs each")
     client.close()
 
@@ -100,17 +100,17 @@ def test_the_tradeoff_curve_is_computed_and_its_dot_follows_alpha(compare: Playg
     wait_until(lambda: all(d is not None for d in worker.dots), "the dots")
     before = worker.dots[1]
     redraws = view.tradeoff.redraws
-    client.set_value(view.panel.fleet_choice, COMPARE_FLEETS[1].title)
+    client.set_value(view.panel.gains.fleet_choice, COMPARE_FLEETS[1].title)
     wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen")
-    client.set_value(view.panel.alpha_all, 1.0)
-    client.set_value(view.panel.beta_all, 1.0)
+    client.set_value(view.panel.gains.alpha_all, 1.0)
+    client.set_value(view.panel.gains.beta_all, 1.0)
     wait_until(lambda: worker.dots[1] is not None and worker.dots[1].beta == 1.0, "dot moved")
     assert worker.dots[1].social is not None, worker.dots[1]  # status ok
     assert worker.dots[1].social < before.social
     assert worker.curve is curve  # a gain change moves the dot, not the curve
     wait_until(lambda: view.tradeoff.redraws > redraws, "the picture redrawn")
     # A graph change recomputes the curve.
-    client.set_value(view.panel.topology_both, "complete")
+    client.set_value(view.panel.graphs.topology_both, "complete")
     wait_until(lambda: worker.curve is not curve, "a new curve for the complete graph")
     client.close()
 
@@ -118,14 +118,14 @@ def test_the_tradeoff_curve_is_computed_and_its_dot_follows_alpha(compare: Playg
 def test_reset_after_a_divergence_runs_again_with_a_fresh_plot(single: Playground) -> None:
     client, view = open_tab(single)
     session = view.session
-    client.set_value(view.panel.sigma_kind, "linear")
+    client.set_value(view.panel.gains.sigma_kind, "linear")
     wait_until(lambda: session.scenario.controller.sigma.kind == "linear", "linear σ")
-    client.set_value(view.panel.selected, "5")
-    client.set_value(view.panel.kick_vector, (0.0, 0.0, 20.0))
-    client.click(view.panel.kick_button)
+    client.set_value(view.panel.gains.selected, "5")
+    client.set_value(view.panel.disturb.kick_vector, (0.0, 0.0, 20.0))
+    client.click(view.panel.disturb.kick_button)
     wait_until(lambda: session.status.diverged, "the divergence")
     assert "UAV" in session.status.diverged and not session.status.running
-    client.click(view.panel.reset_button)
+    client.click(view.panel.run.reset_button)
     wait_until(lambda: not session.status.diverged, "reset clears it")
     wait_until(lambda: session.status.running and session.status.t > 0.2, "running again")
     assert session.fleets[0].history.t[0] < 1.0  # the plot window restarted with the run
@@ -139,13 +139,13 @@ def test_the_run_stops_at_its_duration_and_replays() -> None:
     try:
         client, view = open_tab(pg)
         session = view.session
-        client.set_value(view.panel.speed, "8×")
+        client.set_value(view.panel.run.speed, "8×")
         wait_until(lambda: session.status.finished is not None, "the end of the 10 s run", 300)
         status = session.status
         assert status.t == pytest.approx(10.0, abs=0.05) and not status.running
         assert status.finished == pytest.approx(10.0)
         assert "Replay" in status.text()
-        client.click(view.panel.replay_button)
+        client.click(view.panel.run.replay_button)
         wait_until(lambda: session.status.finished is None and session.status.running, "replay")
         assert session.status.t < 5.0
         client.close()
@@ -172,9 +172,9 @@ def test_every_show_me_step_loads_its_scenarios(compare: Playground) -> None:
 
 def test_labels_of_a_shrunk_fleet_are_removed(single: Playground) -> None:
     client, view = open_tab(single)
-    client.set_value(view.panel.count, 8)
+    client.set_value(view.panel.gains.count, 8)
     wait_until(lambda: view.scene.n == 8, "eight UAVs drawn")
-    client.set_value(view.panel.count, 3)
+    client.set_value(view.panel.gains.count, 3)
     wait_until(lambda: view.scene.n == 3, "three UAVs drawn")
     # The scene sets n before it rebuilds the labels (another thread): wait for both.
     three = ["UAV 1", "UAV 2", "UAV 3"]
@@ -228,7 +228,7 @@ def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:
     client, view = open_tab(compare)
     cam = next(iter(compare.server.get_clients().values())).camera
     for name in ("top-down", "broadside", "free"):
-        client.set_value(view.panel.camera_buttons, name)
+        client.set_value(view.panel.view.camera_buttons, name)
 
         def looks_along(name: str = name) -> bool:
             d = np.asarray(cam._state.look_at) - np.asarray(cam._state.position)
@@ -237,12 +237,12 @@ def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:
 
         wait_until(looks_along, f"the {name} view")
         assert cam._state.fov == pytest.approx(np.radians(PRESETS[name].fov_deg))
-        assert view.panel.follow.value == PRESETS[name].follow
+        assert view.panel.view.follow.value == PRESETS[name].follow
     # "free" stops following: the world stays put and "Frame the fleet" re-centres on it.
     assert not view.root.follow
     before = np.array(cam._state.look_at)
-    client.set_value(view.panel.speed, "8×")  # two seconds of flight in a quarter of one
+    client.set_value(view.panel.run.speed, "8×")  # two seconds of flight in a quarter of one
     wait_until(lambda: view.session.status.t > 2.0, "the fleet to fly on")
-    client.click(view.panel.frame_button)
+    client.click(view.panel.view.frame_button)
     wait_until(lambda: not np.allclose(cam._state.look_at, before), "the camera re-framed")
     client.close()

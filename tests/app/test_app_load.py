@@ -78,7 +78,7 @@ def run_round(pg: Playground, duration: float) -> dict[str, float]:
     # to which client is not known here: each client sends to every panel's uuid.
     for client in clients:
         for view in views:
-            client.set_value(view.panel.speed, "2×")
+            client.set_value(view.panel.run.speed, "2×")
     wait_until(lambda: all(v.session.status.speed == 2.0 for v in views), "speed = 2 everywhere")
     frames = sum(c.frames for c in clients)
     for c in clients:

@@ -54,18 +54,18 @@ def test_the_route_folder_moves_a_waypoint_and_refuses_an_unflyable_one(route_pl
     client, view = open_tab(route_playground)
     panel, session = view.panel, view.session
     waypoints = session.scenario.formation.waypoints
-    assert panel.route_folder.visible
-    assert [box.visible for box in panel.waypoints] == [k < len(waypoints) for k in range(16)]
-    assert np.allclose(panel.waypoints[1].value, waypoints[1])
+    assert panel.route.route_folder.visible
+    assert [box.visible for box in panel.route.waypoints] == [k < len(waypoints) for k in range(16)]
+    assert np.allclose(panel.route.waypoints[1].value, waypoints[1])
     target = (float(waypoints[1][0]) + 3.0, float(waypoints[1][1]) - 2.0, -8.0)
-    client.set_value(panel.waypoints[1], target)
+    client.set_value(panel.route.waypoints[1], target)
     wait_until(
         lambda: np.allclose(session.scenario.formation.waypoints[1], target), "the moved point"
     )
     assert session.status.diverged is None
     # the same point as its neighbour: the route cannot be flown, so the run keeps the old one
-    client.set_value(panel.waypoints[2], tuple(float(x) for x in target))
-    wait_until(lambda: "coincide" in panel.message_md.content, "the refusal in the panel")
+    client.set_value(panel.route.waypoints[2], tuple(float(x) for x in target))
+    wait_until(lambda: "coincide" in panel.run.message_md.content, "the refusal in the panel")
     assert np.allclose(session.scenario.formation.waypoints[1], target)
     assert not np.allclose(session.scenario.formation.waypoints[2], target)
     client.close()
@@ -75,7 +75,7 @@ def test_a_non_route_preset_hides_the_route_folder(route_playground):
     client, view = open_tab(route_playground)
     view.session.load(load_preset("paper-social"))
     wait_until(lambda: view.session.scenario.name == "paper-social", "the preset")
-    wait_until(lambda: not view.panel.route_folder.visible, "the route folder hidden")
+    wait_until(lambda: not view.panel.route.route_folder.visible, "the route folder hidden")
     client.close()
 
 

@@ -67,7 +67,9 @@ def test_range_wander_in_a_real_browser(tmp_path: Path) -> None:
                 20,
             )
             assert "**disconnected**" in view.panel.communication.live.content
-            wait_until(lambda: "disconnected now" in view.panel.guarantee_md.content, "panel")
+            wait_until(
+                lambda: "disconnected now" in view.panel.guarantee.guarantee_md.content, "panel"
+            )
             page.wait_for_timeout(1500)
             shot = page.screenshot(path=str(artifacts / "communication-range-wander.png"))
             dropped = red_pixels(shot)  # the dropped link UAV 4 - UAV 5 is drawn dark red

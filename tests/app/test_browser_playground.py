@@ -87,7 +87,9 @@ def test_playground_in_a_real_browser(tmp_path: Path, artifact_dir: Path) -> Non
             page.get_by_role("option", name="paper-nonsocial").click()
             wait_until(lambda: session.scenario.name == "paper-nonsocial", "the preset to load")
             assert session.scenario.uavs[0].alpha == 3.0
-            wait_until(lambda: "Not certified" in view.panel.guarantee_md.content, "panel")
+            wait_until(
+                lambda: "Not certified" in view.panel.guarantee.guarantee_md.content, "panel"
+            )
 
             # pause, reset (paused, so t stays at 0 however loaded the machine is), resume.
             wait_until(lambda: session.status.t > 1.0, "time to pass")

@@ -18,7 +18,7 @@ from protocol_client import ProtocolClient
 import support
 from formation_playground import load_preset
 from formation_playground.app.panels import inputs
-from formation_playground.app.panels.control_panel import KICK_LIMIT
+from formation_playground.app.panels.disturb import KICK_LIMIT
 from formation_playground.app.server.playground import Playground
 from formation_playground.app.session import edits
 
@@ -129,32 +129,34 @@ def test_crafted_values_are_refused_and_the_session_keeps_its_settings(tab) -> N
     _, client, view = tab
     panel, session = view.panel, view.session
     masses = [u.mass for u in session.scenario.uavs]
-    refused_after(lambda: client.set_value(panel.selected, "abc"), "not one of its options")
-    refused_after(lambda: client.set_value(panel.mass_one, 1e4), "above its maximum 10")
-    refused_after(lambda: client.set_value(panel.k[0], math.nan), "not a finite number")
-    refused_after(lambda: client.set_value(panel.alpha_all, "abc"), "not a number")
-    refused_after(lambda: client.send("GuiUpdateMessage", uuid=panel.mass_one._impl.uuid,
+    refused_after(lambda: client.set_value(panel.gains.selected, "abc"), "not one of its options")
+    refused_after(lambda: client.set_value(panel.gains.mass_one, 1e4), "above its maximum 10")
+    refused_after(lambda: client.set_value(panel.gains.k[0], math.nan), "not a finite number")
+    refused_after(lambda: client.set_value(panel.gains.alpha_all, "abc"), "not a number")
+    refused_after(lambda: client.send("GuiUpdateMessage", uuid=panel.gains.mass_one._impl.uuid,
                                       updates={"max": 1e308}), "only its value")  # fmt: skip
-    refused_after(lambda: client.set_value(panel.kick_vector, (1e308, 0.0, 0.0)), "Kick")
-    assert panel.selected.value == "1" and panel.kick_vector.value == (0.0, 3.0, 0.0)
-    assert panel.mass_one.max == 10.0
+    refused_after(lambda: client.set_value(panel.disturb.kick_vector, (1e308, 0.0, 0.0)), "Kick")
+    assert panel.gains.selected.value == "1" and panel.disturb.kick_vector.value == (0.0, 3.0, 0.0)
+    assert panel.gains.mass_one.max == 10.0
     assert [u.mass for u in session.scenario.uavs] == masses
     assert all(math.isfinite(x) for x in session.scenario.controller.k)
     # the status line stays clean, the run goes on, and a valid value still works
     t = session.status.t
     support.wait_until(lambda: session.status.t > t + 0.2, "the run to go on", TIMEOUT)
-    assert session.status.error is None and "error" not in panel.status_md.content
-    client.set_value(panel.selected, "3")
+    assert session.status.error is None and "error" not in panel.run.status_md.content
+    client.set_value(panel.gains.selected, "3")
     support.wait_until(lambda: panel.selected_uav() == 2, "UAV 3 selected", 30)
     time.sleep(1.0)  # let the selection's own callback resync the sliders first
-    client.set_value(panel.mass_one, 2.0)
+    client.set_value(panel.gains.mass_one, 2.0)
     support.wait_until(lambda: session.scenario.uavs[2].mass == 2.0, "UAV 3's mass", TIMEOUT)
 
 
 def test_a_kick_uses_the_bounded_vector(tab) -> None:
     _, client, view = tab
-    refused_after(lambda: client.set_value(view.panel.kick_vector, (0.0, 0.0, math.inf)), "Kick")
-    client.click(view.panel.kick_button)
+    refused_after(
+        lambda: client.set_value(view.panel.disturb.kick_vector, (0.0, 0.0, math.inf)), "Kick"
+    )
+    client.click(view.panel.disturb.kick_button)
     box: list[np.ndarray] = []
     support.wait_until(lambda: view.session.call(lambda sim: box.append(sim.state.position))
                        or box, "the state", 30)  # fmt: skip

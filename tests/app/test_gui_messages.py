@@ -49,7 +49,7 @@ def handled(client: Any, view: Any) -> None:
     """Wait until every message the tab has sent is handled and its edit applied. A last
     message flips a control with no edit behind it: once viser has stored it, the ones before
     it have arrived and are queued (one tab's messages are handled in the order sent)."""
-    box = view.panel.export_expect
+    box = view.panel.export.export_expect
     value = not box.value
     client.set_value(box, value)
     stored(box, value)
@@ -80,14 +80,14 @@ def test_a_resync_from_an_older_draft_leaves_the_value_a_page_just_sent(tab) -> 
     panel, session = view.panel, view.session
     older = edits.resize(session.draft(), 8)  # as a scenario made before the message
     with inbox_held(panel):
-        client.set_value(panel.count, 3)
-        stored(panel.count, 3)
+        client.set_value(panel.gains.count, 3)
+        stored(panel.gains.count, 3)
         panel.sync_from_draft(older)  # what on_scenario does when that scenario comes in
-        assert panel.count.value == 3, "the resync set back a value the user had just sent"
-        assert len(panel.selected.options) == 8  # the rest of the panel did follow the draft
+        assert panel.gains.count.value == 3, "the resync set back a value the user had just sent"
+        assert len(panel.gains.selected.options) == 8  # the rest of the panel did follow the draft
     support.wait_until(lambda: session.scenario.n == 3, "three UAVs", TIMEOUT)
     support.wait_until(lambda: view.scene.n == 3, "three UAVs drawn", TIMEOUT)
-    assert panel.count.value == 3
+    assert panel.gains.count.value == 3
 
 
 def test_the_value_applied_is_the_one_sent_even_if_the_control_was_written_since(tab) -> None:
@@ -99,13 +99,13 @@ def test_the_value_applied_is_the_one_sent_even_if_the_control_was_written_since
 
     async def write_in_between(event: Any) -> None:
         if event.client_id is not None:  # the tab's message, not this write itself
-            panel.count.value = 8
+            panel.gains.count.value = 8
 
-    panel.count._impl.update_cb.insert(0, write_in_between)
-    client.set_value(panel.count, 3)
+    panel.gains.count._impl.update_cb.insert(0, write_in_between)
+    client.set_value(panel.gains.count, 3)
     handled(client, view)
     assert session.scenario.n == 3
-    support.wait_until(lambda: panel.count.value == 3, "the control to show 3", TIMEOUT)
+    support.wait_until(lambda: panel.gains.count.value == 3, "the control to show 3", TIMEOUT)
 
 
 def test_only_the_newest_value_of_a_control_is_applied_and_in_order(tab) -> None:
@@ -114,10 +114,10 @@ def test_only_the_newest_value_of_a_control_is_applied_and_in_order(tab) -> None
     sizes = recording_resizes(session)
     with inbox_held(panel):
         for n in (8, 4, 6):  # a slider dragged on while the inbox is busy
-            client.set_value(panel.count, n)
-            stored(panel.count, n)
-        client.set_value(panel.alpha_all, 2.5)
-        stored(panel.alpha_all, 2.5)
+            client.set_value(panel.gains.count, n)
+            stored(panel.gains.count, n)
+        client.set_value(panel.gains.alpha_all, 2.5)
+        stored(panel.gains.alpha_all, 2.5)
     handled(client, view)
     assert sizes == [6], "an older value of the same control was applied, or none"
     assert [u.alpha for u in session.scenario.uavs] == [2.5] * 6  # after the resize
@@ -126,7 +126,7 @@ def test_only_the_newest_value_of_a_control_is_applied_and_in_order(tab) -> None
 def test_every_click_of_a_button_is_handled(tab) -> None:
     client, view = tab
     panel, session = view.panel, view.session
-    client.click(panel.pause_button)
+    client.click(panel.run.pause_button)
     support.wait_until(lambda: not session.status.running, "paused", TIMEOUT)
     support.wait_until(session.settled, "the pause applied", TIMEOUT)
     steps: list[int] = []
@@ -134,7 +134,7 @@ def test_every_click_of_a_button_is_handled(tab) -> None:
     session.step_once = lambda: (steps.append(1), step_once())
     with inbox_held(panel):
         for _ in range(3):
-            client.click(panel.step_button)
+            client.click(panel.run.step_button)
     handled(client, view)
     assert len(steps) == 3
 
@@ -143,8 +143,8 @@ def test_the_servers_own_write_to_a_control_is_not_an_edit(tab) -> None:
     client, view = tab
     panel, session = view.panel, view.session
     alphas = [u.alpha for u in session.scenario.uavs]
-    panel.alpha_all.value = 5.0  # the server writes the control, as a resync does
-    client.set_value(panel.count, 6)  # handled after anything the write could have queued
+    panel.gains.alpha_all.value = 5.0  # the server writes the control, as a resync does
+    client.set_value(panel.gains.count, 6)  # handled after anything the write could have queued
     handled(client, view)
     assert session.scenario.n == 6
     assert [u.alpha for u in session.scenario.uavs][:5] == alphas

@@ -23,6 +23,7 @@ saturation check passes (16); convergence (9), (11) is what is no longer covered
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,21 @@ from ..maths.jets import Array
 from ..maths.saturation import bound
 from .graph import Graph
 from .scenario import Scenario, reference_thrust_per_mass
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One hypothesis of Proposition 15: what must hold, and where it fails (UAVs counted from
+    1 in the words, as the GUI and the paper count them)."""
+
+    name: str  # what must hold, e.g. "position graph A connected"
+    broken: str  # the same when it fails, in short: "position graph A not connected"
+    reasons: tuple[str, ...] = ()  # one plain sentence per failure (empty: it holds)
+    uavs: tuple[int, ...] = ()  # for a per-UAV hypothesis, the UAVs (0-based) that fail it
+
+    @property
+    def holds(self) -> bool:
+        return not self.reasons
 
 
 @dataclass(frozen=True)
@@ -54,31 +70,64 @@ class Certificate:
     def certified(self) -> bool:
         return not self.reasons()
 
+    def hypotheses(self) -> tuple[Hypothesis, ...]:
+        """Every hypothesis of Proposition 15, in the paper's order, and whether it holds."""
+
+        def per_uav(ok: Array, reason: Callable[[int], str]) -> tuple[tuple[str, ...], tuple]:
+            bad = tuple(int(i) for i in np.flatnonzero(~ok))
+            return tuple(reason(i) for i in bad), bad
+
+        def saturation(i: int) -> str:
+            if np.isinf(self.demand[i]):
+                return f"UAV {i + 1}: a linear sigma is unbounded, so |u_e| has no bound"
+            return (
+                f"UAV {i + 1}: saturation bound {self.demand[i]:.3g} >= f_r,min/m = "
+                f"{self.capacity[i]:.3g} m/s^2"
+            )
+
+        k_reasons, k_uavs = per_uav(
+            self.k_distinct, lambda i: f"UAV {i + 1}: k1, k2, k3 not distinct and positive"
+        )
+        K_reasons, K_uavs = per_uav(
+            self.K_omega_positive, lambda i: f"UAV {i + 1}: K_omega not positive definite"
+        )
+        s_reasons, s_uavs = per_uav(self.saturation_ok, saturation)
+        return (
+            Hypothesis(
+                "position graph A connected",
+                "position graph A not connected",
+                () if self.position_graph_connected else ("the position graph A is not connected",),
+            ),
+            Hypothesis(
+                "velocity graph B connected",
+                "velocity graph B not connected",
+                () if self.velocity_graph_connected else ("the velocity graph B is not connected",),
+            ),
+            Hypothesis(
+                "Σα > 0",
+                "Σα = 0",
+                ()
+                if self.alpha_sum_positive
+                else ("sum of alpha_i is 0 (no UAV tracks its position reference)",),
+            ),
+            Hypothesis(
+                "Σβ > 0",
+                "Σβ = 0",
+                ()
+                if self.beta_sum_positive
+                else ("sum of beta_i is 0 (no UAV tracks its velocity reference)",),
+            ),
+            Hypothesis("k1, k2, k3 distinct and positive", "k not distinct", k_reasons, k_uavs),
+            Hypothesis("K_ω > 0", "K_ω not positive", K_reasons, K_uavs),
+            Hypothesis(
+                "saturation bound D_i < f_r,min/m_i", "saturation bound fails", s_reasons, s_uavs
+            ),
+            Hypothesis("ideal links", "the links are not ideal", self.communication),
+        )
+
     def reasons(self) -> list[str]:
         """Plain-language reasons why the guarantee does not apply (empty: certified)."""
-        out = []
-        if not self.position_graph_connected:
-            out.append("the position graph A is not connected")
-        if not self.velocity_graph_connected:
-            out.append("the velocity graph B is not connected")
-        if not self.alpha_sum_positive:
-            out.append("sum of alpha_i is 0 (no UAV tracks its position reference)")
-        if not self.beta_sum_positive:
-            out.append("sum of beta_i is 0 (no UAV tracks its velocity reference)")
-        for i in np.flatnonzero(~self.k_distinct):
-            out.append(f"UAV {i + 1}: k1, k2, k3 not distinct and positive")
-        for i in np.flatnonzero(~self.K_omega_positive):
-            out.append(f"UAV {i + 1}: K_omega not positive definite")
-        for i in np.flatnonzero(~self.saturation_ok):
-            if np.isinf(self.demand[i]):
-                out.append(f"UAV {i + 1}: a linear sigma is unbounded, so |u_e| has no bound")
-            else:
-                out.append(
-                    f"UAV {i + 1}: saturation bound {self.demand[i]:.3g} >= f_r,min/m = "
-                    f"{self.capacity[i]:.3g} m/s^2"
-                )
-        out.extend(self.communication)
-        return out
+        return [reason for h in self.hypotheses() for reason in h.reasons]
 
     def summary(self) -> str:
         reasons = self.reasons()
@@ -193,5 +242,5 @@ def disconnections(scenario: Scenario, log: Array, t_end: float) -> list[tuple[f
 
 
 def warnings_for(scenario: Scenario) -> list[str]:
-    """Conditions that void the guarantee without being errors (issue 2, scenario files)."""
+    """Conditions that void the guarantee without being errors (a run still goes ahead)."""
     return certify(scenario).reasons()
