@@ -15,7 +15,6 @@ from typing import TYPE_CHECKING
 from formation_playground import files
 
 from .scene.replay import FPS, replay_html
-from .server.banner import quiet_viser
 
 if TYPE_CHECKING:
     from formation_playground import Result
@@ -39,6 +38,5 @@ class InlineReplay:
 
 
 def show(result: Result, height: int = 520, fps: float = FPS) -> InlineReplay:
-    with quiet_viser():
-        page = replay_html(result.scenario, result.arrays(), fps)
+    page = replay_html(result.scenario, result.arrays(), fps)
     return InlineReplay(page, height)

@@ -16,6 +16,8 @@ import viser
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
 
+from formation_playground.app import viser_adapter
+
 
 class ProtocolClient:
     def __init__(
@@ -59,10 +61,16 @@ class ProtocolClient:
 
     def set_value(self, handle: Any, value: Any) -> None:
         """What a tab sends when the user moves a slider, ticks a box or picks an option."""
-        self.send("GuiUpdateMessage", uuid=handle._impl.uuid, updates={"value": value})
+        self.send(
+            "GuiUpdateMessage",
+            uuid=viser_adapter.declaration(handle).uuid,
+            updates={"value": value},
+        )
 
     def click(self, handle: Any) -> None:
-        self.send("GuiUpdateMessage", uuid=handle._impl.uuid, updates={"value": True})
+        self.send(
+            "GuiUpdateMessage", uuid=viser_adapter.declaration(handle).uuid, updates={"value": True}
+        )
 
     def close(self) -> None:
         self.ws.close()

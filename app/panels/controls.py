@@ -6,7 +6,7 @@ no set order; meanwhile the panel may resync its widgets from the session (a new
 in), and a resync from settings made before the message set the control back, so the callback
 read the old value and the user's change was lost. Here each control's handler is async: viser
 awaits it on its event loop as the message arrives, the handler takes the value the message
-carried (``inputs.sent_value``) and queues the callback on the tab's inbox, one thread that
+carried (``viser_adapter.sent_value``) and queues the callback on the tab's inbox, one thread that
 handles the messages one at a time. A newer message from the same control makes an older one
 still queued moot (a slider dragged on: only the newest value is applied); buttons send no
 value to supersede, so every click is handled. A resync leaves a control with a queued message
@@ -22,7 +22,6 @@ from dataclasses import dataclass
 from typing import Any
 
 from .. import viser_adapter
-from . import inputs
 
 
 @dataclass(frozen=True)
@@ -60,7 +59,7 @@ class Controls:
             if event.client_id is None:  # the server wrote the control: not an edit
                 return
             control = event.target
-            received = Received(control, inputs.sent_value(control), event.client)
+            received = Received(control, viser_adapter.sent_value(control), event.client)
             with self._lock:
                 counts = self._queued.setdefault(id(control), [0, 0])
                 counts[0] += 1

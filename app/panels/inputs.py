@@ -9,8 +9,8 @@ checkbox a bool; text is bounded in length. A refused update is not applied (the
 run) and the tab is told why in a notification; the values that pass then go through the same
 pydantic models as scenario files (validation.py), which check what a range cannot (k distinct).
 
-``install()`` wraps viser's handler once per process, so every panel, present and future, is
-covered without touching the code that builds it.
+:func:`guard` puts the check in front of a GUI (the server's, or one tab's) before its first
+control exists, so every panel is covered without touching the code that builds it.
 """
 
 from __future__ import annotations
@@ -18,15 +18,15 @@ from __future__ import annotations
 import math
 import numbers
 from collections import deque
-from contextvars import ContextVar
 from typing import Any
+
+import viser
+
+from .. import viser_adapter
 
 MAX_TEXT = 10_000
 #: The latest refusals (for the log and for tests): what was refused and why.
 REFUSED: deque[str] = deque(maxlen=200)
-#: The control and the value of the message being handled. viser awaits a panel's async
-#: handlers inside its own handler, so they run in this context (see ``sent_value``).
-_SENT: ContextVar[tuple[Any, Any]] = ContextVar("sent")
 
 
 class InputRejectedError(ValueError):
@@ -126,79 +126,20 @@ def check_pose(position: Any, wxyz: Any) -> None:
         raise InputRejectedError("gizmo orientation: not a unit quaternion")
 
 
-def sent_value(handle: Any) -> Any:
-    """The value the page sent for ``handle``, when called from one of its async handlers;
-    the control's own value otherwise.
-
-    The control holds the sent value when viser calls the handler, but another thread (a
-    resync of the panel) may write it in between: the message itself says what the user
-    chose. Cast as viser casts it before storing it (1.1.1, ``_handle_gui_updates``): to the
-    type of the control's value, element by element for a vector."""
-    current = handle.value
-    try:
-        uuid, value = _SENT.get()
-    except LookupError:
-        return current
-    if uuid != handle._impl.uuid or value is None:
-        return current
-    if isinstance(current, tuple):
-        return tuple(type(c)(x) for c, x in zip(current, value, strict=True))
-    return type(current)(value)
+def guard(gui: viser.GuiApi) -> None:
+    """Check every value a page sends for a control of ``gui`` before viser applies it."""
+    viser_adapter.check_gui_updates(gui, check_update, _refused, InputRejectedError)
 
 
-_installed = False
-
-
-def install() -> None:
-    """Check every incoming GUI update of every viser GuiApi created from now on."""
-    global _installed
-    if _installed:
-        return
-    from viser import _gui_api
-
-    original = _gui_api.GuiApi._handle_gui_updates
-
-    async def checked(self: Any, client_id: Any, message: Any) -> None:
-        handle = self._gui_input_handle_from_uuid.get(message.uuid, None)
-        if handle is not None and not handle._impl.removed:
-            try:
-                check_update(handle._impl, dict(message.updates))
-            except InputRejectedError as exc:
-                REFUSED.append(str(exc))
-                _tell(self, client_id, str(exc))
-                return
-        token = _SENT.set((message.uuid, message.updates.get("value")))
-        try:
-            await original(self, client_id, message)
-        finally:
-            _SENT.reset(token)
-
-    _gui_api.GuiApi._handle_gui_updates = checked  # type: ignore[method-assign]
-
-    from viser import _scene_api
-
-    original_pose = _scene_api.SceneApi._handle_transform_controls_updates
-
-    async def checked_pose(self: Any, client_id: Any, message: Any) -> None:
-        try:
-            check_pose(message.position, message.wxyz)
-        except InputRejectedError as exc:
-            REFUSED.append(str(exc))
-            return
-        await original_pose(self, client_id, message)
-
-    _scene_api.SceneApi._handle_transform_controls_updates = checked_pose  # type: ignore[method-assign]
-    _installed = True
-
-
-def _tell(gui_api: Any, client_id: Any, text: str) -> None:
-    """Show the refusal in the tab that sent it (a notification), and keep its widget honest."""
-    client = gui_api._resolve_client(client_id)
+def _refused(client: Any, exc: Exception) -> None:
+    """Show the refusal in the tab that sent it (a notification)."""
+    REFUSED.append(str(exc))
     if client is None:
         return
     try:
         client.add_notification(
-            "Input refused", text, color="red", auto_close_seconds=8.0, with_close_button=True
-        )
+            "Input refused", str(exc), color="red", auto_close_seconds=8.0,
+            with_close_button=True,
+        )  # fmt: skip
     except Exception as exc:  # the tab may be closing; the refusal itself already happened
         print(f"formation-playground: could not show a refusal: {exc!r}")

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from .. import viser_adapter
 from ..scene.scene import colors
 from ..session.fleets import FleetSpec
 from ..session.history import PlotHistory, per_uav_series
@@ -184,7 +185,7 @@ class PlotPanel:
         self.layout = layout
         with self.atomic():
             for i, (handle, series) in enumerate(zip(self.handles, layout, strict=True)):
-                handle.data = self._fill(i, PLACEHOLDER_T, [])
+                viser_adapter.assign(handle, "data", self._fill(i, PLACEHOLDER_T, []))
                 handle.series = series
 
     def set_epsilon(self, epsilon: np.ndarray, fleet: int = 0) -> None:
@@ -218,7 +219,7 @@ class PlotPanel:
         length = min(len(h.t) for h in histories)
         if length < 2:  # a reset: show an empty window, not the old run
             for i, h in enumerate(self.handles):
-                h.data = self._fill(i, PLACEHOLDER_T, [])
+                viser_adapter.assign(h, "data", self._fill(i, PLACEHOLDER_T, []))
             return
         t = histories[0].t[-length:]
         if self.compare:
@@ -228,10 +229,9 @@ class PlotPanel:
         for chart, group, base in ((0, errors, "m"), (2, angle, "deg")):
             unit = readable_unit(group, base)
             self._set_unit(chart, unit)
-            self.handles[chart].data = self._fill(
-                chart, t, [np.asarray(v) * unit.factor for v in group]
-            )
-        self.handles[1].data = self._fill(1, t, thrust)
+            series = self._fill(chart, t, [np.asarray(v) * unit.factor for v in group])
+            viser_adapter.assign(self.handles[chart], "data", series)
+        viser_adapter.assign(self.handles[1], "data", self._fill(1, t, thrust))
 
     def _single_series(self, h: PlotHistory) -> tuple[list, list, list]:
         _, tracking = per_uav_series(h.tracking, h.n)

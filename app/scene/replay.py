@@ -13,7 +13,7 @@ import viser
 
 from formation_playground import Scenario
 
-from ..server.security import disable_share_url
+from .. import viser_adapter
 from ..session.snapshot import Snapshot, attitude_error_angle
 from ..tab.view import CAMERA_OFFSET
 from .scene import FormationScene
@@ -69,9 +69,11 @@ def replay_html(scenario: Scenario, arrays: dict[str, np.ndarray], fps: float = 
     snaps = frames(scenario, arrays, fps)
     if not snaps:
         raise ValueError("the run has no samples")
-    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    with viser_adapter.quiet():  # no banner: this server only records the scene
+        server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    viser_adapter.quiet_server_thread(server)
     try:
-        disable_share_url(server)
+        viser_adapter.refuse_share_url(server, lambda: None)
         server.initial_camera.position = tuple(CAMERA_OFFSET)
         server.initial_camera.look_at = (0.0, 0.0, 0.0)
         server.initial_camera.up = (0.0, 0.0, -1.0)

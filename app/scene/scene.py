@@ -18,9 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
+from .. import viser_adapter
 from ..session.snapshot import Snapshot
 from . import quadrotor
-from .batch import FrameBatch
 
 #: The drawn width of a body (m, rotor tip to rotor tip) in single-fleet mode: larger than
 #: life so a formation reads at a glance. Compare mode draws smaller bodies (see gui.py).
@@ -209,7 +209,7 @@ class SceneRoot:
         ghosts then stand still on screen and each UAV's departure from its ghost is what
         moves."""
         if self.follow:
-            batch = FrameBatch()
+            batch = viser_adapter.FrameBatch()
             batch.pose(self.world, -snap.formation_position)
             batch.send()
 
@@ -399,7 +399,7 @@ class FormationScene:
             self.trail_version += 1
             self.trail_t = snap.t
         opts = self.options
-        batch = FrameBatch()  # one message per node: viser's setters cost ~0.1 ms each
+        batch = viser_adapter.FrameBatch()  # one message per node (viser_adapter.FrameBatch)
         # Every quaternion of the frame in one call (bodies, ghosts, the formation frame).
         n = snap.n
         q = wxyz(np.concatenate([snap.attitude, snap.reference_attitude,
@@ -466,7 +466,7 @@ class FormationScene:
                 if handle.visible != visible:
                     handle.visible = visible
 
-    def _draw_trails(self, batch: FrameBatch, n: int) -> None:
+    def _draw_trails(self, batch: viser_adapter.FrameBatch, n: int) -> None:
         seg, _ = trail_segments(self.trail, self.trail_count)
         self.trail_sent = self.trail_version
         if not len(seg):
@@ -483,7 +483,7 @@ class FormationScene:
         batch.props(self.trails, points=seg)
 
     def _edges(
-        self, batch: FrameBatch, handle: viser.LineSegmentsHandle, seg: np.ndarray
+        self, batch: viser_adapter.FrameBatch, handle: viser.LineSegmentsHandle, seg: np.ndarray
     ) -> tuple[viser.LineSegmentsHandle, bool]:
         """Queue the edges' segments; (the handle, whether it is to be shown)."""
         visible = self.options.edges and len(seg) > 0

@@ -12,7 +12,7 @@ import viser
 
 from formation_playground import Scenario, Simulation
 
-from .. import viser_casts
+from .. import viser_adapter
 from ..panels import inputs
 from ..session.fleets import FleetSpec, compare_fleets
 from ..session.scheduler import SimScheduler
@@ -155,8 +155,6 @@ class Playground:
         #: ideal links against positions only with the observer (Remark 16).
         self.fleets: tuple[FleetSpec, ...] | None = compare_fleets(compare)
         self.requested_port = port
-        inputs.install()  # every GUI value is checked on the server before it is applied
-        viser_casts.install()  # viser's property casts, without rebuilding type hints
         bind = host if behind is None else "127.0.0.1"
         if behind is not None:
             port, token = 0, behind.token
@@ -172,6 +170,7 @@ class Playground:
         self.port = self.server.get_port() if behind is None else behind.port
         self.guard.port = self.port
         self.share_refusal = disable_share_url(self.server)
+        inputs.guard(self.server.gui)  # every GUI value is checked before viser applies it
         self.server.scene.set_up_direction("-z")
         self._lock = threading.Lock()
         #: One thread runs every session's turns (sim_scheduler.py: a thread per session made
@@ -179,7 +178,7 @@ class Playground:
         self.scheduler = SimScheduler()
         #: One frame rate for every tab, lowered evenly under load (frame_governor.py).
         self.governor = FrameGovernor(
-            loop=_event_loop(self.server), lateness=self.scheduler.take_lateness
+            loop=viser_adapter.event_loop(self.server), lateness=self.scheduler.take_lateness
         )
         self.guard.status_page = self.status_text
         self.guard.status_json = self.status_json
@@ -381,6 +380,7 @@ class Playground:
             return
         # The tab shows the playground's own panel and a note at once: building the session
         # (validation, the first evaluation) takes a moment.
+        inputs.guard(client.gui)  # before it has a control
         client.gui.configure_theme(show_share_button=False, control_width="large")
         client.scene.set_up_direction("-z")
         note = client.gui.add_markdown(LOADING_NOTE)
@@ -388,7 +388,8 @@ class Playground:
         session = self._session(f"tab{client.client_id}")
         view = SessionView(
             session, client.gui, client.scene, cameras=lambda: [client.camera],
-            atomic=client.atomic, message_buffer=_buffer(client), tradeoff=self.tradeoff,
+            atomic=client.atomic, message_buffer=viser_adapter.message_buffer(client),
+            tradeoff=self.tradeoff,
         )  # fmt: skip
         # Hidden, not removed: viser's client applies a removal before the other updates of the
         # same batch, so removing the note just after creating it can leave its content update
@@ -435,19 +436,3 @@ def freeze_long_lived_objects() -> None:
     not: there the objects are the user's."""
     gc.collect()
     gc.freeze()
-
-
-def _event_loop(server: viser.ViserServer) -> object | None:
-    """Viser's event loop (viser 1.1.1 internals), for the governor's lag probe."""
-    try:
-        return server._websock_server._background_event_loop
-    except AttributeError:
-        return None
-
-
-def _buffer(client: viser.ClientHandle) -> object | None:
-    """The client's outgoing message buffer (viser 1.1.1), or None if it has none."""
-    try:
-        return client._websock_connection.get_message_buffer()
-    except AttributeError:
-        return None

@@ -1,6 +1,6 @@
 """Keeping the playground local: no share-URL tunnel, loud warnings when exposed, and a guard
-on viser's WebSocket server (Origin check, token for non-loopback hosts, message size cap,
-slow readers dropped), plus a fail-fast check that the address can be bound at all."""
+on viser's HTTP and WebSocket handshakes (Origin check, token for non-loopback hosts, message
+size cap, slow readers dropped), plus a fail-fast check that the address can be bound at all."""
 
 from __future__ import annotations
 
@@ -12,51 +12,33 @@ import ipaddress
 import json
 import secrets
 import socket
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from http.cookies import SimpleCookie
 from urllib.parse import parse_qs, urlsplit
 
 import viser
-import websockets.asyncio.server as _ws_server
-import websockets.exceptions
-from viser import _messages
 
-from .banner import quiet_viser
+from .. import viser_adapter
 
 LOCAL_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
 
 
 class ShareUrlRefused:
-    """Replaces viser's ``request_share_url`` handler: counts requests, opens nothing.
-
-    Viser registers a handler that opens a public tunnel when any tab sends
-    ``ShareUrlRequest``; ``configure_theme(show_share_button=False)`` only hides the button.
-    """
+    """Counts the share-URL requests refused (viser would open a public tunnel for any tab
+    that asks; ``configure_theme(show_share_button=False)`` only hides the button)."""
 
     def __init__(self) -> None:
         self.refused = 0
 
-    def __call__(self, client_id: object, message: object) -> None:
+    def count(self) -> None:
         self.refused += 1
 
 
 def disable_share_url(server: viser.ViserServer) -> ShareUrlRefused:
-    """Remove viser's share-URL handlers and make the server-side method a no-op."""
-    ws = server._websock_server
-    for message in (_messages.ShareUrlRequest, _messages.ShareUrlDisconnect):
-        if message in ws._incoming_handlers:
-            ws.unregister_handler(message)
+    """Refuse every share-URL request the server gets, and count them."""
     refusal = ShareUrlRefused()
-    ws.register_handler(_messages.ShareUrlRequest, refusal)
-
-    def refuse(*args: object, **kwargs: object) -> None:
-        refusal.refused += 1
-        return None
-
-    # Belt and braces: anything that still calls the method gets nothing either.
-    server.request_share_url = refuse  # type: ignore[method-assign]
+    viser_adapter.refuse_share_url(server, refusal.count)
     return refusal
 
 
@@ -81,10 +63,10 @@ def exposure_warning(host: str, token: bool = True) -> str | None:
 
 
 # ---- the WebSocket and HTTP guard ---------------------------------------------------------------
-# Viser 1.1.1 starts its server with websockets' ``serve(..., max_size=50 MB,
-# process_request=viser_http_server)`` and no Origin check (see shared/notes/viser.md). The guard
-# wraps that one call while the Playground builds its ViserServer: every upgrade and page request
-# goes through ``WebSocketGuard.check`` first, incoming messages are capped, and a connection that
+# viser serves its page and WebSocket with websockets' ``serve(..., max_size=50 MB,
+# process_request=viser_http_server)`` and no Origin check. Every request and upgrade of the
+# Playground's server goes through ``WebSocketGuard.check`` first (viser_adapter.guard_handshakes
+# puts it in front of viser's own), a connection's incoming messages are capped, and one that
 # stops reading is aborted after ``send_timeout`` (its disconnect frees its session).
 
 
@@ -210,6 +192,8 @@ class WebSocketGuard:
             refusal, set_cookie = self.check(connection, request)
             if refusal is not None:
                 return refusal
+            connection.protocol.max_message_size = self.max_message_bytes
+            asyncio.get_running_loop().create_task(self._drop_if_stalled(connection))
             path = urlsplit(request.path).path
             upgrade = request.headers.get("Upgrade", "").lower() == "websocket"
             if self.busy is not None and (upgrade or path in ("/", "/index.html")):
@@ -236,52 +220,37 @@ class WebSocketGuard:
 
         return process_request
 
-    def connection_class(self) -> type:
-        guard = self
-
-        class SlowReaderDropping(_ws_server.ServerConnection):
-            """A connection whose ``send`` gives up, and aborts, when the peer stops reading:
-            its buffers would otherwise grow without bound."""
-
-            async def send(self, message, text=None):
-                try:
-                    await asyncio.wait_for(super().send(message, text=text), guard.send_timeout)
-                except TimeoutError:
-                    guard.dropped += 1
-                    self.transport.abort()
-                    raise websockets.exceptions.ConnectionClosedError(None, None) from None
-
-        return SlowReaderDropping
-
-
-_original_serve = _ws_server.serve
-_guard_for_next_server: WebSocketGuard | None = None
-_build_lock = threading.Lock()
-
-
-def _guarded_serve(*args, **kwargs):
-    guard = _guard_for_next_server
-    if guard is not None:
-        kwargs["process_request"] = guard.wrap_process_request(kwargs.get("process_request"))
-        kwargs["max_size"] = guard.max_message_bytes
-        kwargs["create_connection"] = guard.connection_class()
-    return _original_serve(*args, **kwargs)
+    async def _drop_if_stalled(self, connection) -> None:
+        """Abort ``connection`` once its peer has read nothing for ``send_timeout`` s: bytes
+        wait in its transport's buffer and none has left it meanwhile (its buffers would
+        otherwise grow without bound, and its session would never end). Ends with the
+        connection."""
+        loop = asyncio.get_running_loop()
+        closed = asyncio.ensure_future(connection.wait_closed())
+        waiting, since = 0, loop.time()
+        while not closed.done():
+            await asyncio.wait({closed}, timeout=min(1.0, self.send_timeout / 4))
+            transport = connection.transport
+            if closed.done() or transport is None:
+                return
+            pending = transport.get_write_buffer_size()
+            if pending == 0 or pending < waiting:  # it reads: the buffer drained meanwhile
+                waiting, since = pending, loop.time()
+            elif loop.time() - since >= self.send_timeout:
+                self.dropped += 1
+                transport.abort()
+                return
+            else:
+                waiting = pending
 
 
 def guarded_viser_server(guard: WebSocketGuard, **server_kwargs: object) -> viser.ViserServer:
-    """A ViserServer whose WebSocket server applies ``guard`` (Origin, token, size, slow
-    readers). Viser calls websockets' ``serve`` from its own thread while the constructor waits
-    for it, so the wrapper is in force exactly for this server's start."""
-    global _guard_for_next_server
-    with _build_lock:
-        _ws_server.serve = _guarded_serve  # type: ignore[assignment]
-        _guard_for_next_server = guard
-        try:
-            with quiet_viser():  # its banner has the bare URL; the playground prints its own
-                server = viser.ViserServer(**server_kwargs)  # type: ignore[arg-type]
-        finally:
-            _guard_for_next_server = None
-            _ws_server.serve = _original_serve  # type: ignore[assignment]
+    """A ViserServer whose page and WebSocket go through ``guard`` (Origin, token, message
+    size, slow readers); its start-up banner (with the bare URL) is not printed."""
+    with viser_adapter.quiet():
+        server = viser.ViserServer(**server_kwargs)  # type: ignore[arg-type]
+    viser_adapter.quiet_server_thread(server)
+    viser_adapter.guard_handshakes(server, guard.wrap_process_request)
     guard.port = server.get_port()
     return server
 

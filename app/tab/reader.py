@@ -1,18 +1,20 @@
-"""Whether a tab has read what it was last sent (uses viser 1.1.1 internals, isolated here).
+"""Whether a tab has read what it was last sent.
 
 Viser keeps one outgoing buffer per tab; a producer task on its event loop takes windows of
-messages from it and awaits the socket. The producer's cursor (``generator_cursors``) stops
+messages from it and awaits the socket. The producer's cursor stops
 where the socket stops accepting, when the tab stops reading (a stalled or throttled browser)
 or the event loop is behind. A view marks the buffer's last message id after drawing a frame
 and draws the next one only once the cursor has passed it: at most one frame per tab is in
 flight, and a tab that reads nothing costs nothing.
 
-Private viser API used: ``AsyncMessageBuffer.message_counter`` and ``generator_cursors``.
+(The buffer's ids and cursor are viser's private API: viser_adapter.py reads them.)
 """
 
 from __future__ import annotations
 
 from typing import Any
+
+from .. import viser_adapter
 
 
 class TabReader:
@@ -24,16 +26,14 @@ class TabReader:
     def mark(self) -> None:
         """Call after queueing a frame."""
         if self._buffer is not None:
-            self._mark = self._buffer.message_counter - 1
+            self._mark = viser_adapter.last_message(self._buffer)
 
     def caught_up(self) -> bool:
         """The tab has taken every message up to the last frame (always True without a
         buffer, e.g. the shared scene, where viser itself drops stale frames per tab)."""
         if self._buffer is None:
             return True
-        cursors = self._buffer.generator_cursors
-        read = max(cursors.values(), default=-1)
-        if read >= self._mark:
+        if viser_adapter.last_read(self._buffer) >= self._mark:
             return True
         self.skipped += 1
         return False

@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 import viser
-from viser import _messages
 
 from formation_playground import Certificate, Scenario
 
-from ..panels import guarantee
+from .. import viser_adapter
+from ..panels import guarantee, inputs
 from ..panels.control_panel import ControlPanel
 from ..panels.lesson import LessonPanel
 from ..panels.lesson_steps import Step
@@ -61,7 +61,7 @@ if (!window.__formationPlaygroundKeys) {
 
 
 def inject_slider_keys_fix(gui: viser.GuiApi) -> None:
-    gui._websock_interface.queue_message(_messages.RunJavascriptMessage(source=SLIDER_KEYS_JS))
+    viser_adapter.run_javascript(gui, SLIDER_KEYS_JS)
 
 
 class SessionView:
@@ -175,7 +175,7 @@ class SessionView:
         if self._message_buffer is None:
             yield
             return
-        with self._message_buffer.sanctioned_dead_writes():
+        with viser_adapter.dead_writes_ok(self._message_buffer):
             yield
 
     def detach(self) -> None:
@@ -264,6 +264,11 @@ class SessionView:
             self._dragging = False
             self.session.release()
             return
+        try:  # the page is not trusted to send a pose within bounds
+            inputs.check_pose(tuple(event.target.position), tuple(event.target.wxyz))
+        except inputs.InputRejectedError as exc:
+            inputs.REFUSED.append(str(exc))
+            return
         position = np.asarray(event.target.position, dtype=float) - self.scenes[0].offset
         self.session.hold(self.panel.selected_uav(), position)
 
@@ -319,7 +324,7 @@ class SessionView:
         fov = np.radians(preset.fov_deg)
         aspect = _aspect(cam)
         points = self.scene_points(snaps or self._initial or self._last)
-        width = cam._state.image_width or DEFAULT_ASPECT * 1000
+        width = viser_adapter.canvas_size(cam)[0] or DEFAULT_ASPECT * 1000
         centre_u = cameras_math.visible_centre(width)
         position, look_at = cameras_math.frame(
             points, preset.direction, fov, aspect, preset.margin, centre_u
@@ -337,7 +342,7 @@ class SessionView:
         placed = threading.Event()
 
         def on_update(cam: viser.CameraHandle) -> None:
-            if placed.is_set() or self._detached or cam._state.image_width <= 0:
+            if placed.is_set() or self._detached or viser_adapter.canvas_size(cam)[0] <= 0:
                 return
             if not self._initial:  # no frame yet: the first frame places the camera
                 return
@@ -364,7 +369,5 @@ class SessionView:
 
 
 def _aspect(cam: viser.CameraHandle) -> float:
-    state = cam._state  # the client's canvas size, once it has reported one
-    if state.image_width > 0 and state.image_height > 0:
-        return state.image_width / state.image_height
-    return DEFAULT_ASPECT
+    width, height = viser_adapter.canvas_size(cam)  # once the tab has reported one
+    return width / height if width > 0 and height > 0 else DEFAULT_ASPECT

@@ -1,9 +1,9 @@
 """Whether a tab is in the background: the page tells the server, which then sends it nothing.
 
 A browser keeps reading a background tab's WebSocket, so the server cannot tell from the
-socket. The page's script (sent with viser's ``RunJavascriptMessage``, as the slider-key fix
-in session_view.py is) hides two buttons with reserved labels at the end of the panel and, on
-every ``visibilitychange``, clicks one of them: viser's client sends the click like any
+socket. The page's script (sent as the slider-key fix in tab/view.py is) hides two buttons
+with reserved labels at the end of the panel and, on every ``visibilitychange``, clicks one
+of them: viser's client sends the click like any
 other, and :class:`TabVisibility` reports it. A page that never reports is taken as visible.
 """
 
@@ -14,7 +14,8 @@ from collections.abc import Callable
 from typing import Any
 
 import viser
-from viser import _messages
+
+from .. import viser_adapter
 
 #: Labels no other control uses (a zero-width space first), so the script finds these two.
 HIDDEN_LABEL = "\u200btab hidden"
@@ -51,7 +52,7 @@ class TabVisibility:
         self.hidden_button.on_click(lambda event: self._set(True))
         self.visible_button.on_click(lambda event: self._set(False))
         source = SCRIPT % json.dumps([HIDDEN_LABEL, VISIBLE_LABEL])
-        gui._websock_interface.queue_message(_messages.RunJavascriptMessage(source=source))
+        viser_adapter.run_javascript(gui, source)
 
     def _set(self, hidden: bool) -> Any:
         if hidden != self.hidden:

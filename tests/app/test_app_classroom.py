@@ -23,11 +23,11 @@ from viser import _messages
 
 import support
 from formation_playground import load_preset
-from formation_playground.app.scene.batch import FrameBatch
 from formation_playground.app.server import frame_governor as fg
 from formation_playground.app.server.playground import Playground
 from formation_playground.app.server.workers import WorkerPool
 from formation_playground.app.tab.reader import TabReader
+from formation_playground.app.viser_adapter import FrameBatch
 from formation_playground.warm_up import warm_up_stepping
 
 

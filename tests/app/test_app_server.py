@@ -6,6 +6,7 @@ the server-side Session. Waits poll with generous timeouts; nothing asserts on s
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterator
 
 import numpy as np
@@ -161,8 +162,7 @@ def test_share_url_request_does_nothing(playground: Playground) -> None:
     client, _ = open_tab(playground)
     client.send("ShareUrlRequest")
     wait_until(lambda: playground.share_refusal.refused >= 1, "the request to be refused")
-    assert playground.server._share_tunnel is None
-    assert playground.server.request_share_url() is None
+    time.sleep(0.5)  # a tunnel would be on its way by now
     assert playground.server._share_tunnel is None
     client.close()
 

@@ -17,6 +17,7 @@ from protocol_client import ProtocolClient
 
 import support
 from formation_playground import load_preset
+from formation_playground.app import viser_adapter
 from formation_playground.app.panels import inputs
 from formation_playground.app.panels.disturb import KICK_LIMIT
 from formation_playground.app.server.playground import Playground
@@ -59,20 +60,22 @@ REFUSED = [
 
 @pytest.mark.parametrize(("name", "value"), ACCEPTED)
 def test_values_a_control_can_send_are_accepted(controls, name, value) -> None:
-    inputs.check_update(controls[name]._impl, {"value": value})
+    inputs.check_update(viser_adapter.declaration(controls[name]), {"value": value})
 
 
 @pytest.mark.parametrize(("name", "value", "reason"), REFUSED)
 def test_values_a_control_cannot_send_are_refused_with_a_reason(controls, name, value, reason):
     with pytest.raises(inputs.InputRejectedError, match=reason):
-        inputs.check_update(controls[name]._impl, {"value": value})
+        inputs.check_update(viser_adapter.declaration(controls[name]), {"value": value})
 
 
 def test_only_the_value_may_be_changed_from_the_page(controls) -> None:
     with pytest.raises(inputs.InputRejectedError, match="only its value"):
-        inputs.check_update(controls["slider"]._impl, {"max": 1e308})
+        inputs.check_update(viser_adapter.declaration(controls["slider"]), {"max": 1e308})
     with pytest.raises(inputs.InputRejectedError, match="only its value"):
-        inputs.check_update(controls["slider"]._impl, {"value": 1.0, "disabled": True})
+        inputs.check_update(
+            viser_adapter.declaration(controls["slider"]), {"value": 1.0, "disabled": True}
+        )
 
 
 def test_kick_selected_uav_and_gizmo_parsers() -> None:
@@ -133,7 +136,8 @@ def test_crafted_values_are_refused_and_the_session_keeps_its_settings(tab) -> N
     refused_after(lambda: client.set_value(panel.gains.mass_one, 1e4), "above its maximum 10")
     refused_after(lambda: client.set_value(panel.gains.k[0], math.nan), "not a finite number")
     refused_after(lambda: client.set_value(panel.gains.alpha_all, "abc"), "not a number")
-    refused_after(lambda: client.send("GuiUpdateMessage", uuid=panel.gains.mass_one._impl.uuid,
+    mass_one = viser_adapter.declaration(panel.gains.mass_one).uuid
+    refused_after(lambda: client.send("GuiUpdateMessage", uuid=mass_one,
                                       updates={"max": 1e308}), "only its value")  # fmt: skip
     refused_after(lambda: client.set_value(panel.disturb.kick_vector, (1e308, 0.0, 0.0)), "Kick")
     assert panel.gains.selected.value == "1" and panel.disturb.kick_vector.value == (0.0, 3.0, 0.0)

@@ -16,6 +16,7 @@ import pytest
 
 import support
 from formation_playground import load_preset
+from formation_playground.app import viser_adapter
 from formation_playground.app.server.playground import Playground
 from formation_playground.app.session import edits
 
@@ -101,7 +102,7 @@ def test_the_value_applied_is_the_one_sent_even_if_the_control_was_written_since
         if event.client_id is not None:  # the tab's message, not this write itself
             panel.gains.count.value = 8
 
-    panel.gains.count._impl.update_cb.insert(0, write_in_between)
+    viser_adapter.declaration(panel.gains.count).update_cb.insert(0, write_in_between)
     client.set_value(panel.gains.count, 3)
     handled(client, view)
     assert session.scenario.n == 3
