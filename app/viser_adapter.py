@@ -115,7 +115,7 @@ def sent_value(handle: Any) -> Any:
         uuid, value = _SENT.get()
     except LookupError:
         return current
-    if uuid != declaration(handle).uuid or value is None:
+    if uuid != handle._impl.uuid or value is None:
         return current
     if isinstance(current, tuple):
         return tuple(type(c)(x) for c, x in zip(current, value, strict=True))
@@ -138,9 +138,9 @@ def check_gui_updates(
 
     async def checked(client_id: Any, message: Any) -> None:
         handle = handles.get(message.uuid, None)
-        if handle is not None and not declaration(handle).removed:
+        if handle is not None and not handle._impl.removed:
             try:
-                check(declaration(handle), dict(message.updates))
+                check(handle._impl, dict(message.updates))
             except refusal as exc:
                 refused(gui._resolve_client(client_id), exc)
                 return

@@ -14,6 +14,10 @@ from typing import Any
 
 import numpy as np
 import viser
+from pydantic import ValidationError
+
+from formation_playground import GainChange
+from formation_playground.errors import format_errors
 
 from ..session import edits
 from ..session.edits import Draft
@@ -104,9 +108,9 @@ class GainsPanel:
     def _set_gains(self, fleet: int | None, **values: Any) -> None:
         """One GainChange to the running simulation of ``fleet`` (None: every fleet)."""
         try:
-            change = edits.gain_change(**values)
-        except ValueError as exc:
-            self.on_rejected(str(exc))
+            change = GainChange.model_validate(values)
+        except ValidationError as exc:
+            self.on_rejected(format_errors(exc, "settings", what="gain"))
             return
         self.session.set_gains(change, fleet=fleet)
 

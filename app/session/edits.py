@@ -134,7 +134,7 @@ def detect_topology(edges: list[Edge], n: int) -> str | None:
 def set_uav_field(draft: Draft, uav: int | None, field: str, value: float) -> Draft:
     """Set ``alpha``, ``beta`` or ``mass`` of one UAV (``uav=None``: of every UAV)."""
     if field in ("alpha", "beta"):
-        return change_gains(draft, gain_change(uav=uav, **{field: value}))
+        return gain_change(uav=uav, **{field: value}).apply_to_data(draft)
     if field != "mass":
         raise ValueError(f"not a per-UAV field: {field!r}")
     x = _finite(value, field)
@@ -146,13 +146,9 @@ def set_uav_field(draft: Draft, uav: int | None, field: str, value: float) -> Dr
     return out
 
 
-def change_gains(draft: Draft, change: GainChange) -> Draft:
-    """The draft with a gain change (the core's ``GainChange``, which says what it sets)."""
-    return change.apply_to_data(draft)
-
-
 def gain_change(**fields: Any) -> GainChange:
-    """A GainChange from GUI values; a bad value is a ValueError naming the field."""
+    """A GainChange from plain values (a draft edit's); a bad value is a ValueError naming
+    the field."""
     for name, value in fields.items():
         if name != "uav" and value is not None:
             if isinstance(value, tuple):
@@ -168,13 +164,13 @@ def gain_change(**fields: Any) -> GainChange:
 
 def set_k(draft: Draft, k: tuple[float, float, float]) -> Draft:
     """The attitude gains (k1, k2, k3) of (20) for every UAV (per-UAV overrides are cleared)."""
-    return change_gains(draft, gain_change(k=tuple(k)))
+    return gain_change(k=tuple(k)).apply_to_data(draft)
 
 
 def set_k_omega(draft: Draft, value: float) -> Draft:
     """K_omega = value * I for every UAV (per-UAV overrides are cleared)."""
     x = _finite(value, "K_omega")
-    return change_gains(draft, gain_change(K_omega=(x, x, x)))
+    return gain_change(K_omega=(x, x, x)).apply_to_data(draft)
 
 
 def sigma_change(kind: str, k0: float, kinf: float) -> GainChange:
@@ -192,7 +188,7 @@ def sigma_change(kind: str, k0: float, kinf: float) -> GainChange:
 
 def set_sigma(draft: Draft, kind: str, k0: float, kinf: float) -> Draft:
     """One sigma for every term of (14) (per-term and per-UAV overrides are cleared)."""
-    return change_gains(draft, sigma_change(kind, k0, kinf))
+    return sigma_change(kind, k0, kinf).apply_to_data(draft)
 
 
 def resize(draft: Draft, n: int) -> Draft:

@@ -6,7 +6,9 @@ For the current scenario and graph the worker builds the points of a sweep grid
 :func:`study.outcome.simulate_row`, exactly as ``formation-playground sweep`` does, one point
 after the other in a daemon thread. A request with the same scenario up to the gains
 is ignored; a newer request abandons the running one between two points. The dots (each
-fleet's current setting) are separate, single runs, so a slider move costs one run (~30 ms).
+fleet's current setting) are separate, single runs, so a slider move costs one run. A request
+only hands the scenario over: its keys (the scenario serialised) are made on the service's
+thread, never on the caller's (the simulation's, after a gain change).
 """
 
 from __future__ import annotations
@@ -22,8 +24,9 @@ from typing import Any
 
 import numpy as np
 
-from formation_playground import Scenario
+from formation_playground import Certificate, Scenario, certify
 from formation_playground.engine import execution
+from formation_playground.scenario.scenario import reference_thrust_per_mass
 from formation_playground.study.grid import Grid, point_scenario
 from formation_playground.study.outcome import simulate_row
 
@@ -86,8 +89,9 @@ def point_of(scenario: Scenario, row: dict) -> Point:
     )
 
 
-def run_point(scenario: Scenario) -> Point:
-    return point_of(scenario, simulate_row(scenario, RUN_TIMEOUT))
+def run_point(scenario: Scenario, certificate: Certificate | None = None) -> Point:
+    """One run of ``scenario`` (``certificate``: its certificate if known: none is made)."""
+    return point_of(scenario, simulate_row(scenario, RUN_TIMEOUT, certificate))
 
 
 class TradeoffService:
@@ -108,6 +112,9 @@ class TradeoffService:
         self._curve_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
         self._point_jobs: OrderedDict[str, tuple[Scenario, list[_Callback]]] = OrderedDict()
         self._deliveries: deque[tuple[object, Callable, object]] = deque()
+        #: Requests not yet keyed: (kind, scenario, certificate, owner, callback).
+        self._incoming: deque[tuple[str, Scenario, Certificate | None, object, Callable]] = deque()
+        self._certificates: dict[str, Certificate] = {}  # known certificates of point jobs
         self._stop = False
         self.curves_computed = 0
         self._pool = ThreadPoolExecutor(WORKERS, thread_name_prefix=f"{name}-run")
@@ -118,45 +125,62 @@ class TradeoffService:
     def request_curve(self, scenario: Scenario, owner: object, callback: Callable) -> None:
         """``callback(curve)`` once the curve of ``scenario`` (gains ignored) is known; this
         replaces the owner's earlier curve requests."""
-        key = curve_key(scenario)
-        with self._cond:
-            self._drop(self._curve_jobs, owner)
-            cached = _cached(_CURVES, (self.gains, key))
-            if cached is None:
-                _, callbacks = self._curve_jobs.setdefault(key, (scenario, []))
-                callbacks.append((owner, callback))
-                self._cond.notify()
-        if cached is not None:
-            self._deliver(owner, callback, cached)
+        self._request("curve", scenario, None, owner, callback)
 
     def curve_known(self, scenario: Scenario) -> bool:
         """The curve of ``scenario`` (gains ignored) is computed (in this process)."""
         return _cached(_CURVES, (self.gains, curve_key(scenario))) is not None
 
-    def request_point(self, scenario: Scenario, owner: object, callback: Callable) -> None:
-        """``callback(point)`` with the metrics of ``scenario`` itself."""
-        key = scenario.model_dump_json()
-        with self._cond:
-            cached = _cached(_POINTS, key)
-            if cached is None:
-                _, callbacks = self._point_jobs.setdefault(key, (scenario, []))
-                callbacks.append((owner, callback))
-                self._cond.notify()
-        if cached is not None:
-            self._deliver(owner, callback, cached)
+    def request_point(
+        self,
+        scenario: Scenario,
+        owner: object,
+        callback: Callable,
+        certificate: Certificate | None = None,
+    ) -> None:
+        """``callback(point)`` with the metrics of ``scenario`` itself (``certificate``: its
+        certificate, if known); this replaces the owner's earlier point requests."""
+        self._request("point", scenario, certificate, owner, callback)
 
-    def _deliver(self, owner: object, callback: Callable, value: object) -> None:
-        """Report a cached result from the service's thread, never the caller's (a caller may
-        hold a lock the callback needs, or be the sim thread, which must not draw)."""
+    def _request(
+        self,
+        kind: str,
+        scenario: Scenario,
+        certificate: Certificate | None,
+        owner: object,
+        callback: Callable,
+    ) -> None:
         with self._cond:
-            self._deliveries.append((owner, callback, value))
+            self._incoming.append((kind, scenario, certificate, owner, callback))
             self._cond.notify()
+
+    def _admit(self) -> None:
+        """Key the requests that came in (on the service's thread, under its condition): an
+        owner's newer request replaces its older ones; a cached result is delivered."""
+        while self._incoming:
+            kind, scenario, certificate, owner, callback = self._incoming.popleft()
+            jobs, cache = (
+                (self._curve_jobs, _CURVES) if kind == "curve" else (self._point_jobs, _POINTS)
+            )
+            key = curve_key(scenario) if kind == "curve" else scenario.model_dump_json()
+            if any(cb[0] == owner for cb in jobs.get(key, (None, []))[1]):
+                continue  # the owner waits for this very result already
+            self._drop(jobs, owner)
+            cached = _cached(cache, (self.gains, key) if kind == "curve" else key)
+            if cached is not None:
+                self._deliveries.append((owner, callback, cached))
+                continue
+            if certificate is not None:
+                self._certificates[key] = certificate
+            _, callbacks = jobs.setdefault(key, (scenario, []))
+            callbacks.append((owner, callback))
 
     def cancel(self, owner: object) -> None:
         with self._cond:
+            self._incoming = deque(r for r in self._incoming if r[3] != owner)
             self._drop(self._curve_jobs, owner)
             self._drop(self._point_jobs, owner)
-            kept = [d for d in self._deliveries if d[0] is not owner]
+            kept = [d for d in self._deliveries if d[0] != owner]
             self._deliveries.clear()
             self._deliveries.extend(kept)
 
@@ -172,23 +196,22 @@ class TradeoffService:
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout=CLOSE_TIMEOUT)
 
-    @staticmethod
-    def _drop(jobs: OrderedDict, owner: object) -> None:
+    def _drop(self, jobs: OrderedDict, owner: object) -> None:
+        """The owner's callbacks off ``jobs``; a job nobody waits for any more goes."""
         for key in list(jobs):
             _, callbacks = jobs[key]
-            callbacks[:] = [cb for cb in callbacks if cb[0] is not owner]
+            callbacks[:] = [cb for cb in callbacks if cb[0] != owner]
             if not callbacks:
                 del jobs[key]
+                self._certificates.pop(key, None)
 
     # ---- the thread ----------------------------------------------------------------------
     def _next(self) -> tuple[str, str, Any] | None:
         with self._cond:
-            while (
-                not self._stop
-                and not self._point_jobs
-                and not self._curve_jobs
-                and not self._deliveries
-            ):
+            while True:
+                self._admit()
+                if self._stop or self._point_jobs or self._curve_jobs or self._deliveries:
+                    break
                 self._cond.wait()
             if self._stop:
                 return None
@@ -253,7 +276,9 @@ class TradeoffService:
 
     def _point(self, key: str, scenario: Scenario) -> None:
         if self._compiled_for(scenario, self._point_jobs, key):
-            self._finish(self._point_jobs, _POINTS, key, run_point(scenario))
+            with self._cond:
+                certificate = self._certificates.pop(key, None)
+            self._finish(self._point_jobs, _POINTS, key, run_point(scenario, certificate))
 
     def _curve(self, key: str, base: Scenario) -> Curve | None:
         if not self._compiled_for(base, self._curve_jobs, key):
@@ -261,9 +286,12 @@ class TradeoffService:
         start = time.perf_counter()
         grid = Grid(alpha_beta=list(self.gains))
         scenarios = [point_scenario(base, grid, point) for point in grid.points()]
+        capacity = reference_thrust_per_mass(base)[0]  # the gains do not change the reference
+        certificates = [certify(s, capacity=capacity) for s in scenarios]
         points: list[Point] = []
         for first in range(0, len(scenarios), WORKERS):
             with self._cond:
+                self._admit()
                 if self._stop or key not in self._curve_jobs:
                     return None  # nobody waits for this curve any more
                 waiting = next(iter(self._point_jobs.items()), None)
@@ -271,7 +299,8 @@ class TradeoffService:
                 point_key, (scenario, _) = waiting
                 self._point(point_key, scenario)
             # The compiled kernel releases the GIL: WORKERS runs go side by side.
-            points += self._pool.map(run_point, scenarios[first : first + WORKERS])
+            batch = slice(first, first + WORKERS)
+            points += self._pool.map(run_point, scenarios[batch], certificates[batch])
         return Curve(key, tuple(points), base.duration, time.perf_counter() - start)
 
 
@@ -318,42 +347,44 @@ class FleetTradeoff:
         self.on_not_computed = on_not_computed
         self.dots: list[Point | None] = [None] * fleets
         self.curve: Curve | None = None
-        self._wanted: list[str | None] = [None] * fleets
-        self._key: str | None = None
+        self._wanted: list[Scenario | None] = [None] * fleets
         self._lock = threading.Lock()
 
-    def request(self, fleet: int, scenario: Scenario) -> None:
+    def request(
+        self, fleet: int, scenario: Scenario, certificate: Certificate | None = None
+    ) -> None:
         """The fleet's settings changed: its dot, and the curve if the scenario changed
-        beyond the gains (fleet 0's scenario defines the curve)."""
-        wanted = scenario.model_dump_json()
+        beyond the gains (fleet 0's scenario defines the curve; the service decides)."""
         with self._lock:
-            self._wanted[fleet] = wanted
+            self._wanted[fleet] = scenario
         if not has_curve(scenario):
             self.dots[fleet] = None
             if fleet == 0:
-                self._key = None
                 self.service.cancel(self)
                 self.on_not_computed(scenario.n)
             return
-        self.service.request_point(scenario, self, lambda p, k=fleet, w=wanted: self._dot(k, w, p))
-        key = curve_key(scenario)
-        if fleet == 0 and key != self._key:
-            self._key = key
-            self.service.request_curve(scenario, self, lambda c, k=key: self._curve(k, c))
+        self.service.request_point(
+            scenario, (self, fleet), lambda p, k=fleet, s=scenario: self._dot(k, s, p),
+            certificate,
+        )  # fmt: skip
+        if fleet == 0:
+            self.service.request_curve(scenario, self, self._curve)
 
-    def _dot(self, fleet: int, wanted: str, point: Point) -> None:
+    def _dot(self, fleet: int, scenario: Scenario, point: Point) -> None:
         with self._lock:
-            if self._wanted[fleet] != wanted:
+            if self._wanted[fleet] is not scenario:
                 return  # a newer setting is on its way
             self.dots[fleet] = point
             dots = tuple(self.dots)
         self.on_dots(dots)
 
-    def _curve(self, key: str, curve: Curve) -> None:
-        if key != self._key:
-            return
+    def _curve(self, curve: Curve) -> None:
+        if curve is self.curve:
+            return  # the same curve again (the gains changed, not the rest)
         self.curve = curve
         self.on_curve(curve)
 
     def close(self) -> None:
         self.service.cancel(self)
+        for fleet in range(len(self.dots)):
+            self.service.cancel((self, fleet))

@@ -219,7 +219,7 @@ class SessionView:
     ) -> None:
         self.plots.set_epsilon(certificate.epsilon, fleet)
         self.panel.on_scenario(fleet, scenario, certificate, reset)
-        self.tradeoff_worker.request(fleet, scenario)
+        self.tradeoff_worker.request(fleet, scenario, certificate)
 
     # The picture is drawn on the trade-off service's thread, without the render lock: the
     # sim thread must never wait for matplotlib.

@@ -17,7 +17,7 @@ from .maths.model import evaluation as evaluation_arrays
 from .results.result import Recorder, Result, result_of
 from .scenario.budget import MAX_STEPS, check_limits
 from .scenario.gains import GainChange
-from .scenario.guarantee import disconnections
+from .scenario.guarantee import Certificate, disconnections
 from .scenario.scenario import Scenario
 
 
@@ -28,6 +28,7 @@ def simulate(
     *,
     max_output_bytes: int | None = None,
     max_steps: int | None = None,
+    certificate: Certificate | None = None,
 ) -> Result:
     """Run ``scenario`` headless and return its Result.
 
@@ -35,7 +36,8 @@ def simulate(
     :class:`DivergenceError` (with the time and the UAV); it never returns non-finite arrays.
     A run whose results would exceed ``max_output_bytes`` (default 2 GiB) raises
     OutputTooLargeError before it starts; one that needs more than ``max_steps`` integrator
-    steps (default 2e7) raises StepLimitError (before it starts for rk4).
+    steps (default 2e7) raises StepLimitError (before it starts for rk4). ``certificate``:
+    the scenario's (``certify``), if already known: the metrics' thrust floors come from it.
     """
     t_end = scenario.duration if duration is None else float(duration)
     if not (np.isfinite(t_end) and t_end > 0):
@@ -67,7 +69,7 @@ def simulate(
         per_sample, dt, steps = _fixed_steps(scenario, times)
         rec = runs.run_fixed(model, state, dt, steps, per_sample, report)
         stats = {"steps": steps, "evaluations": 4 * steps, "dt": dt}
-    return result_of(scenario, rec._asdict(), stats)
+    return result_of(scenario, rec._asdict(), stats, certificate)
 
 
 def _fixed_steps(scenario: Scenario, times: Array) -> tuple[int, float, int]:

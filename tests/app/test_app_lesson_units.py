@@ -266,7 +266,7 @@ def test_the_tradeoff_curve_and_dots_wait_for_the_compiled_whole_runs_on_a_first
     compiled = execution.COMPILED
     runs_on: list[tuple[bool, bool, bool]] = []  # per curve run: DOP853, RKMK4, links compiled?
 
-    def run_point(scenario: Scenario) -> tradeoff.Point:
+    def run_point(scenario: Scenario, certificate: object = None) -> tradeoff.Point:
         k = execution.kernels()
         runs_on.append((k.dop853_run is compiled.dop853_run, k.rkmk4_run is compiled.rkmk4_run,
                         k.hybrid_run is compiled.hybrid_run))  # fmt: skip
@@ -315,7 +315,7 @@ def test_closing_the_tradeoff_service_waits_for_the_run_in_progress(monkeypatch)
 
     started, finished = threading.Event(), threading.Event()
 
-    def run_point(scenario: Scenario) -> tradeoff.Point:
+    def run_point(scenario: Scenario, certificate: object = None) -> tradeoff.Point:
         started.set()
         time.sleep(0.5)  # a run in progress (it builds and validates scenarios)
         finished.set()

@@ -30,7 +30,7 @@ def test_call_with_timeout() -> None:
 
 def test_stalled_run_is_a_timeout_row(monkeypatch: pytest.MonkeyPatch) -> None:
     release = threading.Event()
-    monkeypatch.setattr(outcome, "simulate", lambda scenario: release.wait(30))
+    monkeypatch.setattr(outcome, "simulate", lambda scenario, **kwargs: release.wait(30))
     row = outcome.simulate_row(load_preset("paper-social"), timeout=0.2)
     release.set()
     assert row["status"] == "timeout" and row["timeout"] == 0.2

@@ -17,7 +17,7 @@ from ..errors import DivergenceError
 from ..maths.jets import Array
 from ..maths.model import Evaluation, Recording
 from ..maths.model import recording as recording_arrays
-from ..scenario.guarantee import certify
+from ..scenario.guarantee import Certificate, certify
 from ..scenario.scenario import Scenario
 from . import metrics
 
@@ -176,11 +176,15 @@ def _check_finite(arrays: dict[str, Array]) -> None:
 
 
 def result_of(
-    scenario: Scenario, arrays: dict[str, Array], stats: dict[str, float] | None
+    scenario: Scenario,
+    arrays: dict[str, Array],
+    stats: dict[str, float] | None,
+    certificate: Certificate | None = None,
 ) -> Result:
-    """A Result from arrays named as ARRAYS, with metrics computed over them."""
+    """A Result from arrays named as ARRAYS, with metrics computed over them (the thrust
+    floors from ``certificate``, made here if not given)."""
     _check_finite(arrays)
-    cert = certify(scenario)
+    cert = certify(scenario) if certificate is None else certificate
     m = metrics.compute(
         arrays["t"],
         arrays["p_e"],

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..errors import DivergenceError, OutputTooLargeError, StepLimitError
 from ..results.result import Result
-from ..scenario.guarantee import certify
+from ..scenario.guarantee import Certificate, certify
 from ..scenario.scenario import Scenario
 from ..simulation import simulate
 from .store import Row
@@ -89,19 +89,24 @@ def _call_with_timeout(fn: Callable[[], Result], timeout: float | None) -> Resul
     return box["result"]
 
 
-def simulate_row(scenario: Scenario, timeout: float | None = DEFAULT_TIMEOUT) -> Row:
+def simulate_row(
+    scenario: Scenario,
+    timeout: float | None = DEFAULT_TIMEOUT,
+    certificate: Certificate | None = None,
+) -> Row:
     """Run ``scenario`` and summarise it; never raises for a diverging or stalled run.
 
     ``status`` is ``ok``, ``diverged`` (DivergenceError: time, UAV, reason) or ``timeout``
     (no result within ``timeout`` s of wall time; recorded with that limit in ``timeout``).
+    ``certificate``: the scenario's, if known (certify samples the reference).
     """
-    cert = certify(scenario)
+    cert = certify(scenario) if certificate is None else certificate
     row: Row = dict.fromkeys(COLUMNS)
     row["min_epsilon"] = float(np.min(cert.epsilon))
     row["certified"] = cert.certified
     start = time.perf_counter()
     try:
-        result = _call_with_timeout(lambda: simulate(scenario), timeout)
+        result = _call_with_timeout(lambda: simulate(scenario, certificate=cert), timeout)
     except RunTimeoutError as exc:
         row.update(status="timeout", failure_reason=str(exc), timeout=timeout)
     except (OutputTooLargeError, StepLimitError) as exc:  # refused: recorded, the batch goes on
