@@ -16,6 +16,9 @@ import viser.transforms as vtf
 
 Array = np.ndarray
 
+#: Where a new camera sits relative to the formation (NED: -z is up): behind, left, above.
+CAMERA_OFFSET = np.array([-6.0, -5.0, -4.5])
+
 
 #: Width of viser's control panel (px), which covers the right of the canvas.
 PANEL_PX = 400.0

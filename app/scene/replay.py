@@ -15,7 +15,7 @@ from formation_playground import Scenario
 
 from .. import viser_adapter
 from ..session.snapshot import Snapshot, attitude_error_angle
-from ..tab.view import CAMERA_OFFSET
+from .camera import CAMERA_OFFSET
 from .scene import FormationScene
 
 #: Replay frames per second of simulated time, and a cap on the number of frames.

@@ -36,8 +36,6 @@ from ..session.tradeoff import FleetTradeoff, TradeoffService
 from .reader import TabReader
 from .visibility import TabVisibility
 
-#: Where a new camera sits relative to the formation (NED: -z is up): behind, left, above.
-CAMERA_OFFSET = np.array([-6.0, -5.0, -4.5])
 #: Canvas aspect assumed until a client reports its own (the lesson's 1600 × 1000).
 DEFAULT_ASPECT = 1.6
 #: Viser's camera keys (arrows) also fire while a GUI slider has focus: the camera listens on
@@ -364,7 +362,7 @@ class SessionView:
         if not self.root.follow and self._last:
             centroid = self._last[0].position.mean(axis=0)
         with contextlib.suppress(Exception):
-            camera.position = centroid + CAMERA_OFFSET
+            camera.position = centroid + cameras_math.CAMERA_OFFSET
             camera.look_at = centroid
 
 

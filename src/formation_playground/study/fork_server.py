@@ -3,8 +3,7 @@ any worker: the tasks' modules and the compiled maths from numba's cache, once f
 workers it forks, rather than in each of them. From a cold cache nothing is loaded here (at
 once) and each worker compiles what it needs, as it would anyway."""
 
-from ..commands import check  # noqa: F401
 from ..warm_up import load_cached
-from . import montecarlo, sweep  # noqa: F401
+from . import check_report, montecarlo, sweep  # noqa: F401
 
 load_cached()
