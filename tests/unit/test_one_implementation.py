@@ -277,6 +277,19 @@ def test_every_module_with_compiled_maths_is_in_the_cache_stamp():
     assert compiling == set(MODULES)
 
 
+def test_a_maths_function_is_stamped_with_every_module_of_maths():
+    """numba stamps a cached function with its own file; the maths' cache adds the stamp of
+    every module in compiler.MODULES, in the index numba's cache would write."""
+    from numba.core import caching
+
+    from formation_playground.maths import compiler, dop853
+
+    numbas = caching.FunctionCache(dop853.rms.py_func)._cache_file
+    ours = dop853.rms._cache._cache_file
+    assert ours._source_stamp == (numbas._source_stamp, compiler._STAMP)
+    assert ours._index_path == numbas._index_path == dop853.rms._cache.index_path
+
+
 def test_a_function_without_a_python_entry_refuses_a_python_call():
     """compiler.inner builds no Python entry (numba would jump into nothing and crash the
     process): a Python call is refused and says the way round; py_func runs the same code."""
@@ -432,17 +445,17 @@ def test_loading_only_loads_a_cached_version_and_refuses_to_compile(tmp_path):
 
 def test_numbas_cache_saves_and_loads_wait_for_the_index_lock(tmp_path):
     """A first start compiles in two processes into one cache; numba reads, extends and
-    writes a function's index with no lock of its own, so compiler.py holds one around each
-    save and load: here a save waits while another holder has the lock, then lands."""
+    writes a function's index with no lock of its own, so the maths' cache index holds one
+    around each save and load: here a save waits while another holder has the lock, then
+    lands. The maths' dispatchers cache through that index."""
     import fcntl
     import threading
     import time
 
-    from numba.core import caching
+    from formation_playground.maths import compiler, dop853
 
-    from formation_playground.maths import compiler  # noqa: F401 (installs the lock)
-
-    cache = caching.IndexDataCacheFile(str(tmp_path), "f-1.py311", "stamp")
+    assert isinstance(dop853.rms._cache._cache_file, compiler._LockedIndex)
+    cache = compiler._LockedIndex(str(tmp_path), "f-1.py311", "stamp")
     saved = threading.Event()
     with open(cache._index_path + ".lock", "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # as the other process would hold it
@@ -547,15 +560,13 @@ def test_where_no_lock_can_be_taken_numbas_cache_works_unlocked(tmp_path, monkey
     lands and loads back, rather than the compile failing."""
     import errno
 
-    from numba.core import caching
-
     from formation_playground.maths import compiler
 
     def no_locks(*_: object) -> None:
         raise OSError(errno.ENOLCK, "no locks here")
 
     monkeypatch.setattr(compiler.fcntl, "flock", no_locks)
-    cache = caching.IndexDataCacheFile(str(tmp_path), "f-1.py311", "stamp")
+    cache = compiler._LockedIndex(str(tmp_path), "f-1.py311", "stamp")
     cache.save("key", "data")
     assert cache.load("key") == "data"
 

@@ -6,13 +6,30 @@ only from compiled code) or :data:`inline` (part of its caller), and a few large
 :func:`separate` (callers call their machine code, not a copy). numba compiles it on first use
 and caches the machine code on disk, so the compile (tens of seconds) is paid once per machine.
 :func:`plain_python` gives the same functions as ordinary Python (numba's ``py_func``, with every
-call between them rebound to the plain version): identical operations in the same order, about
-100 times slower, available at once. The playground runs on it while the compile runs in a
-background process (``warm_up.compile_in_background``).
+call between them rebound to the plain version): identical operations in the same order, much
+slower, available at once. The playground runs on it while the compile runs in a background
+process (``warm_up.compile_in_background``).
 
-numba's cache checks the source file of each compiled function, not of the functions it calls;
-the maths is spread over several modules, so each of them is stamped with a hash of all of them:
-editing any one recompiles every function that may inline it.
+This module is the package's only adapter to numba. It uses numba, it does not patch it: every
+way the maths compiles differently lives in subclasses of numba's classes, which only the
+maths' own dispatchers use (:class:`_Dispatcher`, built by the decorators here), so any other
+numba code in the same process (a notebook's, a test suite's) compiles, caches and runs as
+numba alone would run it. The subclasses:
+
+- :class:`_Dispatcher` (numba's ``CPUDispatcher``): one version per argument type; a lock per
+  version shared between processes while it compiles; :func:`loading_only`; the stale caller
+  of a separate function compiled anew; and its own cache and pipeline, below.
+- :class:`_FunctionCache` (numba's ``FunctionCache``) with :class:`_LockedIndex` (numba's
+  ``IndexDataCacheFile``): numba's cache checks the source file of each compiled function, not
+  of the functions it calls; the maths is spread over several modules, so each function is
+  stamped with a hash of all of them as well (editing any one recompiles every function that
+  may inline it), and the index is locked around each save and load.
+- :class:`_Compiler` (numba's ``Compiler``) builds each version into a :class:`_Library`
+  (numba's ``JITCodeLibrary``): a separate callee is called by its symbol, not linked in; the
+  Python entry is left unoptimised; an array returned to Python is refused.
+
+Where it relies on numba's private attributes (checked when this module is imported, or when a
+dispatcher is created: a missing one fails there, naming it), it is written for numba 0.68.
 """
 
 from __future__ import annotations
@@ -21,22 +38,53 @@ import contextlib
 import fcntl
 import hashlib
 import importlib
+import inspect
 import os
 import sys
 import threading
 import time
 import types
+import weakref
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from numba.core import caching, sigutils
-from numba.core import types as numba_types
-from numba.core.callwrapper import PyCallWrapper
-from numba.core.codegen import CPUCodeLibrary
-from numba.core.compiler_lock import global_compiler_lock
-from numba.core.dispatcher import Dispatcher
-from numba.core.registry import CPUDispatcher
+import numba
+
+#: The numba this adapter is written for and tested with.
+TESTED_NUMBA = "0.68.1"
+if not numba.__version__.startswith("0.68."):
+    raise ImportError(
+        f"formation_playground.maths.compiler is written for numba {TESTED_NUMBA} (it relies "
+        f"on some of its private attributes); numba {numba.__version__} is installed"
+    )
+
+from numba.core import caching, codegen, sigutils  # noqa: E402
+from numba.core import compiler as numba_compiler  # noqa: E402
+from numba.core import types as numba_types  # noqa: E402
+from numba.core.compiler_lock import global_compiler_lock  # noqa: E402
+from numba.core.dispatcher import Dispatcher  # noqa: E402
+from numba.core.registry import CPUDispatcher, cpu_target  # noqa: E402
+
+
+class NumbaChangedError(ImportError):
+    """numba lacks an attribute this adapter relies on (another numba than the tested one)."""
+
+
+def _numba(owner: object, name: str) -> Any:
+    """``owner.name``, an attribute of numba's (a class's, or an instance's) that this module
+    relies on; where it is missing, a :class:`NumbaChangedError` naming it."""
+    try:
+        return getattr(owner, name)
+    except AttributeError:
+        mro = (owner if isinstance(owner, type) else type(owner)).__mro__
+        cls = next(c for c in mro if c.__module__.split(".")[0] == "numba")  # not a subclass here
+        raise NumbaChangedError(
+            f"numba {numba.__version__} has no {cls.__module__}.{cls.__qualname__}.{name}, "
+            f"which formation_playground.maths.compiler relies on (tested with numba "
+            f"{TESTED_NUMBA})"
+        ) from None
+
 
 PACKAGE = Path(__file__).resolve().parent
 
@@ -67,24 +115,8 @@ def _package_stamp() -> str:
     return digest.hexdigest()
 
 
+#: Part of every maths function's cache stamp, beside numba's stamp of its own file.
 _STAMP = _package_stamp()
-_file_stamp = caching._SourceFileBackedLocatorMixin.get_source_stamp
-
-
-def _stamp(self: Any) -> object:
-    own = _file_stamp(self)
-    if Path(self._py_file).resolve().parent == PACKAGE:
-        return (own, _STAMP)
-    return own
-
-
-caching._SourceFileBackedLocatorMixin.get_source_stamp = _stamp  # type: ignore[method-assign]
-
-# numba saves a version into its cache by reading the function's index, adding a data file
-# and writing the index back, with no lock: two processes compiling at once (a first start
-# compiles in two) could each number a different version 1, and one would load the other's
-# code. An exclusive lock on the index, around each save and load, makes that one step.
-_save, _load = caching.IndexDataCacheFile.save, caching.IndexDataCacheFile.load
 
 
 @contextlib.contextmanager
@@ -109,19 +141,43 @@ def _exclusive(path: str) -> Iterator[None]:
             lock.close()  # releases the lock
 
 
-def _locked_save(self: caching.IndexDataCacheFile, key: object, data: object) -> None:
-    with _exclusive(self._index_path + ".lock"):
-        _save(self, key, data)
+class _LockedIndex(caching.IndexDataCacheFile):
+    """numba's index and data files of a function's cache, with an exclusive lock around each
+    save and load. numba saves a version by reading the function's index, adding a data file
+    and writing the index back, with no lock: two processes compiling at once (a first start
+    compiles in two) could each number a different version 1, and one would load the other's
+    code. The lock makes that one step."""
+
+    def save(self, key: object, data: object) -> None:
+        with _exclusive(self._index_path + ".lock"):
+            super().save(key, data)
+
+    def load(self, key: object) -> object:
+        with _exclusive(self._index_path + ".lock"):
+            return super().load(key)
 
 
-def _locked_load(self: caching.IndexDataCacheFile, key: object) -> object:
-    with _exclusive(self._index_path + ".lock"):
-        return _load(self, key)
+class _FunctionCache(caching.FunctionCache):
+    """numba's cache of a maths function on disk (same folder, same file names), whose index is
+    a :class:`_LockedIndex` stamped with numba's stamp of the function's file and
+    :data:`_STAMP`: a version cached before any maths module was edited is not loaded."""
+
+    def __init__(self, py_func: Callable[..., Any]) -> None:
+        super().__init__(py_func)
+        numbas = _numba(self, "_cache_file")
+        self._cache_file = _LockedIndex(
+            cache_path=self.cache_path,
+            filename_base=_numba(self, "_impl").filename_base,
+            source_stamp=(_numba(numbas, "_source_stamp"), _STAMP),
+        )
+
+    @property
+    def index_path(self) -> str:
+        """The file of the function's index."""
+        return self._cache_file._index_path
 
 
-caching.IndexDataCacheFile.save = _locked_save  # type: ignore[method-assign]
-caching.IndexDataCacheFile.load = _locked_load  # type: ignore[method-assign]
-
+# ---- compiling a version once between processes -----------------------------------------
 # Two processes that start on an empty cache at once (a first start's two children, or the
 # test workers, serve's workers) would each compile the functions they share. An exclusive
 # lock per version of a function, held while it compiles, makes the second wait and then load
@@ -129,22 +185,13 @@ caching.IndexDataCacheFile.load = _locked_load  # type: ignore[method-assign]
 # its callees' as they compile); none of the maths is recursive, so two processes cannot each
 # hold what the other waits for. In a process, numba's own compiler lock lets one thread
 # compile at a time, and a version's lock is taken once however deep its compile re-enters.
-_compile = Dispatcher.compile
 _held: set[str] = set()
 
 
-def _index_path(dispatcher: Dispatcher) -> str | None:
-    """The file of numba's cache index for ``dispatcher`` (None if it is not cached on disk)."""
-    cache_file = getattr(dispatcher._cache, "_cache_file", None)
-    if not isinstance(cache_file, caching.IndexDataCacheFile):
-        return None
-    return cache_file._index_path
-
-
 def version_lock(dispatcher: Dispatcher, sig: Any) -> str | None:
-    """The file whose lock a compile of ``dispatcher``'s version ``sig`` holds (None if numba
-    does not cache it on disk: there is nothing to share)."""
-    index = _index_path(dispatcher)
+    """The file whose lock a compile of ``dispatcher``'s version ``sig`` holds (None if it is
+    not a maths function cached on disk: there is nothing to share)."""
+    index = getattr(getattr(dispatcher, "_cache", None), "index_path", None)
     if index is None:
         return None
     args, _ = sigutils.normalize_signature(sig)
@@ -155,7 +202,7 @@ def version_lock(dispatcher: Dispatcher, sig: Any) -> str | None:
 def has_cache_index(dispatcher: Dispatcher) -> bool:
     """numba's cache holds some version of ``dispatcher`` (its index file exists): where it
     does not, nothing of it can load."""
-    index = _index_path(dispatcher)
+    index = getattr(getattr(dispatcher, "_cache", None), "index_path", None)
     return index is not None and Path(index).exists()
 
 
@@ -168,7 +215,7 @@ _loading = threading.local()  # .only: this thread's compiles load from the cach
 
 @contextlib.contextmanager
 def loading_only() -> Iterator[None]:
-    """In the body, this thread compiles nothing: each version it needs is loaded from numba's
+    """In the body, this thread compiles no maths: each version it needs is loaded from numba's
     cache, and one that is not there raises :class:`NotCachedError` (a warm start can then load
     everything where it runs, with no compiling process)."""
     before = getattr(_loading, "only", False)
@@ -177,22 +224,6 @@ def loading_only() -> Iterator[None]:
         yield
     finally:
         _loading.only = before
-
-
-def _load_cached(self: Dispatcher, sig: Any) -> Any:
-    """numba's ``Dispatcher.compile`` on a cache hit, and NotCachedError where it would compile."""
-    args, _ = sigutils.normalize_signature(sig)
-    with global_compiler_lock:
-        existing = self.overloads.get(tuple(args))
-        if existing is not None:
-            return existing.entry_point
-        cres = self._cache.load_overload(sig, self.targetctx)
-        if cres is None:
-            raise NotCachedError(f"{self.py_func.__module__}.{self.py_func.__qualname__}{args}")
-        self._cache_hits[sig] += 1
-        self.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
-        self.add_overload(cres)
-        return cres.entry_point
 
 
 #: The environment variable naming a file where each process notes every wait of more than
@@ -214,36 +245,14 @@ def _log_wait(dispatcher: Dispatcher, sig: Any, asked: float) -> None:
             )
 
 
-def _compile_once(self: Dispatcher, sig: Any) -> Any:
-    if getattr(_loading, "only", False):
-        try:
-            return _called_by_symbol(self, sig, _load_cached(self, sig))
-        except StaleCallerError as e:
-            raise NotCachedError(str(e)) from e
-    path = version_lock(self, sig)
-    if path is None:
-        return _compile_or_rebuild(self, sig)
-    with global_compiler_lock:
-        if path in _held:
-            return _compile_or_rebuild(self, sig)
-        asked = time.time()
-        with _exclusive(path):
-            _log_wait(self, sig, asked)
-            _held.add(path)
-            try:
-                return _compile_or_rebuild(self, sig)  # loads it if another process compiled it
-            finally:
-                _held.discard(path)
-
-
 # ---- separate functions: called by their symbol, not linked into each caller ----------------
 # numba links a copy of every compiled callee into each caller's machine-code library, then
-# optimises and translates the whole again: the closed loop was translated once for each of
-# evaluate_into, RKMK4's step, advance and run, DOP853's right-hand side and run, and the loop
-# with messages likewise (about 7 s of a first start's 44). A function marked :func:`separate`
-# is compiled once, into its own library; a compiled caller calls its symbol, which the JIT
-# resolves among the libraries already loaded. Its version is loaded before the caller's: at
-# compile time numba compiles callees first, and a caller loaded from the cache first runs its
+# optimises and translates the whole again: the closed loop would be translated once for each
+# of its callers (evaluate_into, RKMK4's step, advance and run, DOP853's right-hand side and
+# run, and the loop with messages likewise). A function marked :func:`separate` is compiled
+# once, into its own library; a compiled caller calls its symbol, which the JIT resolves among
+# the libraries already loaded. Its version is loaded before the caller's: at compile time
+# numba compiles callees first, and a caller loaded from the cache first runs its
 # ``reload_init`` hooks (numba's), where the callee's loader goes (:class:`_LoadVersion`).
 class StaleCallerError(Exception):
     """A cached caller calls a version of a separate function whose machine code is not the
@@ -273,10 +282,15 @@ class _LoadVersion:
     def __call__(self) -> None:
         callee = getattr(importlib.import_module(self.module), self.name)
         callee.compile(self.args)
-        if not callee.targetctx.codegen()._engine.is_symbol_defined(self.symbol):
+        if not _symbol_defined(callee.targetctx.codegen(), self.symbol):
             # Loaded, the caller would call an unresolved symbol (a segmentation fault, checked
             # without this): it is compiled again instead.
             raise StaleCallerError(f"{self.module}.{self.name}{self.args} is not {self.symbol}")
+
+
+def _symbol_defined(cpu_codegen: Any, symbol: str) -> bool:
+    """The JIT of ``cpu_codegen`` has the machine code of ``symbol``."""
+    return bool(_numba(cpu_codegen, "_engine").is_symbol_defined(symbol))
 
 
 def separate(dispatcher: _Dispatcher) -> _Dispatcher:
@@ -288,66 +302,132 @@ def separate(dispatcher: _Dispatcher) -> _Dispatcher:
     return dispatcher
 
 
-def _called_by_symbol(dispatcher: Dispatcher, sig: Any, entry: Any) -> Any:
-    """Mark the library of a separate function's version, so that callers do not link it."""
-    if getattr(dispatcher, "separate", False):
+#: The library of each loaded version of a separate function, with its callers' reload hook.
+_CALLED_AS: weakref.WeakKeyDictionary[Any, _LoadVersion] = weakref.WeakKeyDictionary()
+
+
+def _called_by_symbol(dispatcher: _Dispatcher, sig: Any, entry: Any) -> Any:
+    """Note the library of a separate function's version, so that callers do not link it."""
+    if dispatcher.separate:
         args, _ = sigutils.normalize_signature(sig)
         cres = dispatcher.overloads[tuple(args)]
         f = dispatcher.py_func
-        cres.library._called_as = _LoadVersion(
+        _CALLED_AS[cres.library] = _LoadVersion(
             f.__module__, f.__qualname__, tuple(args), cres.fndesc.mangled_name
         )
     return entry
 
 
-_link = CPUCodeLibrary.add_linking_library
-
-
-def _link_or_call(self: CPUCodeLibrary, library: CPUCodeLibrary) -> None:
-    load = getattr(library, "_called_as", None)
-    if load is None:
-        _link(self, library)
-        return
-    library._ensure_finalized()  # as numba's: its code is in the JIT before the caller's
-    self._reload_init.add(load)  # numba stores it with the caller and runs it before a load
-
-
-CPUCodeLibrary.add_linking_library = _link_or_call  # type: ignore[method-assign]
-
-# The Python entry of a maths function unpacks every array of the model's, the evaluation's
-# and the recording's tuples, each with its error path and the clean-up of the ones before it:
-# about 0.7 s of LLVM for (model, evaluation, recording), though its work per call is a few
-# microseconds of glue around numba's C helpers. LLVM leaves it unoptimised (optnone), and
-# translates it with its fast instruction selector: 0.37 s of LLVM for that entry, a Python
-# call 0.5-0.9 us slower (README: Performance, The first start). Only this package's.
-_build_python_entry = PyCallWrapper.build
-
-
+# ---- the machine code of a version: the maths' library and pipeline ------------------------
 def _holds_array(t: Any) -> bool:
     if isinstance(t, numba_types.Array):
         return True
     return isinstance(t, numba_types.BaseTuple) and any(_holds_array(x) for x in t.types)
 
 
-def _unoptimised_python_entry(self: PyCallWrapper) -> Any:
-    if not self.context.enable_nrt and _holds_array(self.fndesc.restype):
-        # Without reference counting numba boxes an array as the Python array it came from: a
-        # view in a returned tuple comes back as the whole array (checked; numba refuses only a
-        # view returned alone).
+#: The name numba's CPUContext.create_cpython_wrapper gives the module of a Python entry.
+_PYTHON_ENTRY_MODULE = "wrapper"
+
+
+class _Library(codegen.JITCodeLibrary):
+    """numba's library of a version's machine code, as the maths' pipeline builds it.
+
+    - A separate callee (:data:`_CALLED_AS`) is not linked in: the caller declares its symbol,
+      and gets the callee's reload hook, which numba stores with the caller in the cache.
+    - The Python entry (the module numba's ``create_cpython_wrapper`` adds) is left unoptimised
+      (LLVM's ``optnone``, with ``noinline`` as LLVM requires). The Python entry of a maths
+      function unpacks every array of the model's, the evaluation's and the recording's tuples,
+      each with its error path and the clean-up of the ones before it: a large function for
+      LLVM to optimise, though its work per call is a few microseconds of glue around numba's C
+      helpers. Unoptimised, it compiles much faster (translated by LLVM's fast instruction
+      selector) and a call is a fraction of a microsecond slower (README: Performance, The
+      first start). The function it calls is optimised as before.
+    - Without numba's reference counting, a Python entry that returns an array is refused
+      (:func:`_refuse_array_to_python`).
+    """
+
+    def __init__(self, cpu_codegen: Any, name: str, state: Any = None) -> None:
+        super().__init__(cpu_codegen, name)
+        #: The pipeline's state while it compiles into this library (None before and after).
+        self._pipeline_state = state
+
+    def add_linking_library(self, library: Any) -> None:
+        load = _CALLED_AS.get(library)
+        if load is None:
+            super().add_linking_library(library)
+            return
+        library._ensure_finalized()  # as numba's: its code is in the JIT before the caller's
+        self._reload_init.add(load)  # numba stores it with the caller and runs it before a load
+
+    def add_ir_module(self, ir_module: Any) -> None:
+        if ir_module.name == _PYTHON_ENTRY_MODULE:
+            if self._pipeline_state is not None:
+                _refuse_array_to_python(self._pipeline_state)
+            for function in ir_module.functions:
+                if not function.is_declaration:
+                    function.attributes.add("noinline")  # LLVM's condition for optnone
+                    function.attributes.add("optnone")
+        super().add_ir_module(ir_module)
+
+
+def _refuse_array_to_python(state: Any) -> None:
+    """Refuse the Python entry of a version compiled without reference counting that returns an
+    array. Without it numba boxes an array as the Python array it came from: a view in a
+    returned tuple comes back as the whole array (checked; numba refuses only a view returned
+    alone)."""
+    if not state.targetctx.enable_nrt and _holds_array(state.return_type):
         raise TypeError(
-            f"{self.fndesc.qualname} returns an array to Python: the maths is compiled without "
-            "reference counting (compiler._OPTIONS), so it writes into arrays it is given"
+            f"{state.func_id.func_qualname} returns an array to Python: the maths is compiled "
+            "without reference counting (compiler._OPTIONS), so it writes into arrays it is given"
         )
-    built = _build_python_entry(self)
-    if self.fndesc.modname.startswith(f"{__package__}."):
-        for function in self.module.functions:
-            if not function.is_declaration:
-                function.attributes.add("noinline")  # LLVM's condition for optnone
-                function.attributes.add("optnone")
-    return built
 
 
-PyCallWrapper.build = _unoptimised_python_entry  # type: ignore[method-assign]
+class _Compiler(numba_compiler.Compiler):
+    """numba's pipeline (nopython mode), compiling into a :class:`_Library`."""
+
+    def _compile_core(self) -> Any:
+        state = self.state
+        if state.library is None:  # else numba's lowering would create its own library
+            library = _Library(state.targetctx.codegen(), state.func_id.func_qualname, state)
+            library.enable_object_caching()  # as numba's lowering does: it can be cached
+            state.library = library
+        library = state.library
+        try:
+            return super()._compile_core()
+        finally:
+            if isinstance(library, _Library):
+                library._pipeline_state = None
+
+
+def _check_numba() -> None:
+    """Fail now, naming it, where numba lacks what this module overrides or relies on, rather
+    than inside a compile. Instance attributes are read from probes (an index, a library, the
+    JIT), or where the instances are made (the cache in _FunctionCache, the dispatcher in
+    _Dispatcher)."""
+    for cls, names in (
+        (Dispatcher, ("compile", "enable_caching", "get_call_template", "add_overload")),
+        (caching.FunctionCache, ("load_overload", "cache_path")),
+        (caching.IndexDataCacheFile, ("save", "load")),
+        (codegen.JITCodeLibrary, ("add_linking_library", "add_ir_module", "_ensure_finalized")),
+        (codegen.JITCodeLibrary, ("enable_object_caching",)),
+        (numba_compiler.Compiler, ("_compile_core",)),
+    ):
+        for name in names:
+            _numba(cls, name)
+    if "pipeline_class" not in inspect.signature(Dispatcher.__init__).parameters:
+        raise NumbaChangedError(
+            f"numba {numba.__version__}'s Dispatcher takes no pipeline_class, which "
+            f"formation_playground.maths.compiler relies on (tested with numba {TESTED_NUMBA})"
+        )
+    index = caching.IndexDataCacheFile("", "probe", None)
+    _numba(index, "_index_path")
+    _numba(index, "_source_stamp")
+    cpu_codegen = cpu_target.target_context.codegen()
+    _numba(_Library(cpu_codegen, "probe"), "_reload_init")
+    _symbol_defined(cpu_codegen, "probe")
+
+
+_check_numba()
 
 
 class _NoCachedLoad:
@@ -363,59 +443,111 @@ class _NoCachedLoad:
         return getattr(self._cache, name)
 
 
-def _compile_or_rebuild(self: Dispatcher, sig: Any) -> Any:
-    """numba's compile (or load); where the cached version calls a stale callee, a compile
-    anew. A separate function's version is marked for its callers."""
-    with global_compiler_lock:
-        try:
-            entry = _compile(self, sig)
-        except StaleCallerError:
-            cache = self._cache
-            self._cache = _NoCachedLoad(cache)
-            try:
-                entry = _compile(self, sig)
-            finally:
-                self._cache = cache
-    return _called_by_symbol(self, sig, entry)
-
-
-Dispatcher.compile = _compile_once  # type: ignore[method-assign]
-
 #: What every compiled function of the maths is compiled with:
 #: - numpy's float semantics: a division by zero gives inf or nan, as in the plain execution;
 #: - no C entry point: numba builds one for each version, for passing the function as a value,
-#:   which the maths never does (about 1.6 s of a first start's stepping path and DOP853 runs);
+#:   which the maths never does (a share of the compile for nothing);
 #: - no reference counting (numba's NRT off). Every array the maths works in comes from the
 #:   Python caller, which holds it for the call, so counting its references is work for
 #:   nothing. numba counts each array of a tuple it passes, stores or unpacks, so for the
-#:   model's and the evaluation's tuples that was about a fifth of the compile: 28.0-28.4 s of
-#:   CPU for the whole compile against 34.4-34.6 s (README: Performance, The first start). The
-#:   price: the compiled maths cannot allocate an array (numba refuses to compile np.empty
-#:   then), so its work arrays are in the tuples (model.Frame, rkmk4.Stages, dop853.Solver,
-#:   links.Inbox), and it cannot hand an array back to Python (:func:`_unoptimised_python_entry`
-#:   refuses that).
+#:   model's and the evaluation's tuples that was a large share of the compile (README:
+#:   Performance, The first start). The price: the compiled maths cannot allocate an array
+#:   (numba refuses to compile np.empty then), so its work arrays are in the tuples
+#:   (model.Frame, rkmk4.Stages, dop853.Solver, links.Inbox), and it cannot hand an array back
+#:   to Python (:func:`_refuse_array_to_python`).
 _OPTIONS = {"error_model": "numpy", "no_cfunc_wrapper": True, "nopython": True, "_nrt": False}
 
 
 class _Dispatcher(CPUDispatcher):
-    """A compiled function of the maths: one version per set of argument types.
+    """A compiled function of the maths: one version per set of argument types, compiled by
+    :class:`_Compiler` and cached in a :class:`_FunctionCache`.
 
     numba compiles a function called from compiled code once per literal argument it is given
     (``matrix(frame.rotation, 1)``, ``received_input(model, rx, 2, ...)``), to fold the
     constant. LLVM folds it anyway where it inlines a small callee, and the maths passes row
-    numbers and derivative orders as literals everywhere: 87 versions instead of 115, about
-    4 s less of a first start's compile, most of it in the closed loop with messages (whose
-    whole runs at n = 5 are then 5 to 8 % slower; at n = 1000 no slower). Calls from Python
-    carry no literals."""
+    numbers and derivative orders as literals everywhere: one version per argument type
+    compiles markedly fewer versions, at the price of the closed loop with messages running a
+    few per cent slower at small n (README: Performance). Calls from Python carry no
+    literals."""
 
     #: Keep numba's version per literal argument (:func:`per_literal`).
     literal_versions = False
+    #: Callers call this function's machine code rather than link a copy (:func:`separate`).
+    separate = False
+
+    def __init__(
+        self,
+        py_func: Callable[..., Any],
+        locals: dict[str, Any] | None = None,
+        targetoptions: dict[str, Any] | None = None,
+        pipeline_class: type = _Compiler,
+    ) -> None:
+        super().__init__(py_func, locals, targetoptions, pipeline_class)
+        _numba(self, "_cache")
+        _numba(self, "_cache_hits")
+
+    def enable_caching(self) -> None:
+        self._cache = _FunctionCache(self.py_func)
 
     def get_call_template(self, args: Any, kws: Any) -> Any:
         if not self.literal_versions:
             args = tuple(numba_types.unliteral(a) for a in args)
             kws = {k: numba_types.unliteral(v) for k, v in kws.items()}
         return super().get_call_template(args, kws)
+
+    def compile(self, sig: Any) -> Any:
+        """numba's compile of version ``sig`` (or its load from the cache), under the version's
+        lock (:func:`version_lock`); under :func:`loading_only`, a load or NotCachedError."""
+        if getattr(_loading, "only", False):
+            try:
+                return _called_by_symbol(self, sig, self._load_cached(sig))
+            except StaleCallerError as e:
+                raise NotCachedError(str(e)) from e
+        path = version_lock(self, sig)
+        if path is None:
+            return self._compile_or_rebuild(sig)
+        with global_compiler_lock:
+            if path in _held:
+                return self._compile_or_rebuild(sig)
+            asked = time.time()
+            with _exclusive(path):
+                _log_wait(self, sig, asked)
+                _held.add(path)
+                try:
+                    return self._compile_or_rebuild(sig)  # loads it if another process compiled it
+                finally:
+                    _held.discard(path)
+
+    def _load_cached(self, sig: Any) -> Any:
+        """numba's compile on a cache hit, and NotCachedError where it would compile."""
+        args, _ = sigutils.normalize_signature(sig)
+        with global_compiler_lock:
+            existing = self.overloads.get(tuple(args))
+            if existing is not None:
+                return existing.entry_point
+            cres = self._cache.load_overload(sig, self.targetctx)
+            if cres is None:
+                f = self.py_func
+                raise NotCachedError(f"{f.__module__}.{f.__qualname__}{args}")
+            self._cache_hits[sig] += 1
+            self.targetctx.insert_user_function(cres.entry_point, cres.fndesc, [cres.library])
+            self.add_overload(cres)
+            return cres.entry_point
+
+    def _compile_or_rebuild(self, sig: Any) -> Any:
+        """numba's compile (or load); where the cached version calls a stale callee, a compile
+        anew. A separate function's version is noted for its callers."""
+        with global_compiler_lock:
+            try:
+                entry = super().compile(sig)
+            except StaleCallerError:
+                cache = self._cache
+                self._cache = _NoCachedLoad(cache)
+                try:
+                    entry = super().compile(sig)
+                finally:
+                    self._cache = cache
+        return _called_by_symbol(self, sig, entry)
 
 
 def per_literal(dispatcher: _Dispatcher) -> _Dispatcher:
@@ -438,20 +570,17 @@ def _compiled(**options: Any) -> Callable[[Callable[..., Any]], _Dispatcher]:
 jit = _compiled(nogil=True)
 # The stepping call (rkmk4.advance) keeps the GIL: the playground makes hundreds of these short
 # calls a second from one thread, and each release let viser's event loop take the GIL, the
-# call then waiting for it to come back (40 tabs: about 13.5 frames/s with the release, 14.7
-# without, benchmarks/classroom_load.py). Whole runs (a sweep, the trade-off curve) release it.
+# call then waiting for it to come back (fewer frames a second for a class of tabs,
+# benchmarks/classroom_load.py). Whole runs (a sweep, the trade-off curve) release it.
 jit_holding_gil = _compiled()
 # Small functions that take tuples of arrays are inlined where they are called (first for
 # numba's reference counts per array of a passed tuple; without them, see _OPTIONS, inlining
-# still compiles faster: every ``inline`` function compiled as a function of its own, the whole
-# compile took 29.3 s of CPU against 27.4 s). So are most steps that call the closed loop (an
-# integrator's stage, say): each compiled function of its own is a library into which numba
-# links, optimises and translates to machine code its callees again (about 0.5 s of a first
-# start each, measured with a function that only calls the closed loop; :func:`separate`
-# callees excepted). Against that, every inlined copy is compiled again, so a step called from
-# several places can be cheaper compiled once (dop853.rhs; rkmk4.step, called by advance and
-# run: 1 to 2 s less of a first start, a step at n = 5 about 2 % slower); which one wins is
-# measured.
+# still compiles faster). So are most steps that call the closed loop (an integrator's stage,
+# say): each compiled function of its own is a library into which numba links, optimises and
+# translates to machine code its callees again (:func:`separate` callees excepted). Against
+# that, every inlined copy is compiled again, so a step called from several places can be
+# cheaper compiled once (dop853.rhs; rkmk4.step, called by advance and run); which one wins is
+# measured (README: Performance, The first start).
 inline = _compiled(nogil=True, inline="always")
 
 
@@ -469,8 +598,8 @@ class _Inner(_Dispatcher):
 def inner(f: Callable[..., Any]) -> _Dispatcher:
     """:data:`jit` without the Python entry, for functions that take the model, an evaluation
     or an integrator's work arrays and are called only from compiled code. The Python entry of
-    such a function unpacks every array of those tuples from Python objects; numba builds and
-    optimises it with every compile, and nothing calls it (about 4 s of a first start)."""
+    such a function unpacks every array of those tuples from Python objects; numba would build
+    and optimise it with every compile, and nothing calls it."""
     options = {**_OPTIONS, "nogil": True, "no_cpython_wrapper": True}
     dispatcher = _Inner(py_func=f, locals={}, targetoptions=options)
     dispatcher.enable_caching()
