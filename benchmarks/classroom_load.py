@@ -1,4 +1,4 @@
-"""Classroom load: N concurrent tabs on one playground server (issue 13), bounded in time.
+"""Classroom load: N concurrent tabs on one playground server, bounded in time.
 
     python benchmarks/classroom_load.py [--tabs 20 40 60 100] [--shared] [--seconds 10]
 

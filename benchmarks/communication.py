@@ -1,4 +1,4 @@
-"""The cost of the communication layer (issue 11) per UAV-step, against ideal links.
+"""The cost of the communication layer per UAV-step, against ideal links.
 
     .venv/bin/python benchmarks/communication.py           # about 2 minutes
     .venv/bin/python benchmarks/communication.py --n 200   # another fleet size
@@ -12,7 +12,7 @@ repeats of a whole run (compiled, JIT excluded by a warm-up run), divided by n x
 - sampled state links at 50 Hz (zero-order and Taylor), with 0.05 s delay and 20 % loss,
   with a 20 m range; position-only messages with the observer (continuous, and at 50 Hz).
 
-Target (issue 11): at most 1.5x the ideal cost at n = 1000.
+Target: at most 1.5x the ideal cost at n = 1000.
 
 Whole runs depend on the flight (the swarm flies differently with other links); the second
 table times one closed-loop evaluation at the same state (the initial one, every held message

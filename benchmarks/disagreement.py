@@ -1,4 +1,4 @@
-"""metrics.disagreement at large n: the convex-hull diameter against all pairs (issue 9, item 11).
+"""metrics.disagreement at large n: the convex-hull diameter against all pairs.
 
 Prints, per n, the time and the peak memory (tracemalloc) of one sample, for p_e drawn as a
 formation error would look (a Gaussian cloud) and for the worst case of the hull method (every

@@ -1,4 +1,4 @@
-"""The first start after a fresh install, from an empty numba cache (issue 10, item 2).
+"""The first start after a fresh install, from an empty numba cache.
 
     .venv/bin/python benchmarks/first_start.py [--page [--browser]]
 

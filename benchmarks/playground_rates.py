@@ -9,7 +9,7 @@ Compare mode (``serve --compare``): the same for two fleets of the paper's five 
 clock, and the wall time of the trade-off curve (30 runs, as the page computes it), cold
 (first in this process) and again.
 
-Live (issue 10, item 6): the whole playground (one tab's session, scene, plots and panel)
+Live: the whole playground (one tab's session, scene, plots and panel)
 with n UAVs on a ring graph, and one headless tab of viser's protocol in its own process
 that counts the frames moving the bodies. Per n: the real-time factor, scene updates/s the
 tab received, kB/s, and where the frame's time goes: the simulation step, the snapshot and

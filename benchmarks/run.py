@@ -1,4 +1,4 @@
-"""Every figure of issue 3 (Performance), measured side by side in one run.
+"""Every performance figure, measured side by side in one run.
 
     /work/venv/bin/python benchmarks/run.py          # about 4 minutes
     /work/venv/bin/python benchmarks/run.py --quick  # fewer repeats and sizes
@@ -245,7 +245,7 @@ def main() -> None:
     quick = args.quick
     rep = 2 if quick else 3
     m = machine()
-    print("# formation-playground performance (issue 3)")
+    print("# formation-playground performance")
     print(f"machine: {m['cpu']}, {m['cores']} cores, {m['mhz']} MHz; {m['versions']}")
     print(f"load average at start: {m['load']} (other processes share the machine)")
     print(f"times: least CPU time of {rep} or more repeats; one thread\n")

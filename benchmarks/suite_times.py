@@ -5,8 +5,8 @@
 Runs the README's test commands one after the other, as a developer would (a warm numba cache
 is assumed: run the tests once first), and prints each one's wall time, test count and its
 slowest tests. Tiers:
-  fast   pytest -m "not slow and not browser" -n 2   (after each change; issue 10 asks <= 60 s)
-  whole  pytest -n 2                                  (what CI runs; issue 10 asks <= 4 min)
+  fast   pytest -m "not slow and not browser" -n 2   (after each change: about a minute)
+  whole  pytest -n 2                                  (what CI runs)
 Under -n 2 the tests marked ``alone`` (they measure rates) run while no other test does, so a
 time here is not the sum of the tests' durations.
 """

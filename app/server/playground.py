@@ -71,7 +71,7 @@ def workers_hint(sessions: int, frame_hz: float, cores: int) -> str | None:
     return (
         f"note: {sessions} tabs share one process here, at {frame_hz:.0f} frames/s each; this "
         f"machine has {cores} cores: serve --workers {min(cores, 4)} spreads the tabs over "
-        "that many processes (README, A class of tabs)"
+        "that many processes"
     )
 
 

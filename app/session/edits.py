@@ -22,7 +22,7 @@ Edge = tuple[int, int]
 
 #: The GUI offers one checkbox per possible edge only up to this many UAVs (n(n-1)/2 each).
 MAX_UAVS_WITH_EDGE_CHECKBOXES = 8
-#: UAV count range offered by the GUI (issue 10: 1000 UAVs live, ring or chain graphs).
+#: UAV count range offered by the GUI (1000 UAVs live, ring or chain graphs).
 MIN_UAVS, MAX_UAVS = 1, 1000
 #: Most edges one graph may have in the playground: the complete graph of 200 UAVs. Every
 #: edge costs the controller (14) a term per step and the scene a segment per frame; the

@@ -57,10 +57,12 @@ _SHAPE_ERRORS = frozenset({"tuple_type", "list_type", "too_short", "too_long"})
 
 def _location(loc: tuple) -> tuple[str, str, str]:
     """(field path, the path up to a union branch, a note naming the UAV): pydantic's branch
-    tags are dropped."""
+    tags (``tuple[...]``, ``literal['linear']``, ``constrained-float``, validators) are
+    dropped."""
     raw = [str(p) for p in loc if not str(p).startswith("function-")]
-    branch = next((k for k, p in enumerate(raw) if p.startswith(("tuple[", "list["))), len(raw))
-    parts = [p for p in raw if not p.startswith(("tuple[", "list["))]
+    tag = [not (p.isdigit() or p.isidentifier()) for p in raw]
+    branch = next((k for k, is_tag in enumerate(tag) if is_tag), len(raw))
+    parts = [p for p, is_tag in zip(raw, tag, strict=True) if not is_tag]
     note = ""
     if len(parts) >= 2 and parts[0] == "uavs" and parts[1].isdigit():
         note = f" (UAV {int(parts[1]) + 1})"  # file indices are 0-based; people count from 1
@@ -68,18 +70,20 @@ def _location(loc: tuple) -> tuple[str, str, str]:
 
 
 def format_errors(exc: ValidationError, source: str = "scenario", what: str = "scenario") -> str:
-    """One line per bad field: its path in the file and the reason."""
+    """One line per bad field: its path in the file and the reason. A value that fits no
+    member of a union (a sigma bound that is neither a number nor 'linear') gives one line
+    with every reason, joined by "or"."""
     errors = [(err, *_location(err["loc"])) for err in exc.errors()]
     specific = {key for err, _, key, _ in errors if err["type"] not in _SHAPE_ERRORS}
-    lines, seen = [f"{source}: invalid {what}"], set()
+    reasons: dict[tuple[str, str], list[str]] = {}
     for err, loc, key, note in errors:
         if err["type"] in _SHAPE_ERRORS and key in specific:
             continue
         msg = err["msg"].removeprefix("Value error, ")
-        line = f"  {loc or '(top level)'}: {msg}{note}"
-        if line not in seen:
-            seen.add(line)
-            lines.append(line)
+        if msg not in reasons.setdefault((loc or "(top level)", note), []):
+            reasons[(loc or "(top level)", note)].append(msg)
+    lines = [f"{source}: invalid {what}"]
+    lines += [f"  {loc}: {'; or '.join(msgs)}{note}" for (loc, note), msgs in reasons.items()]
     return "\n".join(lines)
 
 

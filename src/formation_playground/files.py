@@ -18,7 +18,7 @@ import json
 import os
 import stat
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
@@ -88,8 +88,15 @@ def parse_json(text: str, source: str) -> object:
         raise InputFileError(f"{source}: not valid JSON: {exc}") from exc
 
 
-def read_json(path: str | Path) -> object:
-    return parse_json(read_text(path), str(path))
+def read_json(path: str | Path, error: type[ValueError] = InputFileError) -> object:
+    """The JSON of the file at ``path``; a failure is an ``error`` naming the file and the
+    reason (a model's own error type: ScenarioError, GridError)."""
+    try:
+        return parse_json(read_text(path), str(path))
+    except InputFileError as exc:
+        if error is InputFileError:
+            raise
+        raise error(str(exc)) from exc
 
 
 # ---- output ------------------------------------------------------------------------------------
@@ -160,10 +167,4 @@ def atomic_write(path: str | Path, what: str = "--out") -> Iterator[BinaryIO]:
 def write_bytes(path: str | Path, data: bytes, what: str = "--out") -> Path:
     with atomic_write(path, what) as fh:
         fh.write(data)
-    return Path(path)
-
-
-def write_with(path: str | Path, writer: Callable[[BinaryIO], None], what: str = "--out") -> Path:
-    with atomic_write(path, what) as fh:
-        writer(fh)
     return Path(path)

@@ -151,8 +151,8 @@ def compile_in_background(
     runs (the trade-off curve starts) and RKMK4's. The other compiles the closed loop with
     messages beside it, at the lowest priority, so that the page keeps its share of a core.
     compiler.py locks each version of a function while it compiles: what both need is compiled
-    once, by whichever comes first, and loaded by the other (from an empty cache on 2 cores,
-    everything is in about 20 s after the URL, README: Performance). ``on_ready`` gets a
+    once, by whichever comes first, and loaded by the other (benchmarks/first_start.py times
+    it). ``on_ready`` gets a
     one-line message at the first two stages and when everything is in."""
     done = threading.Event()
     execution.plain()  # built now, before any request needs it

@@ -1,4 +1,4 @@
-"""A class of tabs on one server (issue 13): the shared frame-rate governor, the per-tab read
+"""A class of tabs on one server: the shared frame-rate governor, the per-tab read
 check, one message per node per frame, the session cap, the status page, and (slow) ten live
 tabs that must each keep a watchable frame rate. Figures for 20–100 tabs come from
 benchmarks/classroom_load.py, not from here."""

@@ -1,4 +1,4 @@
-"""Compare mode and the defects of issue 8, server side: a real Playground on port 0 driven
+"""Compare mode, server side: a real Playground on port 0 driven
 by headless protocol tabs (see test_app_server.py); assertions read the Sessions."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Gains take the short path (issue 10, item 3): straight into the running simulation, past the
+"""Gains take the short path: straight into the running simulation, past the
 worker that validates whole drafts, and never lost to a draft the worker is still validating."""
 
 from __future__ import annotations

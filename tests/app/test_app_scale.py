@@ -1,4 +1,4 @@
-"""A thousand UAVs in the playground (issue 10, item 6): the count, the graphs a fleet that
+"""A thousand UAVs in the playground: the count, the graphs a fleet that
 large may have, and what the scene draws of it (sampled trails, a few labels, aggregate plots)
 instead of per-UAV detail nobody can read. Rates are measured in
 benchmarks/playground_rates.py, not here."""

@@ -1,4 +1,4 @@
-"""Real-browser test of a background tab (issue 13): the page tells the server when it is
+"""Real-browser test of a background tab: the page tells the server when it is
 hidden, the server then draws nothing for it, and drawing resumes when it comes back. The two
 reporting buttons are hidden by the page's script."""
 

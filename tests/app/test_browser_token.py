@@ -1,4 +1,4 @@
-"""Real-browser test of the token (issue 9, item 1): Debian's chromium opens the printed URL of
+"""Real-browser test of the token: Debian's chromium opens the printed URL of
 a playground bound to every interface; the page's cookie carries the token to the WebSocket
 (viser's client builds the WebSocket URL without the query), so the tab gets its session; the
 same page without the token is refused and gets none."""

@@ -1,4 +1,4 @@
-"""Issue 9, item 3: the server enforces every GUI value; the browser is not trusted.
+"""The server enforces every GUI value; the browser is not trusted.
 
 Unit tests hold ``inputs.check_update`` against real viser controls; the server tests send
 crafted values over the WebSocket, as a hostile page would, and read the server-side session.

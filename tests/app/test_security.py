@@ -1,4 +1,4 @@
-"""Issue 9, items 1, 4, 5 and 9 (serve): the WebSocket guard, tested with real WebSocket
+"""serve's guard, tested with real WebSocket
 clients that set the Origin header as a browser does.
 
 - a foreign Origin gets HTTP 403 on the upgrade; the page's own origins are accepted;

@@ -1,4 +1,4 @@
-"""Issue 9, items 6-8 and the exit codes: bad input gets one clean line naming the field.
+"""Bad input and the exit codes: bad input gets one clean line naming the field.
 
 Everything runs the CLI's ``main()`` in-process (as a user's command line would, without a
 process per case) and reads stderr: no traceback, the field's name, exit 2 (3 for a diverging

@@ -1,4 +1,4 @@
-"""Runs with messages over links (issue 11), each against an independent computation: the exact
+"""Runs with messages over links, each against an independent computation: the exact
 controller, limits in the rate and the step, an observer integrated by scipy, and switching
 times predicted from the distances."""
 

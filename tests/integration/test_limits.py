@@ -1,4 +1,4 @@
-"""Issue 9, items 9 and 10: bounded step counts, Ctrl-C within about a second (compiled runs
+"""Bounded step counts, Ctrl-C within about a second (compiled runs
 included), and the memory guard (estimate before running; refuse; the user may raise it)."""
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ def test_too_large_a_run_is_refused_before_it_starts_and_the_limit_can_be_raised
 
 
 def test_the_default_limit_refuses_a_long_run_with_a_hint(capsys) -> None:
-    # duration 1e5 s at the default output_dt: about 19 GiB of arrays (issue 9, item 10)
+    # duration 1e5 s at the default output_dt: about 19 GiB of arrays
     assert main(["run", "--preset", "paper-social", "--duration", "100000", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "19.2 GiB" in err and "set output_dt to" in err and "Traceback" not in err

@@ -1,4 +1,4 @@
-"""Issue 9, item 12: ``replay`` reads an npz as untrusted input. Each broken file gives one clean
+"""``replay`` reads an npz as untrusted input. Each broken file gives one clean
 line and exit 2, and no output or temporary file is left behind."""
 
 from __future__ import annotations

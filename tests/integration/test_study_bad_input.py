@@ -1,4 +1,4 @@
-"""Issue 9, item 13: ``sweep`` and ``montecarlo`` refuse bad input with one clean line, exit 2,
+"""``sweep`` and ``montecarlo`` refuse bad input with one clean line, exit 2,
 before any run."""
 
 from __future__ import annotations

@@ -38,7 +38,7 @@ def test_departure_and_social_measure():
     assert "never" not in m.table()
 
 
-# ---- the disagreement in O(n log n): the diameter of the convex hull (issue 9, item 11) ----
+# ---- the disagreement in O(n log n): the diameter of the convex hull ----------------------
 def brute_force_diameter(x: np.ndarray) -> float:
     """The definition, pair by pair (independent of the hull code)."""
     return max(

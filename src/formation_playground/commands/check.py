@@ -59,9 +59,7 @@ def run(args: argparse.Namespace) -> int:
             if progress is not None:
                 progress(len(reports))
     finally:
-        close = getattr(executor, "close", None)
-        if close is not None:
-            close()
+        executor.close()
     for name, reason in unreadable.items():
         reports[name] = FileReport(file=name, outcome="bad input", error=reason)
     ordered = [reports[name] for name in args.files]

@@ -136,9 +136,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     finally:
-        close = getattr(executor, "close", None)
-        if close is not None:
-            close()
+        executor.close()
     r = mc.report
     print(f"{r.computed} runs in {r.seconds:.1f} s, {r.reused} reused from {out}")
     print(summary_text(mc.summary))

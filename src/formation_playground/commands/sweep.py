@@ -94,9 +94,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     finally:
-        close = getattr(executor, "close", None)
-        if close is not None:
-            close()
+        executor.close()
     r = sweep.report
     print(f"{r.computed} points run in {r.seconds:.1f} s, {r.reused} reused from {out}")
     print(summary(sweep.rows))

@@ -1,5 +1,5 @@
 """What each UAV knows: messages from its neighbours over sampled, delayed, lossy links
-(issue 11), and Remark 16's observer for position-only messages.
+, and Remark 16's observer for position-only messages.
 
 The exact controller of section 5 reads every neighbour's p_e,j, v_e,j and their first two time
 derivatives at the current instant (u_e' and u_e'' of (14) need them, and p_e,j'' needs

@@ -1,6 +1,6 @@
 """Scenario files: pydantic models with units and ranges, loaded from JSON.
 
-The field names are a public contract (issue 2): ``name``, ``description``, ``gravity``, ``uavs``
+The field names are a public contract: ``name``, ``description``, ``gravity``, ``uavs``
 (``mass``, ``inertia``, ``alpha``, ``beta``, ``shape``, ``initial``), ``position_edges``,
 ``velocity_edges``, ``formation``, ``controller`` (``sigma``, ``K_omega``, ``k``), ``duration``,
 ``output_dt``, ``integrator`` and (optional) ``expect``. The same models validate the GUI,
@@ -682,11 +682,7 @@ class Scenario(_Model):
     @classmethod
     def from_file(cls, path: str | Path) -> Scenario:
         """Read and validate a scenario file; every failure is a ScenarioError naming it."""
-        try:
-            data = files.read_json(path)
-        except files.InputFileError as exc:
-            raise ScenarioError(str(exc)) from exc
-        return cls.from_data(data, source=str(path))
+        return cls.from_data(files.read_json(path, ScenarioError), source=str(path))
 
     @classmethod
     def from_json(cls, text: str, source: str = "scenario") -> Scenario:

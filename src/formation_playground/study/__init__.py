@@ -1,4 +1,4 @@
-"""Study tools (issue 5): the paper's figures, parameter sweeps, Monte Carlo and the linear-σ
+"""Study tools: the paper's figures, parameter sweeps, Monte Carlo and the linear-σ
 baseline, run in parallel on local processes or on a Dask distributed cluster.
 
 One concept per module:

@@ -29,6 +29,9 @@ class Executor(Protocol):
 
     def imap_unordered(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]: ...
 
+    def close(self) -> None:
+        """Let go of what it holds (a cluster connection); the results are all in."""
+
 
 class InProcess:
     """Runs tasks one after another in this process: for debugging and for --workers 1."""
@@ -38,6 +41,9 @@ class InProcess:
     def imap_unordered(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]:
         for arg in args:
             yield fn(arg)
+
+    def close(self) -> None:
+        pass
 
 
 def other_python_threads() -> bool:
@@ -100,6 +106,9 @@ class LocalProcesses:
             # On an interruption (an exception or the generator being closed) drop the queued
             # tasks instead of running them to the end.
             pool.shutdown(wait=True, cancel_futures=True)
+
+    def close(self) -> None:
+        pass  # each run's pool ends with it
 
 
 #: How long to wait for a Dask scheduler before giving up with a clear error.

@@ -335,7 +335,7 @@ def baseline(traces: Sequence[Any], title: str, path: str | Path) -> Path:
     return _save(fig, path)
 
 
-# ---- the links (issue 11) ---------------------------------------------------------------------
+# ---- the links ---------------------------------------------------------------------------------
 def links(rows: Sequence[Row], path: str | Path) -> Path:
     """Formation time, social measure and min thrust against the packet loss (top) and the
     delay (bottom), one curve per gain setting (α = β). Rows are sweep rows with a ``loss``

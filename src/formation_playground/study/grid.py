@@ -7,7 +7,7 @@ A grid has up to three axes, combined as a Cartesian product in this order:
 2. ``topology``: graphs for both A and B (chain, ring, star, complete, none);
 3. ``sigma_bound``: every σ bounded by the value (m/s^2), or ``"linear"`` for the unsaturated
    baseline;
-4. the links (issue 11, links.py): ``messages`` ("state" or "position"), ``rate`` (Hz),
+4. the links (maths/links.py): ``messages`` ("state" or "position"), ``rate`` (Hz),
    ``delay`` (s), ``loss`` (Bernoulli p per packet), ``range`` (m); a point with any of them
    runs with messages and the fixed-step hybrid integrator (method rk4, the scenario's dt);
    ``hold`` and ``seed`` apply to every point.
@@ -26,7 +26,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .. import files
-from ..errors import ScenarioError
+from ..errors import ScenarioError, format_errors
 from ..scenario.graph import TOPOLOGIES
 from ..scenario.scenario import Scenario
 from . import variants
@@ -133,30 +133,11 @@ class Grid(BaseModel):
         try:
             return cls.model_validate(data)
         except ValidationError as exc:
-            raise GridError(format_errors(exc, source)) from exc
+            raise GridError(format_errors(exc, source, "sweep grid")) from exc
 
     @classmethod
     def from_file(cls, path: str | Path) -> Grid:
-        try:
-            data = files.read_json(path)
-        except files.InputFileError as exc:
-            raise GridError(str(exc)) from exc
-        return cls.parse(data, source=str(path))
-
-
-def format_errors(exc: ValidationError, source: str) -> str:
-    """One line per bad field. A value that fits no member of a union (a σ bound that is
-    neither a number nor 'linear') gives one line with every reason, not one per member."""
-    reasons: dict[str, list[str]] = {}
-    for err in exc.errors():
-        parts = [p for p in err["loc"] if isinstance(p, int) or str(p).isidentifier()]
-        loc = ".".join(str(p) for p in parts) or "(top level)"
-        msg = err["msg"].removeprefix("Value error, ")
-        if msg not in reasons.setdefault(loc, []):
-            reasons[loc].append(msg)
-    lines = [f"{source}: invalid sweep grid"]
-    lines += [f"  {loc}: {'; or '.join(msgs)}" for loc, msgs in reasons.items()]
-    return "\n".join(lines)
+        return cls.parse(files.read_json(path, GridError), source=str(path))
 
 
 def point_scenario(base: Scenario, grid: Grid, point: dict[str, Any]) -> Scenario:

@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, Literal
 
-from ..maths.saturation import bound
 from ..scenario.graph import topology
 from ..scenario.scenario import Scenario
 
@@ -122,10 +121,3 @@ def set_run(duration: float | None = None, output_dt: float | None = None) -> Ed
             data["output_dt"] = output_dt
 
     return edit
-
-
-def is_saturated(scenario: Scenario) -> bool:
-    """True when every σ the scenario uses is bounded (Proposition 15's saturation premise)."""
-    model = scenario.model()
-    sigmas = (model.sigma_p, model.sigma_v, model.sigma_pe, model.sigma_ve)
-    return all(bool((bound(s) < float("inf")).all()) for s in sigmas)
