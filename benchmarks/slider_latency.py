@@ -1,11 +1,12 @@
 """How long a gain slider takes to reach the controller, through a real playground.
 
-    python benchmarks/slider_latency.py [--n 5 200 1000] [--ticks 20]
+    python benchmarks/slider_latency.py [--n 5 1000] [--ticks 100]
 
 A headless tab (viser's WebSocket protocol, as the browser speaks it) moves a slider; the
 latency is the wall time from sending the slider's new value to the running simulation's
-controller using it (the sim's Model holds the new α, K_ω, k or σ). Issue 10 asks for at most
-one frame (50 ms) at n = 200. Printed per n and slider: median and max over ``--ticks`` moves.
+controller using it (the sim's Model holds the new α, K_ω or σ). Printed per n and slider:
+the median, the 99th percentile and the largest over ``--ticks`` moves, at a user's pace (one
+move every 0.1 s).
 """
 
 from __future__ import annotations
@@ -87,15 +88,18 @@ def measure(n: int, ticks: int) -> dict[str, list[float]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--n", type=int, nargs="+", default=[5, 200, 1000])
-    parser.add_argument("--ticks", type=int, default=20)
+    parser.add_argument("--n", type=int, nargs="+", default=[5, 1000])
+    parser.add_argument("--ticks", type=int, default=100)
     args = parser.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    print(f"{'n':>5}  {'slider':<18} {'median ms':>10} {'max ms':>8}")
+    print(f"{'n':>5}  {'slider':<18} {'median ms':>10} {'p99 ms':>8} {'max ms':>8}")
     for n in args.n:
         for name, seconds in measure(n, args.ticks).items():
-            ms = [1e3 * s for s in seconds]
-            print(f"{n:>5}  {name:<18} {statistics.median(ms):>10.1f} {max(ms):>8.1f}")
+            ms = sorted(1e3 * s for s in seconds)
+            p99 = ms[min(len(ms) - 1, int(np.ceil(0.99 * len(ms))) - 1)]
+            print(
+                f"{n:>5}  {name:<18} {statistics.median(ms):>10.1f} {p99:>8.1f} {max(ms):>8.1f}"
+            )
 
 
 if __name__ == "__main__":

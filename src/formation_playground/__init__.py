@@ -7,6 +7,7 @@ Headless API::
     result.p_e.shape  # (T, n, 3)
 """
 
+from .engine.runs import DROPPED, LIVE, STALE
 from .engine.state import State
 from .errors import DivergenceError, ScenarioError
 from .maths.model import Recording
@@ -20,6 +21,9 @@ from .scenario.scenario import Scenario
 from .simulation import Simulation, simulate
 
 __all__ = [
+    "DROPPED",
+    "LIVE",
+    "STALE",
     "Certificate",
     "DivergenceError",
     "GainChange",

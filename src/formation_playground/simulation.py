@@ -140,7 +140,7 @@ class Simulation:
         return None if self._links is None else self._links[0]
 
     def link_states(self) -> tuple[Array, Array]:
-        """(pairs (P, 2) of UAV indices, state per pair: runs.LIVE, STALE or DROPPED)
+        """(pairs (P, 2) of UAV indices, state per pair: LIVE, STALE or DROPPED)
         now; for ideal links the scenario's edges, all live."""
         if self._links is None:
             net = self._scenario.network(self._model)
