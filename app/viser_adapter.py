@@ -352,9 +352,19 @@ def event_loop(server: viser.ViserServer) -> asyncio.AbstractEventLoop:
 def quiet() -> Iterator[None]:
     """What viser prints with rich in the body, in this thread, is swallowed: its start-up
     banner shows the bare URL, which a server with a token refuses, and in a notebook rich
-    renders it as an output of its own. (rich's capture is per thread.)"""
-    with rich.get_console().capture():
+    renders it as an output of its own. rich's capture is per thread; in a notebook, ending a
+    capture displays what is left (an empty block), so rich is quiet for that instant."""
+    console = rich.get_console()
+    console.begin_capture()
+    try:
         yield
+    finally:
+        jupyter, quiet_before = console.is_jupyter, console.quiet
+        console.quiet = quiet_before or jupyter
+        try:
+            console.end_capture()
+        finally:
+            console.quiet = quiet_before
 
 
 def quiet_server_thread(server: viser.ViserServer) -> None:

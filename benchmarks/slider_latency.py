@@ -97,9 +97,7 @@ def main() -> None:
         for name, seconds in measure(n, args.ticks).items():
             ms = sorted(1e3 * s for s in seconds)
             p99 = ms[min(len(ms) - 1, int(np.ceil(0.99 * len(ms))) - 1)]
-            print(
-                f"{n:>5}  {name:<18} {statistics.median(ms):>10.1f} {p99:>8.1f} {max(ms):>8.1f}"
-            )
+            print(f"{n:>5}  {name:<18} {statistics.median(ms):>10.1f} {p99:>8.1f} {max(ms):>8.1f}")
 
 
 if __name__ == "__main__":
