@@ -9,7 +9,7 @@ import sys
 import threading
 from typing import TYPE_CHECKING
 
-from formation_playground.commands import arguments
+from formation_playground.commands import arguments, cli
 
 if TYPE_CHECKING:
     from formation_playground.scenario.scenario import Scenario
@@ -153,16 +153,16 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    for line in playground.messages():
-        _say(line)
-    freeze_long_lived_objects()
     try:
+        for line in playground.messages():
+            _say(line)
+        freeze_long_lived_objects()
         threading.Event().wait()
     except KeyboardInterrupt:
         pass
     finally:
         playground.close()
-    return 0
+    return _interrupted()
 
 
 def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool | str) -> int:
@@ -196,12 +196,21 @@ def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool |
         print("error: every worker stopped", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        return 0
+        return _interrupted()
     except RuntimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1
     finally:
         pool.close()
+
+
+def _interrupted() -> int:
+    """Ctrl-C (or kill): the playground has stopped; one line, exit 130. The process then ends
+    without Python's shutdown, which would stop the threads still inside compiled code (a
+    run of the trade-off curve, a validation) and abort."""
+    print("interrupted: the playground stopped", file=sys.stderr, flush=True)
+    cli.exit_without_shutdown()
+    return 130
 
 
 def _stop_on_sigterm() -> None:

@@ -15,6 +15,7 @@ loads it), so the others load it instead of compiling it again side by side.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import threading
@@ -207,4 +208,6 @@ def worker_main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(worker_main())
+    code = worker_main()
+    sys.stdout.flush()
+    os._exit(code)  # not Python's shutdown: threads in compiled code would abort it

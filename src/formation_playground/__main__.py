@@ -1,7 +1,5 @@
 """``python -m formation_playground``: the ``formation-playground`` command."""
 
-import sys
+from .commands.entry import console
 
-from .commands.cli import main
-
-sys.exit(main())
+console()

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import queue
+import signal
 import stat
 import subprocess
 import sys
@@ -248,6 +249,7 @@ def _exit_with_parent() -> None:
 
 
 if __name__ == "__main__":
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it ends with it
     _exit_with_parent()
     links_child = sys.argv[1:] == [LINKS]
     if links_child:

@@ -10,13 +10,21 @@ that the core never imports the app. Modules keep heavy imports inside ``run`` s
 
 from __future__ import annotations
 
+import _thread
 import argparse
 import importlib
+import os
 import pkgutil
+import signal
+import sys
+import threading
+from collections.abc import Callable
 from importlib.metadata import entry_points
 from types import ModuleType
+from typing import Any
 
 from .. import commands
+from . import entry
 
 #: The entry-point group other layers add their commands to.
 GROUP = "formation_playground.commands"
@@ -53,16 +61,78 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one command; every failure ends here as one message and an exit code (errors.py)."""
+    """Run one command; every failure ends here as one message and an exit code (errors.py),
+    Ctrl-C included, from the moment the command's modules are being imported."""
+    debug = False
+    if signal.getsignal(signal.SIGINT) is entry._before_main:  # the console's first handler
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    interrupt = _Interrupt(sys.unraisablehook)
+    sys.unraisablehook = interrupt.hook
     try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # a bad flag (argparse printed why: exit 2) or --help (exit 0)
-        return exc.code if isinstance(exc.code, int) else 2
-    try:
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as exc:  # a bad flag (argparse printed why: exit 2) or --help (exit 0)
+            return exc.code if isinstance(exc.code, int) else 2
+        debug = getattr(args, "debug", False)
         return int(args.handler(args) or 0)
     except BaseException as exc:
         if isinstance(exc, SystemExit | GeneratorExit):
             raise
+        interrupt.over = True
         from ..errors import exit_code
 
-        return exit_code(exc, debug=getattr(args, "debug", False))
+        return exit_code(exc, debug=debug)
+    finally:
+        interrupt.over = True
+        sys.unraisablehook = interrupt.previous
+
+
+class _Interrupt:
+    """An unraisable-exception hook that hands a Ctrl-C back to the command, once. A
+    KeyboardInterrupt raised while Python code runs as a callback of C code (llvmlite's, as
+    numba loads or compiles the maths) cannot propagate: Python prints it as "Exception
+    ignored" and the command would go on. The hook raises it again in the main thread, once
+    the callback is over, unless the command is already stopping or has returned."""
+
+    #: Times it raises it again (each time the first may land in a callback too), and after
+    #: how long (s): from another thread, so that the callback is over by then.
+    TRIES, AFTER = 10, 0.05
+
+    def __init__(self, previous: Callable[[Any], object]) -> None:
+        self.previous, self.over, self.tries = previous, False, 0
+
+    def hook(self, unraisable: Any) -> object:
+        if not isinstance(unraisable.exc_value, KeyboardInterrupt):
+            return self.previous(unraisable)
+        if not self.over and self.tries < self.TRIES:
+            self.tries += 1
+            timer = threading.Timer(self.AFTER, self._again)
+            timer.daemon = True
+            timer.start()
+        return None
+
+    def _again(self) -> None:
+        if not self.over:
+            _thread.interrupt_main()
+
+
+def console() -> None:
+    """The ``formation-playground`` command: :func:`main`, then exit with its code."""
+    code = main()
+    if _without_shutdown.is_set():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
+#: Set by a command whose process must end without Python's shutdown (see below).
+_without_shutdown = threading.Event()
+
+
+def exit_without_shutdown() -> None:
+    """End the command's process with ``os._exit`` once it returns (as the console command;
+    a call of :func:`main` from Python returns as usual). For a command that leaves threads
+    of its own running in compiled code once it has stopped them as far as it can (serve's:
+    pydantic, numba): Python would end them at exit from inside C code, which aborts."""
+    _without_shutdown.set()

@@ -40,7 +40,7 @@ def add_executor(p: argparse.ArgumentParser) -> None:
 
 
 def add_timeout(p: argparse.ArgumentParser) -> None:
-    from ..study.outcome import DEFAULT_TIMEOUT
+    from ..study import DEFAULT_TIMEOUT
 
     p.add_argument(
         "--timeout",

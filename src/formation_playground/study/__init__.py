@@ -12,3 +12,9 @@ One concept per module:
 - ``montecarlo``: random initial conditions, their statistics and worst cases;
 - ``figures``: the matplotlib figures (paper's Fig. 1/2, errors, sweep, histograms).
 """
+
+#: Default wall-time limit of one run, s. A run can stall without diverging: with a linear σ
+#: the thrust direction can cross f_d3 = 0 between two output samples (where DOP853 checks
+#: it), and near the singularity of (17b) the adaptive step shrinks without end. The limit
+#: turns that into a recorded failure instead of a hung batch.
+DEFAULT_TIMEOUT = 300.0

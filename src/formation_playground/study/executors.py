@@ -12,6 +12,7 @@ from __future__ import annotations
 import _thread
 import multiprocessing
 import os
+import signal
 import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -70,6 +71,12 @@ def pool_context() -> BaseContext:
     return context
 
 
+def _ignore_ctrl_c() -> None:
+    """A worker leaves Ctrl-C to the parent (the terminal sends it to both): no traceback of
+    its own, and the parent stops it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class LocalProcesses:
     """A ``ProcessPoolExecutor`` of ``workers`` processes (default: the CPU count), started as
     :func:`pool_context` says.
@@ -87,7 +94,10 @@ class LocalProcesses:
     def imap_unordered(self, fn: Callable[[Any], Any], args: Iterable[Any]) -> Iterator[Any]:
         pending: set[Future[Any]] = set()
         todo = iter(args)
-        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=pool_context())
+        before = set(multiprocessing.active_children())
+        pool = ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=pool_context(), initializer=_ignore_ctrl_c
+        )
         try:
             for arg in todo:
                 pending.add(pool.submit(fn, arg))
@@ -102,6 +112,12 @@ class LocalProcesses:
                         pending.add(pool.submit(fn, arg))
                         break
                     yield future.result()
+        except KeyboardInterrupt:
+            # Ctrl-C: the runs in progress are lost anyway (a batch resumes from its store);
+            # the workers stop now, not when their run ends.
+            for process in set(multiprocessing.active_children()) - before:
+                process.terminate()
+            raise
         finally:
             # On an interruption (an exception or the generator being closed) drop the queued
             # tasks instead of running them to the end.

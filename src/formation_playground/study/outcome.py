@@ -22,6 +22,7 @@ from ..results.result import Result
 from ..scenario.guarantee import Certificate, certify
 from ..scenario.scenario import Scenario
 from ..simulation import simulate
+from . import DEFAULT_TIMEOUT
 from .store import Row
 
 #: Columns of an outcome row, in table order (``seconds``, the wall time, is kept in the
@@ -49,13 +50,6 @@ def attitude_angle_deg(r: np.ndarray) -> np.ndarray:
     """Rotation angle of each R (..., 3, 3), in degrees: 0 at R = I, 180 upside down."""
     cos = np.clip((np.trace(r, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
     return np.degrees(np.arccos(cos))
-
-
-#: Default wall-time limit of one run, s. A run can stall without diverging: with a linear σ
-#: the thrust direction can cross f_d3 = 0 between two output samples (where DOP853 checks
-#: it), and near the singularity of (17b) the adaptive step shrinks without end. The limit
-#: turns that into a recorded failure instead of a hung batch.
-DEFAULT_TIMEOUT = 300.0
 
 
 class RunTimeoutError(RuntimeError):
