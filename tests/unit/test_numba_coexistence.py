@@ -219,11 +219,12 @@ def test_numbas_classes_and_modules_are_untouched_by_formation_playground(tmp_pa
 
 def _import_after(prelude: str) -> subprocess.CompletedProcess[str]:
     """A fresh interpreter that runs ``prelude`` (changing numba in it alone), then imports
-    formation_playground and prints the type and message of what it raised."""
+    formation_playground's numba adapter (maths/compiler.py, imported by anything that runs the
+    maths) and prints the type and message of what it raised."""
     script = (
         f"{prelude}\n"
         "try:\n"
-        "    import formation_playground\n"
+        "    import formation_playground.maths.compiler\n"
         "    print('imported')\n"
         "except ImportError as e:\n"
         "    print(type(e).__name__, '|', e)\n"

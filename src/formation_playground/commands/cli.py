@@ -15,7 +15,6 @@ import argparse
 import importlib
 import os
 import pkgutil
-import signal
 import sys
 import threading
 from collections.abc import Callable
@@ -24,7 +23,6 @@ from types import ModuleType
 from typing import Any
 
 from .. import commands
-from . import entry
 
 #: The entry-point group other layers add their commands to.
 GROUP = "formation_playground.commands"
@@ -64,8 +62,6 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command; every failure ends here as one message and an exit code (errors.py),
     Ctrl-C included, from the moment the command's modules are being imported."""
     debug = False
-    if signal.getsignal(signal.SIGINT) is entry._before_main:  # the console's first handler
-        signal.signal(signal.SIGINT, signal.default_int_handler)
     interrupt = _Interrupt(sys.unraisablehook)
     sys.unraisablehook = interrupt.hook
     try:

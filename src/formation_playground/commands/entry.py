@@ -16,8 +16,11 @@ def _before_main(signum: int, frame: object) -> None:
 
 
 def console() -> None:
-    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not ignored
+    ours = signal.getsignal(signal.SIGINT) is signal.default_int_handler  # not ignored
+    if ours:
         signal.signal(signal.SIGINT, _before_main)
     from .cli import console as run
 
+    if ours:  # from here on main turns a KeyboardInterrupt into the line and exit 130
+        signal.signal(signal.SIGINT, signal.default_int_handler)
     run()
