@@ -289,7 +289,7 @@ def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on
         for c in clients:
             c.close()
         proc.send_signal(signal.SIGINT)  # Ctrl-C
-        assert proc.wait(timeout=30) == 0
+        assert proc.wait(timeout=30) == 130
         for pid in (workers[1], again[0]):
             support.wait_until(lambda pid=pid: not support.alive(pid), "every worker stopped", 30)
     finally:
