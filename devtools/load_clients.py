@@ -28,6 +28,7 @@ import msgspec.msgpack
 import viser
 import websockets.asyncio.client as ws_client
 import zstandard
+from protocol_client import page_origin
 
 CAMERA = {
     "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
@@ -69,6 +70,7 @@ class TabCount:
 
 
 async def run_tab(url: str, count: TabCount, start: float, stop: float, origin: str | None):
+    origin = origin or page_origin(url)  # a page's own, as a browser sends
     decompressor = zstandard.ZstdDecompressor()
     try:
         async with ws_client.connect(
@@ -167,7 +169,7 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=10.0, help="measured window (s)")
     p.add_argument("--settle", type=float, default=5.0, help="wait before measuring (s)")
     p.add_argument("--stagger", type=float, default=0.02, help="between two connects (s)")
-    p.add_argument("--origin", default=None, help="Origin header (None: as a script)")
+    p.add_argument("--origin", default=None, help="Origin header (default: the page's own)")
     args = p.parse_args()
     counts = asyncio.run(
         run_tabs(args.url, args.tabs, args.seconds, args.settle, args.origin, args.stagger)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import threading
 import time
 from typing import Any
+from urllib.parse import urlsplit
 
 import msgspec.msgpack
 import viser
@@ -18,13 +19,25 @@ from websockets.sync.client import connect
 
 from formation_playground.app import viser_adapter
 
+#: ``origin`` of a client that speaks as the page would: the URL's scheme, host and port.
+PAGE = "page"
+
+
+def page_origin(url: str) -> str:
+    """The Origin a page loaded from ``url`` sends."""
+    parts = urlsplit(url.replace("ws://", "http://"))
+    return f"http://{parts.netloc}"
+
 
 class ProtocolClient:
     def __init__(
-        self, url: str, timeout: float = 10.0, origin: str | None = None, **connect_options: Any
+        self, url: str, timeout: float = 10.0, origin: str | None = PAGE, **connect_options: Any
     ) -> None:
-        """``origin``: the Origin header a browser would send (None: none, as a script)."""
+        """``origin``: the Origin header (the page's own, as a browser sends; None: none, as a
+        script, which a server refuses unless told to)."""
         ws_url = url.replace("http://", "ws://")
+        if origin == PAGE:
+            origin = page_origin(url)
         self.ws = connect(
             ws_url,
             subprotocols=[f"viser-v{viser.__version__}"],

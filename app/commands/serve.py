@@ -39,6 +39,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "(anyone who can reach the address can then drive the playground)",
     )
     p.add_argument(
+        "--allow-no-origin",
+        action="store_true",
+        help="accept WebSocket clients that send no Origin header (scripts, load tests; a "
+        "browser always sends one, and without this flag only the page's own is accepted)",
+    )
+    p.add_argument(
         "--compare",
         action="store_true",
         help="the lesson: non-social (α = β = 3) and social (α = β = 1/3) fleets side by side "
@@ -148,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
         playground = Playground(
             scenario, host=args.host, port=args.port, shared=args.shared, dt=args.dt,
             require_token=False if args.no_token else None, compare=compare,
+            allow_no_origin=args.allow_no_origin,
             **({} if args.max_sessions is None else {"max_sessions": args.max_sessions}),
         )  # fmt: skip
     except OSError as exc:
@@ -177,7 +184,7 @@ def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool |
     try:
         pool = WorkerPool(
             scenario, args.workers, host=args.host, port=args.port, token=token, dt=args.dt,
-            compare=compare, max_sessions=cap, say=_say,
+            compare=compare, max_sessions=cap, allow_no_origin=args.allow_no_origin, say=_say,
         )  # fmt: skip
     except OSError as exc:
         print(f"error: cannot listen on {args.host}:{args.port}: {exc}", file=sys.stderr)

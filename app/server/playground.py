@@ -138,11 +138,13 @@ class Playground:
         max_sessions: int = MAX_SESSIONS,
         log_period: float = LOG_PERIOD,
         behind: Behind | None = None,
+        allow_no_origin: bool = False,
     ) -> None:
         """``require_token``: None means a random token exactly when ``host`` is not loopback;
         False is ``serve --no-token``. ``behind``: this server is a worker behind a front
         (front.py) that listens on ``host:behind.port``; it binds a loopback port of its own
-        and checks the tabs' Origin and token as if it were at the front's address."""
+        and checks the tabs' Origin and token as if it were at the front's address.
+        ``allow_no_origin``: accept WebSocket clients that send no Origin (not browsers)."""
         self.scenario, self.host, self.shared, self.dt = scenario, host, shared, dt
         self.behind = behind
         if max_sessions < 1:
@@ -161,7 +163,7 @@ class Playground:
         else:
             token = token_for(host, require_token)
         check_bindable(bind, port)  # an address that cannot be bound fails now, not never
-        self.guard = WebSocketGuard(host, token=token)
+        self.guard = WebSocketGuard(host, token=token, allow_no_origin=allow_no_origin)
         # A JIT backend compiles on the first step (tens of seconds): do it now, in the
         # background, so the URL is printed at once and tabs show the initial state meanwhile.
         threading.Thread(target=warm_up, args=(scenario, dt), daemon=True, name="warm-up").start()

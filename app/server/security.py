@@ -119,6 +119,9 @@ class WebSocketGuard:
     #: (``/``) and its WebSocket upgrade. For ``--shared``, where every connected tab gets the
     #: shared scene and panel, so a note inside the page would not keep it out.
     busy: Callable[[], str | None] | None = None
+    #: Accept WebSocket upgrades that carry no Origin (``serve --allow-no-origin``): clients
+    #: that are not browsers (scripts, load tests). A browser always sends one.
+    allow_no_origin: bool = False
 
     @property
     def cookie_name(self) -> str:
@@ -131,11 +134,37 @@ class WebSocketGuard:
             names.discard(_url_host(self.host))
         return {f"http://{name}:{self.port}" for name in names}
 
+    def host_ok(self, host_header: str | None) -> bool:
+        """Whether a request's Host header names this server: on a loopback address, only
+        loopback names (a DNS name of a foreign site rebound to 127.0.0.1 is refused: DNS
+        rebinding); with ``--host ADDR``, also ADDR; bound to every interface, also any IP
+        literal (the address the user typed). The port must be the server's."""
+        if not host_header:
+            return False
+        split = urlsplit(f"//{host_header}")
+        try:
+            name, port = split.hostname, split.port
+        except ValueError:  # a port that is not a number
+            return False
+        if name is None or (port is not None and port != self.port):
+            return False
+        if port is None and self.port not in (None, 80):
+            return False
+        if name in LOCAL_HOSTS or name == self.host.lower():
+            return True
+        if self.host in ("0.0.0.0", "::"):
+            try:
+                ipaddress.ip_address(name)
+                return True
+            except ValueError:
+                return False
+        return False
+
     def _origin_ok(self, origin: str | None, host_header: str | None) -> bool:
         if origin is None:
-            # Browsers always send Origin on a WebSocket upgrade; a client without one is not
-            # a web page, so it cannot be a cross-site attack (the token still applies).
-            return True
+            # Browsers always send Origin on a WebSocket upgrade: a client without one is a
+            # script, accepted only where the server was told to (the token still applies).
+            return self.allow_no_origin
         if origin in self.allowed_origins():
             return True
         # Bound to every interface (0.0.0.0): the page's origin is whatever address the user
@@ -171,9 +200,15 @@ class WebSocketGuard:
     def check(self, connection: object, request: object) -> tuple[object | None, bool]:
         """(an HTTP 403 response, or None to go on; whether to set the token cookie)."""
         headers = request.headers  # type: ignore[attr-defined]
+        hosts = headers.get_all("Host")
+        if len(hosts) != 1 or not self.host_ok(hosts[0]):
+            reason = f"request for host {', '.join(hosts)!r} refused: not this server's"
+            self.refused.append(reason)
+            return connection.respond(http.HTTPStatus.FORBIDDEN, reason + "\n"), False  # type: ignore[attr-defined]
         upgrade = headers.get("Upgrade", "").lower() == "websocket"
-        if upgrade and not self._origin_ok(headers.get("Origin"), headers.get("Host")):
-            reason = f"WebSocket from foreign origin {headers.get('Origin')!r} refused"
+        origins = headers.get_all("Origin")
+        if upgrade and (len(origins) > 1 or not self._origin_ok(*origins[:1] or [None], hosts[0])):
+            reason = f"WebSocket from foreign origin {', '.join(origins) or None!r} refused"
             self.refused.append(reason)
             return connection.respond(http.HTTPStatus.FORBIDDEN, reason + "\n"), False  # type: ignore[attr-defined]
         ok, set_cookie = self._token_ok(request)

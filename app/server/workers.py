@@ -49,12 +49,14 @@ class WorkerSettings:
     dt: float
     compare: bool | str
     max_sessions: int  # this worker's share of the cap
+    allow_no_origin: bool = False
 
     def line(self, name: str) -> str:
         return json.dumps({
             "name": name, "scenario": self.scenario.to_json(), "host": self.host,
             "front_port": self.front_port, "token": self.token, "dt": self.dt,
             "compare": self.compare, "max_sessions": self.max_sessions,
+            "allow_no_origin": self.allow_no_origin,
         })  # fmt: skip
 
 
@@ -72,6 +74,7 @@ class WorkerPool:
         dt: float,
         compare: bool | str,
         max_sessions: int,
+        allow_no_origin: bool = False,
         say: Callable[[str], None] = print,
     ) -> None:
         if count < 1:
@@ -79,7 +82,14 @@ class WorkerPool:
         self.count, self.say = count, say
         self.front = Front(host, port)
         self.settings = WorkerSettings(
-            scenario, host, self.front.port, token, dt, compare, ceil(max_sessions / count)
+            scenario,
+            host,
+            self.front.port,
+            token,
+            dt,
+            compare,
+            ceil(max_sessions / count),
+            allow_no_origin,
         )
         self._processes: dict[str, subprocess.Popen] = {}
         self._lock = threading.Lock()
@@ -195,7 +205,7 @@ def worker_main() -> int:
     warm_up()  # compiles the maths into the cache on a first start, or loads it
     playground = Playground(
         scenario, host=settings["host"], dt=settings["dt"], compare=settings["compare"],
-        max_sessions=settings["max_sessions"],
+        max_sessions=settings["max_sessions"], allow_no_origin=settings["allow_no_origin"],
         behind=Behind(settings["front_port"], settings["token"]),
     )  # fmt: skip
     freeze_long_lived_objects()

@@ -24,7 +24,7 @@ import msgspec.msgpack
 import pytest
 import viser
 from load_clients import CAMERA
-from protocol_client import ProtocolClient
+from protocol_client import ProtocolClient, page_origin
 from websockets.sync.client import connect
 
 import support
@@ -212,7 +212,7 @@ def test_a_tab_that_stops_reading_is_dropped_through_the_front_and_its_session_f
         for pg in p.workers:
             pg.guard.send_timeout = 0.5
         ws = connect(p.url.replace("http://", "ws://"), subprotocols=[SUBPROTOCOL],
-                     open_timeout=10, max_size=None)  # fmt: skip
+                     open_timeout=10, max_size=None, origin=page_origin(p.url))  # fmt: skip
         ws.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
         ws.send(msgspec.msgpack.encode(CAMERA))  # viser counts a tab once it sends its camera
         support.wait_until(lambda: any(pg.views for pg in p.workers), "a session", 60)

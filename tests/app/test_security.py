@@ -58,8 +58,64 @@ def test_foreign_origins_are_refused_with_403(local: Playground) -> None:
     assert ws_status(local.url, "null") == 403  # a sandboxed frame or a file:// page
     for own in (f"http://127.0.0.1:{port}", f"http://localhost:{port}", f"http://[::1]:{port}"):
         assert ws_status(local.url, own) == 101, own
-    assert ws_status(local.url, None) == 101  # not a browser: no page can be behind it
+    assert ws_status(local.url, None) == 403  # a script: only with serve --allow-no-origin
     assert any("evil.example" in r for r in local.guard.refused)
+
+
+def test_a_client_without_origin_is_accepted_only_when_allowed() -> None:
+    pg = Playground(load_preset("paper-social"), port=0, allow_no_origin=True)
+    try:
+        assert ws_status(pg.url, None) == 101
+        assert ws_status(pg.url, "http://evil.example") == 403  # a page's Origin still counts
+    finally:
+        pg.close()
+
+
+def http_status(port: int, host: str | None, path: str = "/") -> int:
+    """The status of a GET of ``path`` with that Host header (None: none)."""
+    import http.client
+
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    try:
+        connection.putrequest("GET", path, skip_host=True)
+        if host is not None:
+            connection.putheader("Host", host)
+        connection.endheaders()
+        return connection.getresponse().status
+    finally:
+        connection.close()
+
+
+def test_a_foreign_host_is_refused_as_jupyter_refuses_it(local: Playground) -> None:
+    """DNS rebinding: a foreign site's name, pointed at 127.0.0.1, would let its page read the
+    playground's pages and status. A loopback server answers loopback names only."""
+    port = local.port
+    for own in (f"127.0.0.1:{port}", f"localhost:{port}", f"[::1]:{port}"):
+        assert http_status(port, own) == 200, own
+        assert http_status(port, own, "/_status.json") == 200, own
+    for foreign in (
+        f"evil.example:{port}",
+        "evil.example",
+        f"127.0.0.1:{port + 1}",
+        f"127.0.0.1.nip.io:{port}",
+        f"localhost.evil.example:{port}",
+        None,
+    ):
+        assert http_status(port, foreign) == 403, foreign
+        assert http_status(port, foreign, "/_status.json") == 403, foreign
+    upgrade = ws_status(local.url, f"http://127.0.0.1:{port}", Host=f"evil.example:{port}")
+    assert upgrade == 403
+    assert any("evil.example" in r for r in local.guard.refused)
+
+
+def test_a_server_on_every_interface_answers_ip_literals_not_names() -> None:
+    pg = Playground(load_preset("paper-social"), host="0.0.0.0", port=0, require_token=False)
+    try:
+        assert http_status(pg.port, f"192.0.2.7:{pg.port}") == 200  # the address typed
+        assert http_status(pg.port, f"localhost:{pg.port}") == 200
+        assert http_status(pg.port, f"evil.example:{pg.port}") == 403
+    finally:
+        pg.close()
 
 
 def test_a_foreign_page_gets_no_session(local: Playground) -> None:
@@ -114,7 +170,8 @@ def test_the_no_token_choice_is_explicit() -> None:
 def test_an_oversized_message_closes_that_connection(local: Playground) -> None:
     assert MAX_MESSAGE_BYTES <= 2 * 2**20  # well below viser's 50 MB
     url = local.url.replace("http://", "ws://")
-    with connect(url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
+    own = f"http://127.0.0.1:{local.port}"
+    with connect(url, subprotocols=[SUBPROTOCOL], max_size=None, origin=own) as ws:  # type: ignore[arg-type]
         ws.send(b"\x00" * (MAX_MESSAGE_BYTES + 1))
         with pytest.raises(ConnectionClosed) as info:
             for _ in range(100_000):
@@ -156,6 +213,7 @@ def test_a_client_that_stops_reading_is_dropped_and_its_session_freed(large) -> 
     key = base64.b64encode(os.urandom(16)).decode()
     sock.sendall(
         f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{local.port}\r\nUpgrade: websocket\r\n"
+        f"Origin: http://127.0.0.1:{local.port}\r\n"
         f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
         f"Sec-WebSocket-Protocol: {SUBPROTOCOL}\r\n\r\n".encode()
     )
