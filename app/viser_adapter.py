@@ -13,9 +13,10 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import inspect
+import itertools
 from collections.abc import Callable, Iterator
 from contextvars import ContextVar
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -122,33 +123,111 @@ def sent_value(handle: Any) -> Any:
     return type(current)(value)
 
 
+class Pace(Protocol):
+    """When a GUI message may be applied (panels/inputs.py's InputPace)."""
+
+    def admit(self, key: Any, button: bool, now: float) -> float | None:
+        """``now`` or a later time to apply it at, or None to drop it."""
+        ...
+
+    def drop_notice(self, client: Any, now: float) -> str | None:
+        """What to tell the tab of a message dropped (None: nothing, this time)."""
+        ...
+
+
 def check_gui_updates(
     gui: viser.GuiApi,
     check: Callable[[Any, dict[str, Any]], None],
     refused: Callable[[Any, Exception], None],
     refusal: type[Exception],
+    pace: Pace,
 ) -> None:
     """Before ``gui`` (the server's or one tab's) applies a value a page sent for one of its
     controls, ``check(declaration, updates)``; where it raises ``refusal``, the update is not
-    applied (no callback runs) and ``refused(client, error)`` is told. The value the message
-    carried is what :func:`sent_value` returns inside the control's handlers."""
+    applied (no callback runs) and ``refused(client, error)`` is told. ``pace`` says when an
+    update may be applied. One it holds back waits on the event loop, with the tab's later
+    messages behind it in the order they came; a newer one for a control already waiting
+    takes its place (the latest value wins). A flood of messages then costs this check and a
+    dictionary write each, not viser's handling and the panel's. The value the message carried
+    is what :func:`sent_value` returns inside the control's handlers."""
     interface = _get(gui, "_websock_interface")
     handle_updates = _get(gui, "_handle_gui_updates")
     handles = _get(gui, "_gui_input_handle_from_uuid")
+    #: Per tab, its held messages in the order they came, each with the time the pace gave it
+    #: (None until it reaches the head): one per control (keyed by it), every click (by place).
+    held: dict[Any, dict[str, tuple[Any, float | None]]] = {}
+    wakers: set[asyncio.Task[None]] = set()  # the event loop keeps only weak references
+    clicks = itertools.count()
 
-    async def checked(client_id: Any, message: Any) -> None:
-        handle = handles.get(message.uuid, None)
-        if handle is not None and not handle._impl.removed:
-            try:
-                check(handle._impl, dict(message.updates))
-            except refusal as exc:
-                refused(gui._resolve_client(client_id), exc)
-                return
+    async def apply(client_id: Any, message: Any) -> None:
         token = _SENT.set((message.uuid, message.updates.get("value")))
         try:
             await handle_updates(client_id, message)
         finally:
             _SENT.reset(token)
+
+    def dropped(client_id: Any) -> None:
+        notice = pace.drop_notice(client_id, asyncio.get_running_loop().time())
+        if notice is not None:
+            refused(gui._resolve_client(client_id), refusal(notice))
+
+    def wake_at(due: float, client_id: Any) -> None:
+        def wake() -> None:
+            task = asyncio.get_running_loop().create_task(release(client_id))
+            wakers.add(task)
+            task.add_done_callback(wakers.discard)
+
+        asyncio.get_running_loop().call_at(due, wake)
+
+    async def release(client_id: Any) -> None:
+        """Apply the tab's held messages, in order, as far as the pace lets."""
+        loop = asyncio.get_running_loop()
+        queue = held.get(client_id, {})
+        while queue:
+            key, (message, due) = next(iter(queue.items()))
+            handle = handles.get(message.uuid, None)
+            if due is None:
+                button = handle is not None and bool(handle._impl.is_button)
+                due = pace.admit((client_id, message.uuid), button, loop.time())
+                if due is None:
+                    del queue[key]
+                    dropped(client_id)
+                    continue
+                queue[key] = (message, due)
+            if due > loop.time():
+                wake_at(due, client_id)
+                return
+            del queue[key]
+            if handle is not None and not handle._impl.removed:
+                await apply(client_id, message)
+        held.pop(client_id, None)
+
+    async def checked(client_id: Any, message: Any) -> None:
+        handle = handles.get(message.uuid, None)
+        if handle is None or handle._impl.removed:
+            return  # viser's handler would ignore it too
+        try:
+            check(handle._impl, dict(message.updates))
+        except refusal as exc:
+            refused(gui._resolve_client(client_id), exc)
+            return
+        queue = held.get(client_id)
+        if queue is not None:  # the tab's earlier messages wait: this one goes behind them
+            if handle._impl.is_button:
+                queue[f"{message.uuid}#{next(clicks)}"] = (message, None)  # every click counts
+            else:  # the latest value wins, keeping the place and time of the one it replaces
+                queue[message.uuid] = (message, queue.get(message.uuid, (None, None))[1])
+            return
+        loop = asyncio.get_running_loop()
+        due = pace.admit((client_id, message.uuid), bool(handle._impl.is_button), loop.time())
+        if due is None:
+            dropped(client_id)
+            return
+        if due > loop.time():
+            held[client_id] = {message.uuid: (message, due)}
+            wake_at(due, client_id)
+            return
+        await apply(client_id, message)
 
     interface.unregister_handler(_messages.GuiUpdateMessage, handle_updates)
     interface.register_handler(_messages.GuiUpdateMessage, checked)

@@ -33,10 +33,6 @@ class InputRejectedError(ValueError):
     """A GUI value refused before it reached the session; the message says why."""
 
 
-def _label(state: Any) -> str:
-    return str(getattr(state.props, "label", None) or "control")
-
-
 def _number(value: Any, lo: Any, hi: Any, what: str) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise InputRejectedError(f"{what} = {value!r:.60}: not a number")
@@ -55,7 +51,7 @@ def _number(value: Any, lo: Any, hi: Any, what: str) -> float:
 
 def check_update(state: Any, updates: dict[str, Any]) -> None:
     """Raise InputRejectedError unless ``updates`` is a value this control could have sent."""
-    what = _label(state)
+    what = str(getattr(state.props, "label", None) or "control")
     if set(updates) != {"value"}:
         names = ", ".join(sorted(map(str, updates))) or "nothing"
         raise InputRejectedError(
@@ -126,9 +122,60 @@ def check_pose(position: Any, wxyz: Any) -> None:
         raise InputRejectedError("gizmo orientation: not a unit quaternion")
 
 
-def guard(gui: viser.GuiApi) -> None:
-    """Check every value a page sends for a control of ``gui`` before viser applies it."""
-    viser_adapter.check_gui_updates(gui, check_update, _refused, InputRejectedError)
+#: A tab's messages for one control are applied at most this often (per second); the latest
+#: value wins (a slider dragged sends about 60 a second, a page that floods far more).
+UPDATES_PER_S = 30.0
+#: A tab's clicks (buttons) are applied at most this many a second, with a burst of as many;
+#: more are dropped, and the tab is told once a second.
+CLICKS_PER_S = 10.0
+
+
+class InputPace:
+    """When each message a page sends for a control may be applied: a control's values at most
+    UPDATES_PER_S a second (later ones wait, and the newest replaces a waiting one), a tab's
+    clicks at most CLICKS_PER_S a second (from a bucket of as many). One tab's flood then
+    delays only that tab; the others' messages and frames keep their pace."""
+
+    def __init__(
+        self, updates_per_s: float = UPDATES_PER_S, clicks_per_s: float = CLICKS_PER_S
+    ) -> None:
+        self.interval, self.clicks_per_s = 1.0 / updates_per_s, clicks_per_s
+        self._next: dict[Any, float] = {}  # (client, control) -> when its next value may go
+        self._clicks: dict[Any, tuple[float, float]] = {}  # client -> (tokens, at)
+        self._told: dict[Any, float] = {}  # client -> when it was last told of a drop
+        self.dropped = 0
+
+    def admit(self, key: tuple[Any, str], button: bool, now: float) -> float | None:
+        client = key[0]
+        if button:
+            tokens, at = self._clicks.get(client, (self.clicks_per_s, now))
+            tokens = min(self.clicks_per_s, tokens + (now - at) * self.clicks_per_s)
+            if tokens < 1.0:
+                self.dropped += 1
+                self._clicks[client] = (tokens, now)
+                return None
+            self._clicks[client] = (tokens - 1.0, now)
+            return now
+        due = max(now, self._next.get(key, now))
+        self._next[key] = due + self.interval
+        if len(self._next) > 10_000:  # tabs come and go: forget the controls long idle
+            self._next = {k: t for k, t in self._next.items() if t > now}
+        return due
+
+    def drop_notice(self, client: Any, now: float) -> str | None:
+        """What to tell a tab whose click was dropped: once a second at most, else None."""
+        if now - self._told.get(client, -1e9) < 1.0:
+            return None
+        self._told[client] = now
+        return f"too many clicks: at most {self.clicks_per_s:g} a second are handled"
+
+
+def guard(gui: viser.GuiApi) -> InputPace:
+    """Check every value a page sends for a control of ``gui`` before viser applies it, at the
+    pace of an InputPace (returned: it counts what it dropped)."""
+    pace = InputPace()
+    viser_adapter.check_gui_updates(gui, check_update, _refused, InputRejectedError, pace)
+    return pace
 
 
 def _refused(client: Any, exc: Exception) -> None:

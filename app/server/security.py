@@ -15,6 +15,7 @@ import socket
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from http.cookies import SimpleCookie
+from typing import Any
 from urllib.parse import parse_qs, urlsplit
 
 import viser
@@ -66,8 +67,9 @@ def exposure_warning(host: str, token: bool = True) -> str | None:
 # viser serves its page and WebSocket with websockets' ``serve(..., max_size=50 MB,
 # process_request=viser_http_server)`` and no Origin check. Every request and upgrade of the
 # Playground's server goes through ``WebSocketGuard.check`` first (viser_adapter.guard_handshakes
-# puts it in front of viser's own), a connection's incoming messages are capped, and one that
-# stops reading is aborted after ``send_timeout`` (its disconnect frees its session).
+# puts it in front of viser's own), a connection's incoming messages are capped in size and
+# read at most at a steady rate, and one that stops reading is aborted after ``send_timeout``
+# (its disconnect frees its session).
 
 
 #: Largest incoming WebSocket message, bytes. The playground's client sends GUI values and
@@ -75,6 +77,56 @@ def exposure_warning(host: str, token: bool = True) -> str | None:
 MAX_MESSAGE_BYTES = 1 * 2**20
 #: A client whose socket accepts nothing for this long is dropped, s.
 SEND_TIMEOUT = 10.0
+#: Incoming messages read per second from one connection, after a burst of as many. A page
+#: sends some 60 a second while a slider is dragged and as many for the camera; beyond the
+#: rate its socket is read no faster, so a tab (or script) that floods waits on its own send
+#: and costs the event loop, which serves every tab, only this many messages a second.
+MESSAGES_PER_S = 300.0
+#: A connection that stays over that rate this long is closed (code 1008, a reason given): by
+#: then the messages it has queued would take longer to read than a tab should wait for them
+#: (its keepalive reply waits behind them too).
+FLOOD_S = 5.0
+
+
+class ReadPace:
+    """A token bucket of ``rate`` messages a second (``rate`` of burst) for one connection:
+    ``wait(now, waited)``, when a message has been read (after ``waited`` s in the read), says
+    how long to wait before the next read. ``flooding`` once the peer has been ahead of the
+    rate for more than ``flood_s``: every read found its next message already there."""
+
+    def __init__(self, rate: float, flood_s: float = FLOOD_S) -> None:
+        self.rate, self.flood_s = rate, flood_s
+        self._tokens, self._at = rate, None
+        self._ahead_since: float | None = None
+        self.flooding = False
+
+    def wait(self, now: float, waited: float) -> float:
+        at = now if self._at is None else self._at
+        self._tokens = min(self.rate, self._tokens + (now - at) * self.rate) - 1.0
+        self._at = now
+        if waited >= 1.0 / self.rate:  # the read waited for the peer: it is not ahead
+            self._ahead_since = None
+        if self._tokens >= 0.0:
+            return 0.0
+        if self._ahead_since is None:
+            self._ahead_since = now
+        self.flooding = now - self._ahead_since > self.flood_s
+        return -self._tokens / self.rate
+
+    def reason(self) -> str:
+        return f"more than {self.rate:g} messages a second for {self.flood_s:g} s"
+
+
+async def _close_now(connection: Any, code: int, reason: str) -> None:
+    """Send ``connection`` a close frame with ``reason`` and drop it without waiting for the
+    peer's reply (it is queued behind the messages the peer has sent)."""
+    closing = asyncio.ensure_future(connection.close(code, reason))
+    await asyncio.wait({closing}, timeout=0.5)
+    if connection.transport is not None:
+        connection.transport.abort()
+    await asyncio.wait({closing}, timeout=1.0)
+
+
 TOKEN_COOKIE = "formation_playground_token"
 #: The unlisted status page (plain text; behind the token like everything else).
 STATUS_PATH = "/_status"
@@ -122,6 +174,9 @@ class WebSocketGuard:
     #: Accept WebSocket upgrades that carry no Origin (``serve --allow-no-origin``): clients
     #: that are not browsers (scripts, load tests). A browser always sends one.
     allow_no_origin: bool = False
+    messages_per_s: float = MESSAGES_PER_S
+    paced: int = 0  # times a connection's reading waited for its rate
+    flooded: int = 0  # connections closed for staying over it
 
     @property
     def cookie_name(self) -> str:
@@ -228,6 +283,7 @@ class WebSocketGuard:
             if refusal is not None:
                 return refusal
             connection.protocol.max_message_size = self.max_message_bytes
+            connection.recv = self._paced(connection)
             asyncio.get_running_loop().create_task(self._drop_if_stalled(connection))
             path = urlsplit(request.path).path
             upgrade = request.headers.get("Upgrade", "").lower() == "websocket"
@@ -254,6 +310,28 @@ class WebSocketGuard:
             return response
 
         return process_request
+
+    def _paced(self, connection: Any) -> Callable[..., Any]:
+        """``connection.recv`` (viser's reader calls it for every message) at a ReadPace: while
+        it waits, websockets stops reading the socket once its queue is full, and the sender's
+        writes block. A connection still over its rate after ``FLOOD_S`` is closed (1008)."""
+        recv, pace = connection.recv, ReadPace(self.messages_per_s)
+
+        async def paced_recv(*args: Any, **kwargs: Any) -> Any:
+            loop = asyncio.get_running_loop()
+            start = loop.time()
+            message = await recv(*args, **kwargs)
+            wait = pace.wait(loop.time(), loop.time() - start)
+            if wait > 0.0:
+                self.paced += 1
+                if pace.flooding:
+                    self.flooded += 1
+                    await _close_now(connection, 1008, pace.reason())
+                    return await recv(*args, **kwargs)  # raises: the connection is closed
+                await asyncio.sleep(wait)
+            return message
+
+        return paced_recv
 
     async def _drop_if_stalled(self, connection) -> None:
         """Abort ``connection`` once its peer has read nothing for ``send_timeout`` s: bytes

@@ -166,3 +166,26 @@ def test_a_kick_uses_the_bounded_vector(tab) -> None:
                        or box, "the state", 30)  # fmt: skip
     assert np.isfinite(box[0]).all() and np.abs(box[0]).max() < 1e3
     assert KICK_LIMIT <= 20.0
+
+
+# ---- the pace of one tab's messages ---------------------------------------------------------
+def test_a_controls_values_are_applied_at_most_at_the_pace_the_newest_waiting() -> None:
+    pace = inputs.InputPace(updates_per_s=10.0)
+    slider, other = ("tab", "alpha"), ("tab", "beta")
+    assert pace.admit(slider, False, now=100.0) == 100.0  # the first at once
+    assert pace.admit(slider, False, now=100.01) == pytest.approx(100.1)
+    assert pace.admit(slider, False, now=100.02) == pytest.approx(100.2)
+    assert pace.admit(other, False, now=100.02) == 100.02  # each control its own pace
+    assert pace.admit(("tab 2", "alpha"), False, now=100.02) == 100.02  # and each tab
+    assert pace.admit(slider, False, now=105.0) == 105.0  # after a pause, at once again
+
+
+def test_a_tabs_clicks_beyond_the_pace_are_dropped_and_it_is_told_once_a_second() -> None:
+    pace = inputs.InputPace(clicks_per_s=10.0)
+    admitted = [pace.admit(("tab", f"b{i % 3}"), True, now=50.0) for i in range(15)]
+    assert admitted == [50.0] * 10 + [None] * 5  # a burst of ten, of any buttons
+    assert pace.admit(("tab 2", "b0"), True, now=50.0) == 50.0  # another tab's are its own
+    assert pace.admit(("tab", "b0"), True, now=50.1) == 50.1  # a click's worth came back
+    notices = [pace.drop_notice("tab", now=50.0 + i / 10) for i in range(25)]
+    told = [i for i, notice in enumerate(notices) if notice is not None]
+    assert told == [0, 10, 20] and "at most 10 a second" in notices[0]

@@ -28,6 +28,7 @@ from websockets.sync.client import connect
 
 import support
 from formation_playground import Scenario, load_preset
+from formation_playground.app.server import security
 from formation_playground.app.server.playground import Playground
 from formation_playground.app.server.security import MAX_MESSAGE_BYTES, WebSocketGuard
 from support import ws_status
@@ -242,3 +243,45 @@ def test_an_unbindable_address_fails_at_once() -> None:
     assert time.monotonic() - start < 10
     with pytest.raises(OSError, match="cannot resolve"):
         Playground(load_preset("paper-social"), host="no-such-host.invalid", port=0)
+
+
+# ---- the rate a connection is read at -------------------------------------------------------
+def read(pace: security.ReadPace, times: list[float], gap_waited: bool) -> list[float]:
+    """The waits a ReadPace asks for messages at ``times``; ``gap_waited``: the read waited
+    for each message as long as the gap before it (the peer is not ahead), else none."""
+    waits, last = [], times[0]
+    for t in times:
+        waits.append(pace.wait(t, t - last if gap_waited else 0.0))
+        last = t
+    return waits
+
+
+def test_a_connection_under_its_rate_is_never_held_and_a_burst_is_free() -> None:
+    pace = security.ReadPace(rate=300.0, flood_s=5.0)
+    steady = [i / 200.0 for i in range(200 * 20)]  # 200 a second for 20 s
+    assert max(read(pace, steady, gap_waited=True)) == 0.0 and not pace.flooding
+    burst = [30.0] * 300  # a page's first messages, all at once
+    assert max(read(pace, burst, gap_waited=False)) == 0.0 and not pace.flooding
+
+
+def test_a_connection_over_its_rate_waits_for_it_and_is_flooding_only_after_flood_s() -> None:
+    pace = security.ReadPace(rate=100.0, flood_s=5.0)
+    t, waits = 0.0, []
+    while not pace.flooding:  # a peer always ahead: each read finds the next message there
+        waits.append(pace.wait(t, 0.0))
+        t += waits[-1]
+    assert waits[:100] == [0.0] * 100  # the burst
+    assert all(w == pytest.approx(0.01) for w in waits[100:])  # then one per 1/rate
+    assert 5.0 < t - waits[-1] < 5.0 + 0.02  # ahead of the rate since the burst ran out, t = 0
+
+
+def test_a_burst_over_the_rate_that_ends_is_not_a_flood() -> None:
+    pace = security.ReadPace(rate=100.0, flood_s=5.0)
+    t = 0.0
+    for _ in range(3):  # 4 s ahead of the rate, then the reads wait for the peer again
+        for _ in range(500):
+            t += pace.wait(t, 0.0)
+        for _ in range(50):
+            t += 0.05
+            pace.wait(t, 0.05)
+    assert not pace.flooding

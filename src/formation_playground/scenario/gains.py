@@ -13,6 +13,7 @@ the two cannot disagree.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
 from typing import Any
 
 from pydantic import BaseModel, Field, model_validator
@@ -109,11 +110,9 @@ def _tree(assignments: Iterable[tuple[Path, Any]]) -> dict:
     return root
 
 
+@dataclass(frozen=True, slots=True)
 class _Leaf:
-    __slots__ = ("value",)
-
-    def __init__(self, value: Any) -> None:
-        self.value = value
+    value: Any
 
 
 def _set_tree(node: Any, tree: dict) -> Any:
