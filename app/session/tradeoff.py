@@ -51,7 +51,7 @@ def has_curve(scenario: Scenario) -> bool:
 class Point:
     alpha: float  # mean α over the UAVs
     beta: float
-    status: str  # "ok", "diverged" or "timeout"
+    status: str  # "ok", "diverged", "timeout" or "failed" (refused by the run's budget)
     social: float | None  # mean departure from the own reference (m), see metrics.py
     formation_time: float | None  # s; None: never settles within the run
     tracking_time: float | None

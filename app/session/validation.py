@@ -14,18 +14,26 @@ from dataclasses import dataclass
 from pydantic import ValidationError
 
 from formation_playground import Certificate, Scenario, ScenarioError, certify
-from formation_playground.errors import format_errors
+from formation_playground.errors import OutputTooLargeError, format_errors
+from formation_playground.scenario.budget import check_stepping
 from formation_playground.scenario.scenario import reference_thrust_per_mass
 
 from .edits import Draft
 
 
 def validate(draft: Draft) -> Scenario:
-    """The draft as a Scenario through the core's models; ScenarioError names bad fields."""
+    """The draft as a Scenario through the core's models; ScenarioError names bad fields, or
+    says that the scenario's message inbox would not fit in memory (the simulation allocates
+    it whole, budget.check_stepping)."""
     try:
-        return Scenario.model_validate(draft)
+        scenario = Scenario.model_validate(draft)
     except ValidationError as exc:
         raise ScenarioError(format_errors(exc, "settings")) from exc
+    try:
+        check_stepping(scenario)
+    except OutputTooLargeError as exc:
+        raise ScenarioError(f"settings: {exc}") from exc
+    return scenario
 
 
 class CertificateCache:

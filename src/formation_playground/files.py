@@ -2,7 +2,9 @@
 
 Input: ``read_json`` reads a bounded number of bytes, requires UTF-8 and refuses JSON that is
 nested too deeply or holds integers too long to convert; every failure is an InputFileError
-whose message names the file and the reason.
+whose message names the file and the reason. Only a regular file is read (a symbolic link to
+one included): a FIFO, a device or a socket is refused before it is opened, since reading one
+can block for ever or never end.
 
 Output: ``check_output`` refuses, before any work is done, a target that exists but is not a
 regular file (a device such as /dev/null, a FIFO, a symlink, a directory) or that cannot be
@@ -31,16 +33,55 @@ MAX_INPUT_BYTES = 64 * 1024 * 1024
 MAX_JSON_DEPTH = 64
 
 
+def kind_of(mode: int) -> str:
+    """What a file of st_mode ``mode`` is, for messages: 'a FIFO', 'a directory', ..."""
+    return (
+        "a regular file" if stat.S_ISREG(mode)
+        else "a symbolic link" if stat.S_ISLNK(mode)
+        else "a directory" if stat.S_ISDIR(mode)
+        else "a FIFO" if stat.S_ISFIFO(mode)
+        else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+        else "a socket" if stat.S_ISSOCK(mode)
+        else "not a regular file"
+    )  # fmt: skip
+
+
+def _refuse_special(path: Path, mode: int) -> None:
+    if stat.S_ISDIR(mode):
+        raise InputFileError(f"{path}: is a directory, not a file")
+    if not stat.S_ISREG(mode):
+        raise InputFileError(
+            f"{path}: is {kind_of(mode)}, not a regular file: refused without reading it "
+            "(give the path of a file)"
+        )
+
+
+def open_input(path: str | Path) -> BinaryIO:
+    """``path`` opened for reading in binary, if it is a regular file (InputFileError naming
+    it otherwise). It is checked before it is opened, and opened without blocking, so that a
+    FIFO put there meanwhile cannot hang the reader either (it is refused after the open)."""
+    path = Path(path)
+    try:
+        _refuse_special(path, os.stat(path).st_mode)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except InputFileError:
+        raise
+    except OSError as exc:
+        raise InputFileError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    try:
+        _refuse_special(path, os.fstat(fd).st_mode)
+    except BaseException:
+        os.close(fd)
+        raise
+    return os.fdopen(fd, "rb")
+
+
 def read_text(path: str | Path, limit: int = MAX_INPUT_BYTES) -> str:
     """The file's text (UTF-8), at most ``limit`` bytes."""
     path = Path(path)
     try:
-        if path.is_dir():
-            raise InputFileError(f"{path}: is a directory, not a file")
-        with open(path, "rb") as fh:
+        with open_input(path) as fh:
             data = fh.read(limit + 1)
-    except InputFileError:
-        raise
     except OSError as exc:
         raise InputFileError(f"{path}: cannot read: {exc.strerror or exc}") from exc
     if len(data) > limit:
@@ -111,17 +152,9 @@ def check_output(path: str | Path, what: str = "--out") -> Path:
     except OSError as exc:
         raise OutputFileError(f"{what}: {path}: {exc.strerror or exc}") from exc
     if st is not None and not stat.S_ISREG(st.st_mode):
-        kind = (
-            "a symbolic link" if stat.S_ISLNK(st.st_mode)
-            else "a directory" if stat.S_ISDIR(st.st_mode)
-            else "a FIFO" if stat.S_ISFIFO(st.st_mode)
-            else "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode)
-            else "a socket" if stat.S_ISSOCK(st.st_mode)
-            else "not a regular file"
-        )  # fmt: skip
         raise OutputFileError(
-            f"{what}: {path} exists and is {kind}; only a regular file is replaced. "
-            "Give a new file name."
+            f"{what}: {path} exists and is {kind_of(st.st_mode)}; only a regular file is "
+            "replaced. Give a new file name."
         )
     if not parent.is_dir():
         raise OutputFileError(f"{what}: folder {parent} does not exist")

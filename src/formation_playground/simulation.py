@@ -15,7 +15,7 @@ from .maths.links import Inbox, Network
 from .maths.model import Evaluation, Model, Recording
 from .maths.model import evaluation as evaluation_arrays
 from .results.result import Recorder, Result, result_of
-from .scenario.budget import MAX_STEPS, check_limits
+from .scenario.budget import MAX_STEPS, check_limits, check_stepping, fixed_steps, sample_times
 from .scenario.gains import GainChange
 from .scenario.guarantee import Certificate, disconnections
 from .scenario.scenario import Scenario
@@ -35,8 +35,10 @@ def simulate(
     ``progress(t, t_end)`` is called as the run advances. A diverging run raises
     :class:`DivergenceError` (with the time and the UAV); it never returns non-finite arrays.
     A run whose results would exceed ``max_output_bytes`` (default 2 GiB) raises
-    OutputTooLargeError before it starts; one that needs more than ``max_steps`` integrator
-    steps (default 2e7) raises StepLimitError (before it starts for rk4). ``certificate``:
+    OutputTooLargeError before it starts (with messages over links: its results, its events
+    and its inbox); one that needs more than ``max_steps`` integrator steps (default 2e7)
+    raises StepLimitError: before it starts for rk4 and for runs with messages; DOP853's
+    adaptive steps cannot be counted before, so it is stopped at the limit. ``certificate``:
     the scenario's (``certify``), if already known: the metrics' thrust floors come from it.
     """
     t_end = scenario.duration if duration is None else float(duration)
@@ -46,10 +48,7 @@ def simulate(
     steps_limit = MAX_STEPS if max_steps is None else int(max_steps)
     model = scenario.model()
     state = scenario.initial_state(model)
-    count = round(t_end / scenario.output_dt)
-    times = np.linspace(0.0, count * scenario.output_dt, count + 1)
-    if times[-1] < t_end - 1e-12:
-        times = np.append(times, t_end)
+    times = sample_times(scenario, t_end)
     spec = scenario.integrator
     report = None if progress is None else (lambda t: progress(t, t_end))
     if scenario.messages_needed:
@@ -66,17 +65,10 @@ def simulate(
         if error is not None:
             raise error
     else:
-        per_sample, dt, steps = _fixed_steps(scenario, times)
+        per_sample, dt, steps = fixed_steps(scenario, times[-1])
         rec = runs.run_fixed(model, state, dt, steps, per_sample, report)
         stats = {"steps": steps, "evaluations": 4 * steps, "dt": dt}
     return result_of(scenario, rec._asdict(), stats, certificate)
-
-
-def _fixed_steps(scenario: Scenario, times: Array) -> tuple[int, float, int]:
-    """RKMK4 steps per output sample, the step (dt reduced to divide output_dt), the count."""
-    per_sample = max(1, int(np.ceil(scenario.output_dt / scenario.integrator.dt - 1e-9)))
-    dt = scenario.output_dt / per_sample
-    return per_sample, dt, round(times[-1] / dt)
 
 
 class Simulation:
@@ -103,6 +95,7 @@ class Simulation:
         """The message layer when the scenario's links are not ideal (links.py), else None."""
         self._links = None
         if self._scenario.messages_needed:
+            check_stepping(self._scenario)  # the inbox is allocated whole: refused if too large
             net = self._scenario.network(self._model)
             self._links = net, runs.start_inbox(self._model, net, self._state)
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 import support
-from formation_playground import simulate
+from formation_playground import Scenario, Simulation, simulate
 from formation_playground.commands.cli import main
 from formation_playground.errors import OutputTooLargeError, StepLimitError
 from formation_playground.scenario import presets
@@ -87,6 +87,155 @@ def test_montecarlo_records_a_refused_sample_as_failed_and_goes_on(tmp_path, mon
     assert main(argv) == 0
     summary = json.loads((out / "summary.json").read_text())
     assert summary["variants"]["design"]["failed"] == 2
+
+
+# ---- the work of a run with messages over links, counted before it runs -------------------------
+def links_scenario(**changes: object) -> Scenario:
+    """range-wander (5 UAVs, range-limited links at 20 Hz, method rk4) with ``changes`` to its
+    top level and to its communication section (``rate``, ``delay``, ``messages``, ...)."""
+    data = presets.load_preset("range-wander").model_dump(mode="json")
+    for key in ("rate", "delay", "messages", "hold", "range"):
+        if key in changes:
+            data["communication"][key] = changes.pop(key)
+    data.update(changes)
+    return Scenario.model_validate(data)
+
+
+def test_a_links_run_that_would_exhaust_memory_is_refused_at_once(tmp_path, capsys) -> None:
+    # 9999.9 Hz over 1e5 s: two billion events; the run once grew to 23 GB before it was killed
+    s = links_scenario(rate=9999.9, duration=1e5, output_dt=100.0)
+    start = time.monotonic()
+    with pytest.raises(OutputTooLargeError) as info:
+        simulate(s)
+    assert time.monotonic() - start < 5
+    message = str(info.value)
+    assert "message events" in message and "communication.rate" in message
+    assert "--max-output-gb" in message
+    f = tmp_path / "s.json"
+    f.write_text(s.to_json())
+    assert main(["run", str(f), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "communication.rate" in err and "internal error" not in err
+
+
+def test_a_long_delay_at_a_high_rate_is_refused_for_its_inbox(tmp_path, capsys) -> None:
+    # 10 s of delay at 1e4 Hz: 1e5 broadcasts on the air at once, each with every UAV's jet
+    data = presets.load_preset("range-wander").model_dump(mode="json")
+    data["uavs"] = data["uavs"] * 100  # 500 UAVs on a chain
+    data["position_edges"] = [[i, i + 1] for i in range(len(data["uavs"]) - 1)]
+    data["communication"].update(rate=1e4, delay=10.0)
+    data.update(duration=0.001, output_dt=0.001)
+    s = Scenario.model_validate(data)
+    with pytest.raises(OutputTooLargeError) as info:
+        simulate(s)
+    assert "inbox" in str(info.value) and "communication.delay" in str(info.value)
+    with pytest.raises(OutputTooLargeError):
+        Simulation(s)  # the stepping API allocates the same inbox
+
+
+def test_max_steps_counts_every_step_of_the_hybrid_integrator(tmp_path, capsys) -> None:
+    from formation_playground.scenario.budget import count_steps
+
+    # 2000 broadcasts in 2 s, each a breakpoint: ten times the 2 s / dt = 200 steps
+    s = links_scenario(rate=1000.0, duration=2.0)
+    steps = count_steps(s)
+    assert steps >= 2000
+    with pytest.raises(StepLimitError) as info:
+        simulate(s, max_steps=steps - 1)
+    assert "communication.rate" in str(info.value) and "--max-steps" in str(info.value)
+    assert simulate(s, max_steps=steps).stats["steps"] == steps  # the count is exact
+    f = tmp_path / "s.json"
+    f.write_text(s.to_json())
+    assert main(["run", str(f), "--quiet", "--max-steps", "1000"]) == 2
+    assert "--max-steps" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {"rate": 20.0, "duration": 3.0},
+        {"rate": 333.0, "delay": 0.0123, "duration": 1.0, "output_dt": 0.07},
+        {"rate": 7.0, "delay": 0.5, "duration": 2.0, "output_dt": 0.3},
+        {"rate": None, "range": None, "messages": "position", "hold": "zero_order",
+         "duration": 1.0, "output_dt": 0.03},
+    ],
+)  # fmt: skip
+def test_the_step_count_is_the_hybrid_integrators_own(changes) -> None:
+    from formation_playground.scenario.budget import cost, count_steps
+
+    s = links_scenario(**changes)
+    steps = count_steps(s)
+    assert simulate(s).stats["steps"] == steps
+    assert steps <= cost(s).steps  # the bound that decides whether to count exactly
+
+
+def test_rk4_counts_its_steps_with_dt_reduced_to_divide_output_dt() -> None:
+    # dt 0.02 s does not divide output_dt 0.03 s: the run takes steps of 0.015 s, 134 of them
+    s = support.scenario(duration=2.0, output_dt=0.03, integrator={"method": "rk4", "dt": 0.02})
+    assert simulate(s).stats["steps"] == 134
+    with pytest.raises(StepLimitError):
+        simulate(s, max_steps=120)
+
+
+def test_the_memory_counted_is_what_the_run_allocates() -> None:
+    import tracemalloc
+
+    from formation_playground.engine import runs
+    from formation_playground.maths import links
+    from formation_playground.scenario.budget import (
+        BREAKPOINT_BYTES,
+        events,
+        inbox_bytes,
+        sample_times,
+    )
+
+    for changes in (
+        {"rate": 1000.0, "delay": 0.0, "duration": 100.0, "output_dt": 1.0},
+        {"rate": 1000.0, "delay": 0.0123, "duration": 100.0, "output_dt": 1.0},
+        {"rate": 10.0, "delay": 0.05, "duration": 100.0, "output_dt": 0.001},
+        {"rate": 100.0, "delay": 2.0, "duration": 100.0, "output_dt": 0.01},
+    ):
+        s = links_scenario(**changes)
+        net = s.network()
+        times = sample_times(s, s.duration)
+        counted = events(s, net)
+        tracemalloc.start()
+        try:
+            bp = runs.breakpoints(net, times)
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert len(bp.times) <= counted.total
+        assert counted.samples == len(times)
+        assert 0.5 * BREAKPOINT_BYTES * counted.total < peak <= BREAKPOINT_BYTES * counted.total
+        box = links.inbox(net, s.n)
+        assert inbox_bytes(net, s.n) == sum(a.nbytes for a in box), changes
+
+
+def test_a_sweep_records_a_point_with_too_many_events_as_failed(tmp_path, monkeypatch) -> None:
+    # 20 MB: the results of each point fit, its 1e6 message events do not
+    monkeypatch.setenv("FORMATION_PLAYGROUND_MAX_OUTPUT_GB", str(20e6 / 2**30))
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--preset", "range-wander", "--rate", "20,5000", "--duration", "100",
+            "--output-dt", "1", "--workers", "1", "--quiet", "--no-figures",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    rows = list(csv.DictReader((out / "sweep.csv").open()))
+    assert [r["status"] for r in rows] == ["ok", "failed"]
+    assert "communication.rate" in rows[1]["failure_reason"]
+
+
+def test_montecarlo_records_a_draw_with_too_many_events_as_failed(tmp_path, monkeypatch):
+    monkeypatch.setenv("FORMATION_PLAYGROUND_MAX_OUTPUT_GB", str(20e6 / 2**30))
+    f = tmp_path / "fast-links.json"
+    f.write_text(links_scenario(rate=5000.0, duration=100.0, output_dt=1.0).to_json())
+    out = tmp_path / "mc"
+    argv = ["montecarlo", str(f), "-n", "2", "--workers", "1", "--quiet", "--no-figures",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    rows = list(csv.DictReader((out / "montecarlo.csv").open()))
+    assert [r["status"] for r in rows] == ["failed", "failed"]
+    assert all("communication.rate" in r["failure_reason"] for r in rows)
 
 
 # ---- Ctrl-C inside a compiled run ---------------------------------------------------------------

@@ -18,19 +18,20 @@ HELP = "run a scenario headless, print its metrics and optionally write an npz"
 
 
 def add_limits(p: argparse.ArgumentParser) -> None:
-    """--max-output-gb and --max-steps: the limits of one run (simulation.check_limits)."""
+    """--max-output-gb and --max-steps: the limits of one run (scenario/budget.py)."""
     p.add_argument(
         "--max-output-gb",
         type=arguments.positive,
         metavar="GB",
-        help="refuse runs whose results need more memory (default 2 GiB, or "
-        "FORMATION_PLAYGROUND_MAX_OUTPUT_GB)",
+        help="refuse runs whose results need more memory, with messages over links their "
+        "events and inbox too (default 2 GiB, or FORMATION_PLAYGROUND_MAX_OUTPUT_GB)",
     )
     p.add_argument(
         "--max-steps",
         type=arguments.integer(1, 10**12),
         metavar="N",
-        help="refuse runs that need more integrator steps (default 2e7)",
+        help="refuse runs that need more integrator steps, every step between message "
+        "events counted (default 2e7)",
     )
 
 

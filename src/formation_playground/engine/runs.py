@@ -254,6 +254,13 @@ def breakpoints(net: links.Network, sample_times: Array) -> Breakpoints:
     return Breakpoints(out_t, out_kind, index)
 
 
+def hybrid_steps(times: Array, dt: float) -> int:
+    """The steps hybrid.run takes over breakpoints ``times``: each span between two of them in
+    equal steps of at most dt, at least one (scenario/budget.py counts a run's with it)."""
+    spans = np.diff(times)
+    return int(np.maximum(1, np.ceil(spans / dt - 1e-9)).sum())
+
+
 def run_hybrid(
     model: Model,
     net: links.Network,
@@ -287,8 +294,7 @@ def run_hybrid(
             raise_divergence(code, t, uav, value)
         if progress is not None:
             progress(t)
-    spans = np.diff(bp.times)
-    steps = int(np.maximum(1, np.ceil(spans / dt - 1e-9)).sum())
+    steps = hybrid_steps(bp.times, dt)
     c = box.counters
     stats = {
         "steps": steps,

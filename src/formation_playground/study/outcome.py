@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import DivergenceError, OutputTooLargeError, StepLimitError
+from ..errors import BudgetError, DivergenceError
 from ..results.result import Result
 from ..scenario.guarantee import Certificate, certify
 from ..scenario.scenario import Scenario
@@ -109,7 +109,7 @@ def simulate_row(
         result = _call_with_timeout(lambda: simulate(scenario, certificate=cert), timeout)
     except RunTimeoutError as exc:
         row.update(status="timeout", failure_reason=str(exc), timeout=timeout)
-    except (OutputTooLargeError, StepLimitError) as exc:  # refused: recorded, the batch goes on
+    except BudgetError as exc:  # refused (memory, steps): recorded, the batch goes on
         row.update(status="failed", failure_reason=str(exc))
     except DivergenceError as exc:
         row.update(
