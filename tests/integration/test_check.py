@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import json
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -239,6 +240,63 @@ def test_check_on_a_dask_cluster_gives_the_same_reports(capsys):
     on_dask = json.loads(capsys.readouterr().out)["files"]
     strip = [(f["file"], f["outcome"], f["checks"], f["metrics"]) for f in local]
     assert strip == [(f["file"], f["outcome"], f["checks"], f["metrics"]) for f in on_dask]
+
+
+def test_junit_of_a_passing_file_without_expect_is_one_passing_case(tmp_path, capsys):
+    data = scenario_with({}, duration=1.0)
+    del data["expect"]
+    junit = tmp_path / "junit.xml"
+    assert main(["check", write(tmp_path, "plain.json", data), "--quiet", "--junit",
+                 str(junit)]) == 0  # fmt: skip
+    (suite,) = ET.parse(junit).getroot()
+    (case,) = suite
+    assert case.get("name") == "load and run" and len(case) == 0  # no failure, no error
+    assert "PASSED" in capsys.readouterr().out
+
+
+def test_check_reports_are_well_formed_for_every_kind_of_file(tmp_path, capsys):
+    """Every combination in one check: a file that passes with no expect section, one whose
+    expectation fails, one that diverges unexpectedly, bad JSON, a missing file, and names
+    with control characters (ESC, BEL, a newline) and a byte that is not UTF-8."""
+    short = {"duration": 1.0}
+    plain = scenario_with({}, **short)
+    del plain["expect"]
+    far = scenario_with({}, **short)
+    far["controller"]["sigma"] = {"kind": "linear", "k0": 1.0}
+    far["uavs"][4]["initial"]["position"] = [-20.0, -10.0, 1.0]
+    names = [
+        write(tmp_path, "no-expect.json", plain),
+        write(
+            tmp_path, "fails\x1b[31m\x07.json", scenario_with({"social": {"at_least": 5}}, **short)
+        ),
+        write(tmp_path, "diverges\nline.json", far),
+        str(tmp_path / "missing\x1b]0;title\x07.json"),
+        os.fsdecode(os.fsencode(tmp_path) + b"/latin-\xff.json"),  # byte 0xff: not UTF-8
+    ]
+    Path(names[-1]).write_text("{not json")
+    junit, report = tmp_path / "junit.xml", tmp_path / "report.json"
+    code = main(["check", *names, "--workers", "1", "--quiet", "--junit", str(junit),
+                 "--json", str(report)])  # fmt: skip
+    assert code == 2
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\x07" not in out and "\\x1b[31m" in out
+    root = ET.fromstring(junit.read_bytes())  # well-formed XML, or this raises
+    suites = list(root)
+    assert len(suites) == len(names)
+    by_outcome = [(s.get("tests"), s.get("failures"), s.get("errors")) for s in suites]
+    assert by_outcome[0] == ("1", "0", "0")  # no expect: one passing case
+    assert by_outcome[1][1] == "1" and by_outcome[2][1] == "1"  # failed; diverged
+    assert by_outcome[3] == ("1", "0", "1") and by_outcome[4] == ("1", "0", "1")  # bad input
+    assert [s.get("name") for s in suites][1:3] == [
+        names[1].replace("\x1b", "\\x1b").replace("\x07", "\\x07"),
+        names[2].replace("\n", "\\n"),
+    ]
+    assert suites[4].get("name").endswith("latin-\\xff.json")
+    document = json.loads(report.read_text())
+    assert [f["outcome"] for f in document["files"]] == [
+        "passed", "failed", "diverged", "bad input", "bad input"
+    ]  # fmt: skip
+    assert document["files"][1]["file"] == names[1]  # JSON escapes the characters itself
 
 
 def test_check_refuses_a_bad_report_target_before_running(tmp_path, capsys):

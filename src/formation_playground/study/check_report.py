@@ -18,7 +18,7 @@ import time
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, field
 
-from ..errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_OK
+from ..errors import EXIT_BAD_INPUT, EXIT_DIVERGED, EXIT_OK, printable, printable_lines
 
 #: An expectation that a run did not meet.
 EXIT_FAILED = 4
@@ -92,7 +92,12 @@ def check_text(task: tuple[str, str]) -> FileReport:
 
 # ---- output ------------------------------------------------------------------------------------
 def table(report: FileReport) -> str:
-    """The report of one file for the terminal."""
+    """The report of one file for the terminal (the file's name, its scenario's name and the
+    reasons quote text from outside: escaped by printable_lines)."""
+    return printable_lines(_table(report))
+
+
+def _table(report: FileReport) -> str:
     what = f"{report.scenario}, {report.n} UAVs, {report.duration:g} s" if report.scenario else ""
     head = f"{report.file}" + (f"  ({what})" if what else "") + f"  {report.outcome.upper()}"
     lines = [head]
@@ -126,22 +131,40 @@ def to_json(reports: list[FileReport]) -> str:
     return json.dumps(document, indent=2)
 
 
+def _cases(r: FileReport) -> list[dict[str, object]]:
+    """The test cases of one file: its checks; a file with none (bad input, or a run with no
+    ``expect``) is one case, "load and run", passed if the run went to the end."""
+    if r.checks:
+        return r.checks
+    measured = r.error or ("ran to the end" if r.outcome == "passed" else r.outcome)
+    return [{"name": "load and run", "expected": "runs to the end", "measured": measured,
+             "passed": r.outcome == "passed"}]  # fmt: skip
+
+
+def _xml(text: object, lines: bool = False) -> str:
+    """Text for an XML attribute: XML 1.0 has no form at all for most control characters
+    (not even as a reference), nor for a lone surrogate (a byte of a file name that is not
+    UTF-8): printable writes them as escapes (a message keeps its line breaks: ``lines``)."""
+    return printable_lines(text) if lines else printable(text)
+
+
 def to_junit(reports: list[FileReport]) -> bytes:
     """JUnit XML: a test suite per file, a test case per expectation (CI systems show these)."""
     suites = ET.Element("testsuites", name="formation-playground check")
     for r in reports:
-        cases = r.checks or [{"name": "load and run", "passed": False}]
+        cases = _cases(r)
         errors = int(r.outcome == "bad input")  # the file itself; else each failed check
         failures = 0 if errors else sum(not c["passed"] for c in cases)
+        name = _xml(r.file)
         suite = ET.SubElement(
-            suites, "testsuite", name=r.file, tests=str(len(cases)), failures=str(failures),
+            suites, "testsuite", name=name, tests=str(len(cases)), failures=str(failures),
             errors=str(errors), time=f"{r.wall_time:.3f}",
         )  # fmt: skip
         for c in cases:
-            case = ET.SubElement(suite, "testcase", classname=r.file, name=str(c["name"]))
+            case = ET.SubElement(suite, "testcase", classname=name, name=_xml(c["name"]))
             if r.outcome == "bad input":
-                ET.SubElement(case, "error", message=r.error or "bad input")
+                ET.SubElement(case, "error", message=_xml(r.error or "bad input", lines=True))
             elif not c["passed"]:
                 message = f"expected {c['expected']}, measured {c['measured']}"
-                ET.SubElement(case, "failure", message=message)
+                ET.SubElement(case, "failure", message=_xml(message, lines=True))
     return ET.tostring(suites, encoding="utf-8", xml_declaration=True)
