@@ -25,6 +25,7 @@ def run(args: argparse.Namespace) -> int:
     """A bad npz or --out raises (ResultFileError, OutputFileError): cli.main says why, exit 2;
     the HTML is written atomically, so a failure leaves no file behind."""
     from formation_playground import files
+    from formation_playground.errors import printable
 
     out = files.check_output(args.out)
     from ..scene.replay import load_run, replay_html
@@ -32,5 +33,6 @@ def run(args: argparse.Namespace) -> int:
     scenario, arrays = load_run(args.result)
     html = replay_html(scenario, arrays, fps=args.fps)
     files.write_bytes(out, html.encode())
-    print(f"wrote {out} ({len(html) / 1e6:.1f} MB, {scenario.name}, {len(arrays['t'])} samples)")
+    name = printable(scenario.name)  # from the npz: no escape sequence reaches the terminal
+    print(f"wrote {out} ({len(html) / 1e6:.1f} MB, {name}, {len(arrays['t'])} samples)")
     return 0

@@ -98,12 +98,15 @@ def printable_lines(text: object) -> str:
 _SHAPE_ERRORS = frozenset({"tuple_type", "list_type", "too_short", "too_long"})
 
 
-def _location(loc: tuple) -> tuple[str, str, str]:
+def _location(loc: tuple, key_last: bool = False) -> tuple[str, str, str]:
     """(field path, the path up to a union branch, a note naming the UAV): pydantic's branch
     tags (``tuple[...]``, ``literal['linear']``, ``constrained-float``, validators) are
-    dropped."""
+    dropped. ``key_last``: the last part is a key of the file (an unknown one), kept whatever
+    its spelling."""
     raw = [str(p) for p in loc if not str(p).startswith("function-")]
     tag = [not (p.isdigit() or p.isidentifier()) for p in raw]
+    if key_last and tag:
+        tag[-1] = False
     branch = next((k for k, is_tag in enumerate(tag) if is_tag), len(raw))
     parts = [p for p, is_tag in zip(raw, tag, strict=True) if not is_tag]
     note = ""
@@ -116,7 +119,9 @@ def format_errors(exc: ValidationError, source: str = "scenario", what: str = "s
     """One line per bad field: its path in the file and the reason. A value that fits no
     member of a union (a sigma bound that is neither a number nor 'linear') gives one line
     with every reason, joined by "or"."""
-    errors = [(err, *_location(err["loc"])) for err in exc.errors()]
+    errors = [
+        (err, *_location(err["loc"], err["type"] == "extra_forbidden")) for err in exc.errors()
+    ]
     specific = {key for err, _, key, _ in errors if err["type"] not in _SHAPE_ERRORS}
     reasons: dict[tuple[str, str], list[str]] = {}
     for err, loc, key, note in errors:

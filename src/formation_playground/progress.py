@@ -14,6 +14,8 @@ from typing import TextIO
 
 from tqdm import tqdm
 
+from .errors import printable
+
 #: Work that ends sooner than this (s) shows no progress at all.
 DELAY = 1.0
 
@@ -30,7 +32,8 @@ class Progress:
         delay: float = DELAY,
         clock: Callable[[], float] = time.perf_counter,
     ) -> None:
-        self.total, self.label, self.unit = float(total), label, unit
+        # the label may be a scenario's name from a file: no escape sequence reaches the terminal
+        self.total, self.label, self.unit = float(total), printable(label), unit
         self.stream = sys.stderr if stream is None else stream
         self.delay, self.clock = delay, clock
         self.start = clock()
@@ -38,7 +41,7 @@ class Progress:
         self._bar: tqdm | None = None
         if self.stream.isatty():
             self._bar = tqdm(
-                total=self.total, desc=label, unit=unit, file=self.stream, delay=delay,
+                total=self.total, desc=self.label, unit=unit, file=self.stream, delay=delay,
                 dynamic_ncols=True, leave=True,
                 bar_format="{desc} {percentage:5.1f}%|{bar}| {n:.4g}/{total:.4g} {unit} "
                 "[{elapsed}<{remaining}]",

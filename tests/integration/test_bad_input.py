@@ -215,3 +215,82 @@ def test_presets_and_data_files_still_validate() -> None:
         Scenario.from_file(f)
     with pytest.raises(ScenarioError):
         presets.load_preset("no-such-preset")
+
+
+# Special files as input: refused before they are opened (a FIFO once hung run, check, serve).
+def _main_within(argv: list[str], seconds: float, unblock: Path | None = None) -> int:
+    """main(argv) in a thread: if it has not returned after ``seconds``, opening ``unblock``
+    (a FIFO) for writing releases a reader stuck on it, and the test fails."""
+    import threading
+
+    box: dict[str, int] = {}
+    worker = threading.Thread(target=lambda: box.update(code=main(argv)), daemon=True)
+    worker.start()
+    worker.join(seconds)
+    if worker.is_alive():
+        if unblock is not None:
+            with open(unblock, "w"):  # the reader gets end of file and goes on
+                pass
+        worker.join(30)
+        pytest.fail(f"{argv[0]} blocked on {argv}")
+    return box["code"]
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "{}", "--quiet"],
+        ["check", "{}", "--quiet"],
+        ["serve", "{}"],
+        ["sweep", "{}", "--alpha-beta", "1", "--quiet", "--out", "{out}"],
+        ["sweep", "--grid", "{}", "--quiet", "--out", "{out}"],
+    ],
+    ids=["run", "check", "serve", "sweep", "sweep-grid"],
+)
+def test_a_fifo_or_a_device_as_input_is_refused_without_reading_it(tmp_path, capsys, command):
+    fifo = tmp_path / "scenario.json"
+    os.mkfifo(fifo)
+    for source, kind in ((fifo, "a FIFO"), (Path("/dev/zero"), "a device")):
+        argv = [a.format(str(source), out=tmp_path / "out") for a in command]
+        code = _main_within(argv, 20, fifo)
+        captured = capsys.readouterr()
+        assert code == 2, captured
+        assert f"is {kind}, not a regular file" in captured.out + captured.err
+
+
+# Text from files reaches the terminal escaped: no escape sequence, bell or forged line.
+def test_text_from_a_file_is_printed_with_its_control_characters_escaped(tmp_path, capsys):
+    data = preset_data()
+    data["name"] = "evil\x1b[2J\x07\nforged line"
+    data["duration"] = 0.5
+    f = tmp_path / "s.json"
+    f.write_text(json.dumps(data))
+    assert main(["run", str(f), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\x07" not in out and "forged line" in out
+    assert "evil\\x1b[2J\\x07\\nforged line: 5 UAVs" in out
+    data["\x1b]0;title\x07"] = 1  # an unknown key, quoted in the error
+    f.write_text(json.dumps(data))
+    assert main(["run", str(f), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "\x1b" not in err and "\x07" not in err
+    assert "\\x1b]0;title\\x07: Extra inputs are not permitted" in err
+    out_dir = tmp_path / "sweep"
+    del data["\x1b]0;title\x07"]
+    f.write_text(json.dumps(data))
+    argv = ["sweep", str(f), "--alpha-beta", "1", "--workers", "1", "--quiet", "--no-figures",
+            "--out", str(out_dir)]  # fmt: skip
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    assert "\x1b" not in captured.err + captured.out and "evil\\x1b[2J" in captured.err
+
+
+def test_printable_escapes_what_a_terminal_acts_on_and_keeps_the_rest():
+    from formation_playground.errors import printable, printable_lines
+
+    assert printable("paper-social α=β 中文 tab") == "paper-social α=β 中文 tab"
+    assert printable("a\x1b[31mb\x07c\nd\re\tf") == "a\\x1b[31mb\\x07c\\nd\\re\\tf"
+    assert printable("\x9b\x7f") == "\\x9b\\x7f"  # C1 CSI and DEL
+    assert printable("\u202eevil\u2028") == "\\u202eevil\\u2028"  # bidi override, line sep.
+    assert printable(os.fsdecode(b"latin-\xff")) == "latin-\\xff"  # a byte that is not UTF-8
+    assert printable_lines("one\x1b\ntwo") == "one\\x1b\ntwo"

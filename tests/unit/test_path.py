@@ -198,3 +198,35 @@ def test_routes_that_cannot_be_flown_are_rejected_naming_what_to_change(
         Scenario.from_data(scenario({"kind": "path", **formation}, duration))
     assert message in str(info.value) or re.search(message, str(info.value))
     assert "formation" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("formation", "field", "reason"),
+    [
+        # below the documented floor PATH_MIN_SPEED; 1e-300 once validated, then "diverged"
+        ({"waypoints": OPEN_ROUTE, "speed": 1e-100}, "formation.path.speed", "0.05"),
+        ({"waypoints": OPEN_ROUTE, "speed": 1e-300}, "formation.path.speed", "0.05"),
+        ({"waypoints": OPEN_ROUTE, "speed": 0.0499}, "formation.path.speed", "0.05"),
+        # scipy's own errors on knots it cannot use, once "(top level): ..." with no field
+        ({"waypoints": OPEN_ROUTE, "times": [0, 1e-300, 1, 2]}, "formation.path.times",
+         "no smooth route"),
+        ({"waypoints": OPEN_ROUTE[:3], "times": [0, 5e-324, 1e-323]}, "formation.path.times",
+         "no smooth route"),
+    ],
+)  # fmt: skip
+def test_a_route_too_slow_or_with_unusable_times_is_refused_naming_its_field(
+    formation, field, reason
+):
+    with pytest.raises(ScenarioError) as info:
+        Scenario.from_data(scenario({"kind": "path", **formation}, 0.5))
+    message = str(info.value)
+    assert f"{field}: " in message and reason in message, message
+    assert "(top level)" not in message
+
+
+def test_a_straight_route_just_above_the_floor_validates():
+    from formation_playground.scenario.scenario import PATH_MIN_SPEED
+
+    straight = [[0.0, 0.0, -5.0], [10.0, 0.0, -5.0]]  # constant speed: no bend undershoots it
+    formation = {"kind": "path", "waypoints": straight, "speed": 1.01 * PATH_MIN_SPEED}
+    assert Scenario.from_data(scenario(formation, 1.0)).formation.speed > PATH_MIN_SPEED

@@ -213,3 +213,52 @@ def test_contract_field_names_are_in_the_json_schema():
 
 def test_support_scenario_is_valid():
     assert scenario().n == 3
+
+
+# ---- a JSON true or false is not a number (pydantic's lax mode would take it as 1 or 0) ------
+COMMUNICATION = {"rate": 20.0, "hold": "zero_order"}
+BOOLEANS = [
+    ({"communication": {**COMMUNICATION, "rate": True}}, "communication.rate"),  # once 1 Hz
+    ({"communication": {**COMMUNICATION, "seed": False}}, "communication.seed"),
+    ({"duration": True}, "duration"),
+    ({"uavs": uav(0, shape=[0, True, 0])}, "uavs.0.shape.1"),
+    ({"uavs": uav(2, mass=True)}, "uavs.2.mass"),
+    ({"uavs": uav(1, inertia=[[1, 0, 0], [0, 1, 0], [0, 0, True]])}, "uavs.1.inertia.2.2"),
+    ({"position_edges": [[0, 1], [1, True]]}, "position_edges.1.1"),  # once the edge (1, 1)
+    ({"controller": {"k": [0.9, True, 1.1]}}, "controller.k.1"),
+    ({"controller": {"sigma": {"kind": "bounded", "kinf": True}}}, "controller.sigma.bounded.kinf"),
+    ({"integrator": {"method": "rk4", "dt": True}}, "integrator.dt"),
+    ({"expect": {"max_error": [{"uavs": [True], "at_most": 1}]}}, "expect.max_error.0.uavs.0"),
+    ({"expect": {"social": {"at_least": False}}}, "expect.social.at_least"),
+]
+
+
+@pytest.mark.parametrize(("changes", "field"), BOOLEANS)
+def test_booleans_are_not_numbers_anywhere_in_a_scenario(changes, field):
+    with pytest.raises(ScenarioError) as info:
+        load(**changes)
+    message = str(info.value)
+    assert f"{field}: Input should be a number, not the boolean" in message, message
+
+
+def test_booleans_are_not_numbers_in_a_grid_or_a_monte_carlo_spec():
+    from formation_playground.study.grid import Grid, GridError
+    from formation_playground.study.montecarlo import MonteCarloError, MonteCarloSpec
+
+    grids = [
+        ({"rate": [5, True]}, "rate.1"),
+        ({"alpha_beta": [1], "seed": True}, "seed"),
+        ({"sigma_bound": ["linear", False]}, "sigma_bound.1"),
+    ]
+    for grid, field in grids:
+        with pytest.raises(GridError, match=f"{field}: Input should be a number, not the bool"):
+            Grid.parse(grid)
+    for spec, field in (({"samples": True}, "samples"), ({"mass": [True, 2]}, "mass.0"),
+                        ({"duration": True}, "duration")):  # fmt: skip
+        with pytest.raises(MonteCarloError, match=f"{field}: Input should be a number, not"):
+            MonteCarloSpec.parse(spec)
+    # text still converts (the CLI's comma-separated flags arrive as text), as do real booleans
+    assert Grid.parse({"alpha_beta": ["1", "2.5"]}).alpha_beta == [1.0, 2.5]
+    assert MonteCarloSpec.parse({"uniform_attitude": False, "baseline": True}).baseline
+    assert load(formation={"kind": "path", "waypoints": [[0, 0, -5], [10, 0, -5], [20, 5, -5]],
+                           "speed": 1.0, "closed": True}).formation.closed  # fmt: skip

@@ -77,7 +77,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import ScenarioError
+    from ..errors import ScenarioError, printable
     from ..study import figures
     from ..study.montecarlo import (
         MonteCarloError,
@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
         return 2
     out, executor = prepared
     runs = spec.samples * len(spec.variants())
-    print(f"{scenario.name}: {runs} runs on {executor.description}", file=sys.stderr)
+    print(f"{printable(scenario.name)}: {runs} runs on {executor.description}", file=sys.stderr)
     try:
         mc = run_montecarlo(
             scenario,

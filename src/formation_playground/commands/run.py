@@ -65,6 +65,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Bad input raises (ScenarioError, OutputFileError, ...): cli.main reports it, exit 2."""
     from .. import files
+    from ..errors import printable
     from ..progress import Progress
     from ..scenario.budget import check_limits
     from ..scenario.guarantee import warnings_for
@@ -85,12 +86,12 @@ def run(args: argparse.Namespace) -> int:
         scenario = Scenario.from_data({**scenario.model_dump(), **changes}, "arguments")
     check_limits(scenario, **limits(args))  # before the warnings: a refused run says only why
     for warning in warnings_for(scenario):
-        print(f"warning: Proposition 15 does not apply: {warning}", file=sys.stderr)
-    progress = None if args.quiet else Progress(scenario.duration, f"{scenario.name}")
+        print(f"warning: Proposition 15 does not apply: {printable(warning)}", file=sys.stderr)
+    progress = None if args.quiet else Progress(scenario.duration, scenario.name)
     report = None if progress is None else (lambda t, _: progress(t))
     result = simulate(scenario, progress=report, **limits(args))
     print(
-        f"{scenario.name}: {scenario.n} UAVs, {scenario.duration:g} s, "
+        f"{printable(scenario.name)}: {scenario.n} UAVs, {scenario.duration:g} s, "
         f"{scenario.integrator.method}, {result.stats}",
         file=human,
     )

@@ -50,7 +50,7 @@ AXES = ("scale", "alpha_beta", "alpha", "beta", "topology", "sigma_bound", "mess
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..errors import ScenarioError
+    from ..errors import ScenarioError, printable, printable_lines
     from ..study import figures
     from ..study.grid import Grid, GridError
     from ..study.sweep import run_sweep, summary
@@ -78,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
     if prepared is None:
         return 2
     out, executor = prepared
-    print(f"{scenario.name}: {grid.size} points on {executor.description}", file=sys.stderr)
+    print(f"{printable(scenario.name)}: {grid.size} points on {executor.description}",
+          file=sys.stderr)  # fmt: skip
     try:
         sweep = run_sweep(
             scenario, grid, out, executor, progress=not args.quiet, timeout=args.timeout or None
@@ -97,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
         executor.close()
     r = sweep.report
     print(f"{r.computed} points run in {r.seconds:.1f} s, {r.reused} reused from {out}")
-    print(summary(sweep.rows))
+    print(printable_lines(summary(sweep.rows)))  # its reasons come from the results file
     print(f"wrote {sweep.table}")
     if not args.no_figures:
         print(f"wrote {figures.tradeoff(sweep.rows, out / 'tradeoff.png')}")

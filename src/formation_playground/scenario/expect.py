@@ -25,16 +25,17 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import ConfigDict, Field, model_validator
 
 from ..results.metrics import Metrics
+from .numbers import NumberFields
 
 #: Bounds beyond this are not a claim about a quadrotor run (m, s, N alike).
 MAX_BOUND = 1e9
 _Bound = Annotated[float, Field(ge=-MAX_BOUND, le=MAX_BOUND)]
 
 
-class _Model(BaseModel):
+class _Model(NumberFields):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 

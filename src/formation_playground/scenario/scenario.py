@@ -18,13 +18,13 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import (
     AfterValidator,
-    BaseModel,
     ConfigDict,
     Field,
     ValidationError,
     field_validator,
     model_validator,
 )
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from .. import files
 from ..engine import runs
@@ -38,6 +38,7 @@ from ..maths.saturation import coefficient
 from ..maths.so3 import is_rotation, orthogonality_error
 from .expect import Expectations
 from .graph import Graph
+from .numbers import NumberFields
 
 # ---- physically meaningful bounds ---------------------------------------------------------
 # Every number of a scenario is finite (``allow_inf_nan=False`` on every model) and bounded: far
@@ -84,7 +85,7 @@ InertiaMat3 = tuple[Inertia3, Inertia3, Inertia3]
 REFERENCE_THRUST_FLOOR = 0.02
 
 
-class _Model(BaseModel):
+class _Model(NumberFields):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
@@ -329,9 +330,9 @@ class PathFormation(_Formation):
     )
     speed: float | None = Field(
         None,
-        gt=0,
+        ge=PATH_MIN_SPEED,
         le=MAX_SPEED,
-        description="cruise speed, m/s: the times then follow the chord lengths",
+        description="cruise speed, m/s, at least 0.05: the times then follow the chord lengths",
     )
     closed: bool = Field(
         False, description="true: the route returns to its first waypoint, and repeats"
@@ -359,7 +360,29 @@ class PathFormation(_Formation):
             for k in range(1, len(self.times)):
                 if not self.times[k] > self.times[k - 1]:
                     raise ValueError(f"times[{k}] = {self.times[k]} s is not after times[{k - 1}]")
+        self._check_spline()
         return self
+
+    def _check_spline(self) -> None:
+        """The spline through the waypoints exists and is finite. scipy refuses some knots
+        ("Colocation matrix is singular" for times 1e-300 apart; NaN when they overflow): the
+        error names the field the knots come from, times or (with a speed) the waypoints."""
+        field = "times" if self.times is not None else "waypoints"
+        try:
+            with np.errstate(all="ignore"):
+                params = self.motion()[1]
+            reason = None if np.isfinite(params).all() else "its coefficients are not finite"
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            reason = str(exc).rstrip(".")
+        if reason is not None:
+            spread = "times" if field == "times" else "chords between the waypoints"
+            raise located_error(
+                type(self).__name__,
+                (field,),
+                f"no smooth route passes the waypoints at these times ({reason}): make the "
+                f"{spread} less uneven (the shortest against the longest)",
+                getattr(self, field),
+            )
 
     def knots(self) -> np.ndarray:
         """The time at each waypoint (closed: and back at the first), s."""
@@ -764,6 +787,16 @@ def _check_communication(s: Scenario) -> None:
         )
 
 
+def located_error(model: str, loc: tuple, message: str, value: object) -> ValidationError:
+    """A validation error at ``loc`` (relative to the model being validated), for a check
+    that spans several fields: pydantic then reports it at that field (``formation.path.times``)
+    rather than at the model."""
+    error = PydanticCustomError("value_error", "{reason}", {"reason": message})
+    return ValidationError.from_exception_data(
+        model, [InitErrorDetails(type=error, loc=loc, input=value)]
+    )
+
+
 def reference_sample_times(scenario: Scenario) -> np.ndarray:
     """Times at which the reference is checked: the run, and one period of each periodic part."""
     times = [np.linspace(0.0, scenario.duration, 801)]
@@ -789,7 +822,9 @@ def _check_route(s: Scenario) -> None:
             "shorten the run, add waypoints, or close the route (closed: true)"
         )
     times = reference_sample_times(s)
-    speed = fpath.horizontal_speed(s.formation.motion()[1], times)
+    with np.errstate(all="ignore"):
+        speed = fpath.horizontal_speed(s.formation.motion()[1], times)
+    speed = np.where(np.isnan(speed), -np.inf, speed)  # NaN (an overflow) is no speed either
     slowest = int(np.argmin(speed))
     if speed[slowest] < PATH_MIN_SPEED:
         raise ValueError(

@@ -23,11 +23,12 @@ import itertools
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from .. import files
 from ..errors import ScenarioError, format_errors
 from ..scenario.graph import TOPOLOGIES
+from ..scenario.numbers import NumberFields
 from ..scenario.scenario import Scenario
 from . import variants
 
@@ -50,7 +51,7 @@ class GridError(ValueError):
     """A grid that cannot be swept; the message names each bad field."""
 
 
-class Grid(BaseModel):
+class Grid(NumberFields):
     """The axes of a sweep; every list non-empty and without repeats."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)

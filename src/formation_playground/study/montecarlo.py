@@ -26,11 +26,12 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ConfigDict, Field, ValidationError, model_validator
 
 from ..engine.runs import reference_at
 from ..errors import ScenarioError
 from ..maths.so3 import random_rotations
+from ..scenario.numbers import NumberFields
 from ..scenario.scenario import MAX_INERTIA, MAX_MASS, MIN_INERTIA, MIN_MASS, Scenario
 from . import variants
 from .batch import BatchReport, Task, run_batch
@@ -59,7 +60,7 @@ MassRange = tuple[Annotated[float, _MASS], Annotated[float, _MASS]]
 InertiaRange = tuple[Annotated[float, _INERTIA], Annotated[float, _INERTIA]]
 
 
-class MonteCarloSpec(BaseModel):
+class MonteCarloSpec(NumberFields):
     """How the random initial conditions are drawn."""
 
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
