@@ -23,6 +23,9 @@ from .store import ResultStore, Row
 class Task:
     key: str
     arg: Any
+    #: The fingerprint of what the row is computed from (store.fingerprint), kept with it: a
+    #: stored row whose fingerprint is not its task's is not reused.
+    fingerprint: str = ""
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,9 @@ def run_batch(
     """Run every task whose key is not in ``store``; ``fn`` must be a top-level function.
 
     A stored row with ``status = "timeout"`` counts as finished unless ``timeout`` (the wall
-    limit of this batch) is larger than the one it ran with: then it runs again.
+    limit of this batch) is larger than the one it ran with: then it runs again. A stored row
+    whose fingerprint is not its task's is set aside (store.ResultStore.set_aside) and runs
+    again.
 
     ``on_row(key, row)`` is called after each row is safely stored (a hook for callers and
     tests; an exception from it stops the batch, like an interruption would).
@@ -67,6 +72,12 @@ def run_batch(
     keys = [t.key for t in tasks]
     if len(set(keys)) != len(keys):
         raise ValueError("two tasks of a batch have the same key")
+    for t in tasks:
+        stored = store.fingerprints.get(t.key)
+        if stored is not None and stored != t.fingerprint:
+            store.reject(t.key, f"key {t.key} was computed for another scenario")
+    store.set_aside()
+    fingerprints = {t.key: t.fingerprint for t in tasks}
     todo = [t for t in tasks if not _finished(store.rows.get(t.key), timeout)]
     reused = len(tasks) - len(todo)
     start = time.perf_counter()
@@ -77,7 +88,7 @@ def run_batch(
         bar(0)
     done = 0
     for key, row in executor.imap_unordered(functools.partial(_keyed, fn), todo):
-        store.append(key, row)
+        store.append(key, row, fingerprints[key])
         done += 1
         if bar is not None:
             bar(done)

@@ -36,8 +36,8 @@ from ..scenario.scenario import MAX_INERTIA, MAX_MASS, MIN_INERTIA, MIN_MASS, Sc
 from . import variants
 from .batch import BatchReport, Task, run_batch
 from .executors import Executor
-from .outcome import COLUMNS, DEFAULT_TIMEOUT, simulate_row
-from .store import ResultStore, Row, csv_text, task_key, write_atomic
+from .outcome import COLUMNS, DEFAULT_TIMEOUT, OutcomeRow, Seconds, check_with, simulate_row
+from .store import ResultStore, Row, csv_text, fingerprint, write_atomic
 
 RESULTS_FILE = "samples.jsonl"
 TABLE_FILE = "montecarlo.csv"
@@ -221,6 +221,28 @@ def montecarlo_sample(arg: tuple[str, str, int, Variant, float | None]) -> Row:
     return row
 
 
+class SampleRow(OutcomeRow):
+    """A Monte Carlo row as the results file must hold it: an outcome, the sample, its
+    features and whether it converged."""
+
+    index: Annotated[int, Field(ge=0)]
+    variant: Variant
+    max_initial_tilt_deg: Annotated[Seconds, Field(le=180)] | None  # degrees, in [0, 180]
+    max_position_offset: Seconds | None  # m, non-negative and finite
+    converged: bool
+
+    @model_validator(mode="after")
+    def _converged(self) -> SampleRow:
+        if self.converged != converged(self.model_dump()):
+            raise ValueError("converged does not follow from status and tracking_time")
+        return self
+
+
+def check_sample_row(row: Row) -> None:
+    """ValueError (the reason) unless ``row`` is a Monte Carlo row (the results file's check)."""
+    check_with(SampleRow, row)
+
+
 @dataclass(frozen=True)
 class MonteCarlo:
     rows: list[Row]  # by index, then variant
@@ -230,16 +252,16 @@ class MonteCarlo:
 
 
 def plan(base: Scenario, spec: MonteCarloSpec, timeout: float | None) -> list[Task]:
+    """The task of every sample and variant. Its fingerprint is that of what makes its
+    scenario (the base scenario, the draw settings, the index, the variant), as its key is."""
     base_json, spec_json = base.model_dump_json(), spec.model_dump_json()
-    base_dump = base.model_dump(mode="json")
-    return [
-        Task(
-            task_key({"base": base_dump, "draw": spec.draw_key(), "index": k, "variant": v}),
-            (base_json, spec_json, k, v, timeout),
-        )
-        for k in range(spec.samples)
-        for v in spec.variants()
-    ]
+    base_dump, draw_key = base.model_dump(mode="json"), spec.draw_key()
+    tasks = []
+    for k in range(spec.samples):
+        for v in spec.variants():
+            made_of = fingerprint({"base": base_dump, "draw": draw_key, "index": k, "variant": v})
+            tasks.append(Task(made_of[:16], (base_json, spec_json, k, v, timeout), made_of))
+    return tasks
 
 
 def run_montecarlo(
@@ -259,7 +281,7 @@ def run_montecarlo(
     # Validate the derived scenarios once here, so a bad combination fails before any task.
     sample_scenario(base, spec, 0, "design")
     tasks = plan(base, spec, timeout)
-    store = ResultStore(out / RESULTS_FILE)
+    store = ResultStore(out / RESULTS_FILE, check_sample_row)
     report = run_batch(
         tasks,
         montecarlo_sample,
@@ -310,7 +332,9 @@ def summarise(rows: list[Row], spec: MonteCarloSpec) -> dict[str, Any]:
             "thrust_lost": len(lost),
             "settling_time": _quantiles([r["tracking_time"] for r in rs if r["converged"]]),
             "min_thrust": _quantiles([r["min_thrust"] for r in ok]),
-            "min_epsilon": min(r["min_epsilon"] for r in rs),
+            "min_epsilon": min(
+                (r["min_epsilon"] for r in rs if r["min_epsilon"] is not None), default=None
+            ),  # None: no sample was a valid scenario
             "certified": all(r["certified"] for r in rs),
         }
     return out

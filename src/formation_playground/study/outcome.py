@@ -13,9 +13,10 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Annotated, Any, Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ..errors import BudgetError, DivergenceError
 from ..results.result import Result
@@ -43,6 +44,71 @@ COLUMNS = (
     "final_error",
     "final_attitude_error_deg",
 )
+
+
+# ---- a row as the results file must hold it (store.py: a resumed batch trusts no other) -----
+Seconds = Annotated[float, Field(ge=0)]  # finite (allow_inf_nan=False below) and not negative
+UavNumber = Annotated[int, Field(ge=1)]  # "UAV k", from 1
+
+
+class OutcomeRow(BaseModel):
+    """An outcome row: JSON types exactly (strict: no "1" for 1, no true for a number), every
+    number finite (min_epsilon may be -inf: no floor), and the fields its status implies."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+    status: Literal["ok", "diverged", "timeout", "failed"]
+    failure_time: Seconds | None
+    failure_uav: UavNumber | None
+    failure_reason: str | None
+    formation_time: Seconds | None
+    tracking_time: Seconds | None
+    social: Seconds | None
+    min_thrust: float | None
+    min_thrust_uav: UavNumber | None
+    thrust_positive: bool | None
+    # None for a Monte Carlo draw that is not a valid scenario (nothing to certify)
+    min_epsilon: Annotated[float, Field(allow_inf_nan=True)] | None
+    certified: bool | None
+    max_error: Seconds | None  # m, like the two below: non-negative and finite
+    final_error: Seconds | None
+    final_attitude_error_deg: Annotated[Seconds, Field(le=180)] | None
+    seconds: Seconds | None = None  # wall time (not in a row refused before it was drawn)
+    timeout: Annotated[float, Field(gt=0)] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> OutcomeRow:
+        eps = self.min_epsilon
+        if eps is not None and (eps != eps or eps == float("inf")):  # NaN, +inf
+            raise ValueError("min_epsilon must be a finite number or -inf")
+        if self.status != "failed" and (eps is None or self.certified is None):
+            raise ValueError(f"status {self.status} without min_epsilon and certified")
+        needs = {
+            "ok": ("social", "min_thrust", "min_thrust_uav", "thrust_positive", "max_error",
+                   "final_error", "final_attitude_error_deg"),
+            "diverged": ("failure_time", "failure_reason"),
+            "timeout": ("failure_reason", "timeout"),
+            "failed": ("failure_reason",),
+        }[self.status]  # fmt: skip
+        missing = [name for name in needs if getattr(self, name) is None]
+        if missing:
+            raise ValueError(f"status {self.status} without {', '.join(missing)}")
+        return self
+
+
+def check_with(model: type[BaseModel], row: object) -> None:
+    """ValueError naming the first bad field unless ``row`` validates as ``model``."""
+    try:
+        model.model_validate(row)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err["loc"])
+        raise ValueError(f"{where + ': ' if where else ''}{err['msg']}") from None
+
+
+def check_row(row: Row) -> None:
+    """ValueError (the reason) unless ``row`` is an outcome row (the results file's check)."""
+    check_with(OutcomeRow, row)
 
 
 def attitude_angle_deg(r: np.ndarray) -> np.ndarray:

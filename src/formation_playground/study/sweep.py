@@ -3,7 +3,8 @@
 Files in the output folder:
 
 - ``points.jsonl``: the append-only results file (one line per finished point, keyed by a hash
-  of the point and its scenario); it is what makes an interrupted sweep resume;
+  of the point and its scenario, with the scenario's fingerprint and a checksum); it is what
+  makes an interrupted sweep resume (store.py: a line that cannot be trusted runs again);
 - ``sweep.csv``: the table, one row per grid point in grid order, failures included; written
   atomically once every point is done;
 - ``tradeoff.png`` and ``formation_time.png`` (when figures are asked for).
@@ -22,8 +23,8 @@ from ..scenario.scenario import Scenario
 from .batch import BatchReport, Task, run_batch
 from .executors import Executor
 from .grid import COMMUNICATION_AXES, Grid, point_scenario
-from .outcome import COLUMNS, DEFAULT_TIMEOUT, simulate_row
-from .store import ResultStore, Row, csv_text, task_key, write_atomic
+from .outcome import COLUMNS, DEFAULT_TIMEOUT, check_row, simulate_row
+from .store import ResultStore, Row, csv_text, fingerprint, task_key, write_atomic
 
 RESULTS_FILE = "points.jsonl"
 TABLE_FILE = "sweep.csv"
@@ -75,7 +76,7 @@ def plan(
                 **{a: point[a] for a in COMMUNICATION_AXES if a in point},
             }
         )
-        tasks.append(Task(key, (scenario.model_dump_json(), timeout)))
+        tasks.append(Task(key, (scenario.model_dump_json(), timeout), fingerprint(dump)))
     return heads, tasks
 
 
@@ -99,7 +100,7 @@ def run_sweep(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     heads, tasks = plan(base, grid, timeout)
-    store = ResultStore(out / RESULTS_FILE)
+    store = ResultStore(out / RESULTS_FILE, check_row)
     report = run_batch(
         tasks,
         sweep_point,
