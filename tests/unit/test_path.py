@@ -212,6 +212,9 @@ def test_routes_that_cannot_be_flown_are_rejected_naming_what_to_change(
          "no smooth route"),
         ({"waypoints": OPEN_ROUTE[:3], "times": [0, 5e-324, 1e-323]}, "formation.path.times",
          "no smooth route"),
+        # chords of 1e-6 m and 1e5 m: scipy warns of an ill-conditioned system
+        ({"waypoints": [[0, 0, -5], [1e-6, 0, -5], [1e5, 0, -5]], "speed": 4.0, "closed": True},
+         "formation.path.waypoints", "ill-conditioned"),
     ],
 )  # fmt: skip
 def test_a_route_too_slow_or_with_unusable_times_is_refused_naming_its_field(

@@ -365,14 +365,21 @@ class PathFormation(_Formation):
 
     def _check_spline(self) -> None:
         """The spline through the waypoints exists and is finite. scipy refuses some knots
-        ("Colocation matrix is singular" for times 1e-300 apart; NaN when they overflow): the
-        error names the field the knots come from, times or (with a speed) the waypoints."""
+        ("Colocation matrix is singular" for times 1e-300 apart; NaN when they overflow) and
+        warns of others (an ill-conditioned system: a route that is not the one asked for):
+        the error names the field the knots come from, times or (with a speed) the
+        waypoints."""
+        import warnings
+
+        from scipy.linalg import LinAlgWarning
+
         field = "times" if self.times is not None else "waypoints"
         try:
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("error", LinAlgWarning)
                 params = self.motion()[1]
             reason = None if np.isfinite(params).all() else "its coefficients are not finite"
-        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError, LinAlgWarning) as exc:
             reason = str(exc).rstrip(".")
         if reason is not None:
             spread = "times" if field == "times" else "chords between the waypoints"
