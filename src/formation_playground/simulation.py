@@ -95,8 +95,8 @@ class Simulation:
         """The message layer when the scenario's links are not ideal (links.py), else None."""
         self._links = None
         if self._scenario.messages_needed:
-            check_stepping(self._scenario)  # the inbox is allocated whole: refused if too large
             net = self._scenario.network(self._model)
+            check_stepping(self._scenario, net)  # the inbox is allocated whole: too large, refused
             self._links = net, runs.start_inbox(self._model, net, self._state)
 
     # ---- reading ---------------------------------------------------------------------------

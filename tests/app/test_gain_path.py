@@ -34,8 +34,9 @@ FORBIDDEN = {
     "reference_thrust_per_mass", "certify", "Scenario.model_validate", "Scenario.model",
 }  # fmt: skip
 #: What the way may take: functions of the project (comprehensions and lambdas not counted)
-#: and the files they are in, as measured (a failure lists them).
-MOST_FUNCTIONS, MOST_FILES = 27, 10
+#: and the files they are in, as measured (a failure lists them). The GainChange's own check
+#: that no boolean stands for a number is two of them, in a file of its own (scenario/numbers.py).
+MOST_FUNCTIONS, MOST_FILES = 29, 11
 
 
 class Inline:

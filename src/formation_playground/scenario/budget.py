@@ -217,14 +217,16 @@ def check_limits(
     return need
 
 
-def check_stepping(scenario: Scenario, max_output_bytes: int | None = None) -> None:
+def check_stepping(
+    scenario: Scenario, net: links.Network | None = None, max_output_bytes: int | None = None
+) -> None:
     """Refuse a scenario whose stepping (``Simulation``) would allocate an inbox above the
     memory limit: the stepping API keeps no results, but the message layer is allocated whole
-    when it starts."""
+    when it starts. ``net``: the scenario's network, if already made."""
     if not scenario.messages_needed:
         return
     limit = default_max_output_bytes() if max_output_bytes is None else int(max_output_bytes)
-    need = inbox_bytes(scenario.network(), scenario.n)
+    need = inbox_bytes(scenario.network() if net is None else net, scenario.n)
     if need > limit:
         c = scenario.communication
         assert c is not None

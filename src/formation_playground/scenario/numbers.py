@@ -13,10 +13,9 @@ with a validator: those would move the bounds of ``Field(ge=...)`` out of the JS
 
 from __future__ import annotations
 
-import functools
 import types
 import typing
-from typing import Annotated, Any, Literal, get_args, get_origin
+from typing import Annotated, Any, ClassVar, Literal, get_args, get_origin
 
 from pydantic import BaseModel, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
@@ -37,7 +36,6 @@ def _kinds(annotation: Any) -> set[type]:
     return set()
 
 
-@functools.cache
 def _number_fields(model: type[BaseModel]) -> frozenset[str]:
     """The fields of ``model`` that take numbers (int or float) and never a boolean."""
     out = set()
@@ -65,12 +63,20 @@ class NumberFields(BaseModel):
     the raw data before the fields are validated (a field validator on every field would also
     land on the discriminators, ``kind``, which pydantic forbids)."""
 
+    #: The fields that take numbers only, found once per class when it is made.
+    number_fields: ClassVar[frozenset[str]] = frozenset()
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs: Any) -> None:
+        super().__pydantic_init_subclass__(**kwargs)
+        cls.number_fields = _number_fields(cls)
+
     @model_validator(mode="before")
     @classmethod
     def _no_booleans(cls, data: object) -> object:
         if not isinstance(data, dict):
             return data
-        errors, numbers = [], _number_fields(cls)
+        errors, numbers = [], cls.number_fields
         for name, value in data.items():
             if name not in numbers:
                 continue
