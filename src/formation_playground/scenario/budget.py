@@ -163,8 +163,10 @@ def cost(scenario: Scenario, duration: float | None = None) -> Cost:
     if scenario.messages_needed:
         net = scenario.network()
         ev = events(scenario, net, t_end)
-        # every span between two breakpoints takes ceil(span / dt) steps, at least one
-        bound = int(np.ceil(t_end / scenario.integrator.dt)) + ev.total
+        # every span between two breakpoints takes ceil(span / dt) steps, at least one; they
+        # run to the last output time (which may be past t_end, by less than output_dt / 2)
+        last = last_sample_time(scenario, t_end)
+        bound = int(np.ceil(last / scenario.integrator.dt)) + ev.total
         return Cost(samples, results, ev, BREAKPOINT_BYTES * ev.total,
                     inbox_bytes(net, scenario.n), bound)  # fmt: skip
     if scenario.integrator.method == "rk4":
