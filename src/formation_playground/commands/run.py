@@ -18,19 +18,20 @@ HELP = "run a scenario headless, print its metrics and optionally write an npz"
 
 
 def add_limits(p: argparse.ArgumentParser) -> None:
-    """--max-output-gb and --max-steps: the limits of one run (simulation.check_limits)."""
+    """--max-output-gb and --max-steps: the limits of one run (scenario/budget.py)."""
     p.add_argument(
         "--max-output-gb",
         type=arguments.positive,
         metavar="GB",
-        help="refuse runs whose results need more memory (default 2 GiB, or "
-        "FORMATION_PLAYGROUND_MAX_OUTPUT_GB)",
+        help="refuse runs whose results need more memory, with messages over links their "
+        "events and inbox too (default 2 GiB, or FORMATION_PLAYGROUND_MAX_OUTPUT_GB)",
     )
     p.add_argument(
         "--max-steps",
         type=arguments.integer(1, 10**12),
         metavar="N",
-        help="refuse runs that need more integrator steps (default 2e7)",
+        help="refuse runs that need more integrator steps, every step between message "
+        "events counted (default 2e7)",
     )
 
 
@@ -64,6 +65,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Bad input raises (ScenarioError, OutputFileError, ...): cli.main reports it, exit 2."""
     from .. import files
+    from ..errors import printable
     from ..progress import Progress
     from ..scenario.budget import check_limits
     from ..scenario.guarantee import warnings_for
@@ -84,12 +86,12 @@ def run(args: argparse.Namespace) -> int:
         scenario = Scenario.from_data({**scenario.model_dump(), **changes}, "arguments")
     check_limits(scenario, **limits(args))  # before the warnings: a refused run says only why
     for warning in warnings_for(scenario):
-        print(f"warning: Proposition 15 does not apply: {warning}", file=sys.stderr)
-    progress = None if args.quiet else Progress(scenario.duration, f"{scenario.name}")
+        print(f"warning: Proposition 15 does not apply: {printable(warning)}", file=sys.stderr)
+    progress = None if args.quiet else Progress(scenario.duration, scenario.name)
     report = None if progress is None else (lambda t, _: progress(t))
     result = simulate(scenario, progress=report, **limits(args))
     print(
-        f"{scenario.name}: {scenario.n} UAVs, {scenario.duration:g} s, "
+        f"{printable(scenario.name)}: {scenario.n} UAVs, {scenario.duration:g} s, "
         f"{scenario.integrator.method}, {result.stats}",
         file=human,
     )
