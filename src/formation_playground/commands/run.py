@@ -55,7 +55,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--json",
         metavar="FILE",
         help="write the run's summary and metrics as JSON here ('-': stdout, and the table goes "
-        "to stderr); schema in the README",
+        "to stderr); the schema is in the docs, Checks in CI",
     )
     p.add_argument("--quiet", action="store_true", help="no progress line")
     add_limits(p)

@@ -18,7 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     study_options.add_scenario(p, default_preset="paper-social")
     g = p.add_argument_group("grid (comma-separated lists; or all of it in --grid)")
     g.add_argument(
-        "--grid", metavar="GRID.json", help="the grid as JSON (see the README, Study tools)"
+        "--grid", metavar="GRID.json", help="the grid as JSON (see the docs, Study tools)"
     )
     g.add_argument("--scale", metavar="LIST", help="multiply every α_i and β_i together by")
     g.add_argument("--alpha-beta", metavar="LIST", help="set α_i = β_i = value")
