@@ -6,8 +6,8 @@ Tests never write into docs/ (tracked files); this explicit command does. For ea
 starts the playground on a free port, opens Debian's chromium at 1600 × 1000 through
 Playwright and saves (the names are the keys of :data:`SHOTS`):
 
-- ``playground.png``: single-fleet mode (paper-social) after a few seconds, the Gains and
-  Graphs folders open and the Plots in view;
+- ``playground.png``: single-fleet mode (paper-social) at t = 8 s, the Gains and Graphs
+  folders folded so that the Run folder and the Plots are in view;
 - ``playground-compare.png``: compare mode (``serve --compare``) at the social UAV 1's
   largest departure (t ≈ 8.3 s), the Lesson panel open;
 - ``playground-tradeoff.png``: compare mode with the trade-off curve and its dots in view;
@@ -107,10 +107,11 @@ def lesson(out: Path) -> list[Path]:
 
 def single(out: Path) -> list[Path]:
     with playground_page("paper-social", compare=False) as (page, view):
-        for name in ("Gains", "Graphs"):
+        for name in ("Gains", "Graphs"):  # folded, so that the Plots come into view
             page.get_by_text(name, exact=True).first.click()
         page.get_by_text("Plots", exact=True).first.scroll_into_view_if_needed()
-        wait_for(lambda: view.session.status.t >= 8.0, "some flight")
+        restart_and_wait(view, 8.0)  # the plots then hold the whole transient
+        time.sleep(3.0)
         screenshot(page, out / "playground.png")
     return [out / "playground.png"]
 
