@@ -7,9 +7,9 @@ Each figure is made by one ``formation-playground`` command (:data:`FIGURES`), r
 work folder (a temporary one unless ``--work`` names one: the sweeps and Monte Carlo runs
 resume from it when run again); the PNGs it writes are then copied into ``--out`` under the
 names the docs use. The docs page (docs/study.md) shows the same commands with ``runs`` as the
-work folder; a test checks that they agree. Times on a 2-core machine: ``paper`` and
-``baseline`` a few seconds, ``links`` and ``sweep`` about a minute, each Monte Carlo run of
-2000 flights several minutes.
+work folder; a test checks that they agree. Times on a shared 2-core machine: ``paper``,
+``baseline`` and ``sweep`` seconds, ``links`` about a minute, each Monte Carlo run of 2000
+flights one to two minutes.
 """
 
 from __future__ import annotations
