@@ -32,12 +32,13 @@ pytestmark = [pytest.mark.slow, pytest.mark.alone]
 
 TIMEOUT = 150.0
 BASELINE_S = 5.0
-FLOOD_S = 12.0  # the flooder's try: the server closes it before
+FLOOD_S = 10.0  # how long the flooder floods, connecting again when closed
 
 #: The flooder: a tab that sends values for the slider whose uuid it reads from its standard
-#: input (and clicks a button) as fast as its socket takes them for the given seconds, then
-#: the last value, then reports what it sent. It reads what it is sent all the while, as a
-#: page does (a client that stops reading is dropped: test_security's stalled reader).
+#: input (and clicks a button) as fast as its socket takes them for the given seconds; closed,
+#: it connects again and goes on, as viser's page does. It reads what it is sent all the while,
+#: as a page does (one that stops reading is dropped: test_security's stalled reader). It
+#: reports each connection: what it sent, for how long, and the close code and reason.
 FLOODER = """
 import asyncio, json, sys, time
 import msgspec.msgpack, viser
@@ -45,47 +46,55 @@ from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 from protocol_client import page_origin
 
+CAMERA = msgspec.msgpack.encode({
+    "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (-9.0, -7.0, -7.0),
+    "fov": 1.0, "near": 0.01, "far": 1000.0, "image_height": 600, "image_width": 800,
+    "look_at": (0.0, 0.0, 0.0), "up_direction": (0.0, 0.0, -1.0),
+})
+
 def gui(uuid, value):
     return msgspec.msgpack.encode(
         {"type": "GuiUpdateMessage", "uuid": uuid, "updates": {"value": value}}
     )
 
-async def main(url):
+async def read(ws):  # a page reads what it is sent, however busy it is sending
+    try:
+        async for _ in ws:
+            pass
+    except ConnectionClosed:
+        pass
+
+async def flood(url, alpha, button, end, first):
     async with connect(
         url.replace("http://", "ws://"), subprotocols=[f"viser-v{viser.__version__}"],
         origin=page_origin(url), max_size=None,
     ) as ws:
-        async def read():  # a page reads what it is sent, however busy it is sending
-            try:
-                async for _ in ws:
-                    pass
-            except ConnectionClosed:
-                pass
-        reader = asyncio.create_task(read())
-        await ws.send(msgspec.msgpack.encode({
-            "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
-            "position": (-9.0, -7.0, -7.0), "fov": 1.0, "near": 0.01, "far": 1000.0,
-            "image_height": 600, "image_width": 800, "look_at": (0.0, 0.0, 0.0),
-            "up_direction": (0.0, 0.0, -1.0),
-        }))
-        print("connected", flush=True)
-        line = await asyncio.to_thread(sys.stdin.readline)
-        alpha, button, seconds = line.split()
-        sent, clicks, start = 0, 0, time.monotonic()
+        reader = asyncio.create_task(read(ws))
+        await ws.send(CAMERA)
+        if first:
+            print("connected", flush=True)
+            alpha, button, seconds = (await asyncio.to_thread(sys.stdin.readline)).split()
+            end = time.monotonic() + float(seconds)
+        sent, start = 0, time.monotonic()
         try:
-            while time.monotonic() < start + float(seconds):
+            while time.monotonic() < end:
                 for _ in range(50):
                     await ws.send(gui(alpha, 1.0 + (sent % 100) / 100))
                     sent += 1
                 await ws.send(gui(button, True))
-                clicks += 1
         except Exception:  # closed by the server (websockets may fail on its own abort then)
             pass
-        await asyncio.wait({reader}, timeout=5.0)
-        print(json.dumps({
-            "sent": sent, "clicks": clicks, "flooded_s": time.monotonic() - start,
-            "code": ws.close_code, "reason": ws.close_reason,
-        }), flush=True)
+        await asyncio.wait({reader}, timeout=5.0 if time.monotonic() < end else 0.1)
+        report = {"sent": sent, "s": time.monotonic() - start, "code": ws.close_code,
+                  "reason": ws.close_reason}
+        return alpha, button, end, report
+
+async def main(url):
+    alpha, button, end, reports = None, None, None, []
+    while end is None or time.monotonic() < end:
+        alpha, button, end, report = await flood(url, alpha, button, end, not reports)
+        reports.append(report)
+    print(json.dumps(reports), flush=True)
 
 asyncio.run(main(sys.argv[1]))
 """
@@ -125,14 +134,14 @@ def test_a_tab_flooding_gui_messages_slows_only_itself(tmp_path: Path) -> None:
             flooder.stdin.flush()
 
             status_s = []
-            while time.monotonic() - start < security.FLOOD_S:
+            while time.monotonic() - start < FLOOD_S:
                 t0 = time.monotonic()
                 with urllib.request.urlopen(pg.url + "/_status.json", timeout=TIMEOUT) as r:
                     json.load(r)
                 status_s.append(time.monotonic() - t0)
                 time.sleep(0.5)
             flood_hz = (observer.frames - frames) / (time.monotonic() - start)
-            report = json.loads(flooder.stdout.readline())
+            reports = json.loads(flooder.stdout.readline())
             support.wait_until(lambda: view not in pg.views.values(), "its session to end", 30)
         finally:
             flooder.kill()
@@ -141,16 +150,18 @@ def test_a_tab_flooding_gui_messages_slows_only_itself(tmp_path: Path) -> None:
     finally:
         pg.close()
 
-    # The flooder sent far over the rate until the server closed it, with a reason.
-    assert report["code"] == 1008 and "messages a second" in report["reason"], report
-    assert report["sent"] > 2 * security.MESSAGES_PER_S * security.FLOOD_S, report
-    assert security.FLOOD_S < report["flooded_s"] < security.FLOOD_S + 5.0, report
+    # The flooder sent far over the rate until the server closed it, with a reason; and again.
+    first = reports[0]
+    assert first["code"] == 1008 and "messages a second" in first["reason"], reports
+    assert first["sent"] > 2 * security.MESSAGES_PER_S * security.FLOOD_S, reports
+    assert security.FLOOD_S < first["s"] < security.FLOOD_S + 5.0, reports
+    assert len(reports) >= 2, "it did not connect again"
     assert flood_hz >= 0.8 * baseline_hz, (baseline_hz, flood_hz)
     assert max(status_s) < 1.0, status_s
     # At most the pace's rate (plus the first value, applied at once) over the time it ran.
     span = applied[-1] - applied[0]
     assert len(applied) <= 1 + span * inputs.UPDATES_PER_S * 1.05 + 1, (len(applied), span)
     print(
-        f"frames {baseline_hz:.1f}/s before, {flood_hz:.1f}/s during; {report}; "
+        f"frames {baseline_hz:.1f}/s before, {flood_hz:.1f}/s during; {reports}; "
         f"{len(applied)} values applied in {span:.1f} s; status {max(status_s):.3f} s"
     )
