@@ -198,9 +198,14 @@ def check_gui_updates(
                 wake_at(due, client_id)
                 return
             del queue[key]
-            if handle is not None and not handle._impl.removed:
+            if handle is not None and not handle._impl.removed and connected(client_id):
                 await apply(client_id, message)
         held.pop(client_id, None)
+
+    def connected(client_id: Any) -> bool:
+        """Whether the tab is still there (a held message may outlive it)."""
+        client = gui._resolve_client(client_id)
+        return client is not None and not _get(message_buffer(client), "done")
 
     async def checked(client_id: Any, message: Any) -> None:
         handle = handles.get(message.uuid, None)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -94,3 +95,30 @@ class ProtocolClient:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def wait_until(
+    condition: Callable[[], object], what: str, timeout: float, poll: float = 0.05
+) -> object:
+    """Poll ``condition`` until it is truthy; fail with ``what`` after ``timeout`` seconds.
+
+    A deadline for something to happen at all (a live server, a browser), not a speed check.
+    """
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        value = condition()
+        if value:
+            return value
+        time.sleep(poll)
+    raise AssertionError(f"timed out waiting for: {what}")
+
+
+def open_tab(pg: object, timeout: float = 150.0) -> tuple[object, object]:
+    """A protocol tab on Playground ``pg`` and its SessionView, once its simulation runs (the
+    first step may compile the core: the deadline is generous)."""
+    before = set(pg.views)  # type: ignore[attr-defined]
+    client = ProtocolClient(pg.url)  # type: ignore[attr-defined]
+    ids = wait_until(lambda: set(pg.views) - before, "a session for the new tab", timeout)  # type: ignore[attr-defined]
+    view = pg.views[next(iter(ids))]  # type: ignore[attr-defined, arg-type]
+    wait_until(lambda: view.session.status.t > 0.1, "the simulation to run", timeout)
+    return client, view

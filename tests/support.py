@@ -9,7 +9,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -93,26 +93,15 @@ def rows(f, *arrays: np.ndarray) -> np.ndarray:
     return np.array([f(*(tuple(a[i]) for a in arrays)) for i in range(len(arrays[0]))])
 
 
-def wait_until(
-    condition: Callable[[], object], what: str, timeout: float, poll: float = 0.05
-) -> object:
-    """Poll ``condition`` until it is truthy; fail with ``what`` after ``timeout`` seconds.
-
-    A deadline for something to happen at all (a live server, a browser), not a speed check.
-    """
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        value = condition()
-        if value:
-            return value
-        time.sleep(poll)
-    raise AssertionError(f"timed out waiting for: {what}")
-
-
 # ---- the playground in tests -------------------------------------------------------------------
 #: Debian's chromium and the flags that work on these machines (never a downloaded browser):
 #: devtools/chromium.py, shared with the benchmarks and the screenshot script.
 from chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
+
+#: Waiting for the playground and opening a protocol tab on it: devtools/protocol_client.py,
+#: shared with the benchmarks.
+from protocol_client import open_tab as open_tab  # noqa: E402
+from protocol_client import wait_until as wait_until  # noqa: E402
 
 
 @contextlib.contextmanager
@@ -127,19 +116,6 @@ def chromium(profile: Path, timeout: float, **options: Any) -> Iterator[tuple[An
         )
         ctx.set_default_timeout(timeout * 1000)
         yield ctx, ctx.pages[0] if ctx.pages else ctx.new_page()
-
-
-def open_tab(pg: object, timeout: float = 150.0) -> tuple[object, object]:
-    """A protocol tab on Playground ``pg`` and its SessionView, once its simulation runs (the
-    first step may compile the core: the deadline is generous)."""
-    from protocol_client import ProtocolClient
-
-    before = set(pg.views)  # type: ignore[attr-defined]
-    client = ProtocolClient(pg.url)  # type: ignore[attr-defined]
-    ids = wait_until(lambda: set(pg.views) - before, "a session for the new tab", timeout)  # type: ignore[attr-defined]
-    view = pg.views[next(iter(ids))]  # type: ignore[attr-defined, arg-type]
-    wait_until(lambda: view.session.status.t > 0.1, "the simulation to run", timeout)
-    return client, view
 
 
 def require_chromium() -> None:

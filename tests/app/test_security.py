@@ -10,16 +10,12 @@ clients that set the Origin header as a browser does.
 
 from __future__ import annotations
 
-import base64
-import os
-import socket
-import struct
 import time
 import urllib.error
 import urllib.request
 from collections.abc import Iterator
 
-import msgspec.msgpack
+import hostile_clients
 import pytest
 import viser
 from protocol_client import ProtocolClient
@@ -182,16 +178,6 @@ def test_an_oversized_message_closes_that_connection(local: Playground) -> None:
     assert ws_status(local.url, f"http://127.0.0.1:{local.port}") == 101
 
 
-def _frame(payload: bytes) -> bytes:
-    """One masked binary WebSocket frame, as a client sends it (RFC 6455, 5.2)."""
-    mask = os.urandom(4)
-    n = len(payload)
-    head = bytes([0x82]) + (
-        bytes([0x80 | n]) if n < 126 else bytes([0x80 | 126]) + struct.pack("!H", n)
-    )
-    return head + mask + bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
-
-
 @pytest.fixture
 def large() -> Iterator[Playground]:
     """1000 UAVs: frames large enough to fill a silent reader's socket buffers within a second
@@ -208,25 +194,7 @@ def large() -> Iterator[Playground]:
 def test_a_client_that_stops_reading_is_dropped_and_its_session_freed(large) -> None:
     local = large
     local.guard.send_timeout = 0.5
-    sock = socket.socket()
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)  # fill up fast
-    sock.connect(("127.0.0.1", local.port))
-    key = base64.b64encode(os.urandom(16)).decode()
-    sock.sendall(
-        f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{local.port}\r\nUpgrade: websocket\r\n"
-        f"Origin: http://127.0.0.1:{local.port}\r\n"
-        f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n"
-        f"Sec-WebSocket-Protocol: {SUBPROTOCOL}\r\n\r\n".encode()
-    )
-    response = b""
-    while b"\r\n\r\n" not in response:
-        response += sock.recv(1)
-    assert response.startswith(b"HTTP/1.1 101")
-    camera = {"type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0),
-              "position": (-9.0, -7.0, -7.0), "fov": 1.0, "near": 0.01, "far": 1000.0,
-              "image_height": 600, "image_width": 800, "look_at": (0.0, 0.0, 0.0),
-              "up_direction": (0.0, 0.0, -1.0)}  # fmt: skip
-    sock.sendall(_frame(msgspec.msgpack.encode(camera)))
+    sock = hostile_clients.silent_tab(local.port, rcvbuf=4096)  # fills up fast
     support.wait_until(lambda: local.views, "a session for the silent client", 60)
     session = next(iter(local.views.values())).session
     # it never reads again: the server's buffers fill, a send stalls, the client is dropped
