@@ -3,7 +3,7 @@
     python benchmarks/classroom_load.py [--tabs 20 40 60 100] [--shared] [--seconds 10]
 
 For each N it starts a Playground on paper-social (port 0), opens N headless tabs of viser's
-protocol in a separate process (``formation_playground.app.load_clients``: each sends a camera
+protocol in a separate process (``devtools/load_clients.py``: each sends a camera
 and counts the frames that move the UAV bodies), lets them settle, then measures for
 ``--seconds``. It prints per N: the min and median scene updates/s per tab, every
 simulation's real-time factor (min / median / max, sim seconds per wall second over the

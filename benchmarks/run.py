@@ -1,7 +1,7 @@
 """Every performance figure, measured side by side in one run.
 
-    /work/venv/bin/python benchmarks/run.py          # about 4 minutes
-    /work/venv/bin/python benchmarks/run.py --quick  # fewer repeats and sizes
+    .venv/bin/python benchmarks/run.py          # about 4 minutes
+    .venv/bin/python benchmarks/run.py --quick  # fewer repeats and sizes
 
 Times are the least CPU time of several repeats (other processes share the machine; the load
 average is printed); the cold start is timed as a whole process, wall and CPU. The numba kernel

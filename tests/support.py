@@ -220,6 +220,21 @@ def ws_status(url: str, origin: str | None, **headers: str) -> int:
         return exc.response.status_code
 
 
+def http_status(port: int, host: str | None, path: str = "/") -> int:
+    """The status of a GET of ``path`` with that Host header (None: none)."""
+    import http.client
+
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
+    try:
+        connection.putrequest("GET", path, skip_host=True)
+        if host is not None:
+            connection.putheader("Host", host)
+        connection.endheaders()
+        return connection.getresponse().status
+    finally:
+        connection.close()
+
+
 class BehindAFront:
     """A front (app/front.py) and two worker Playgrounds behind it, in this process (as
     ``serve --workers 2`` runs them, but sharing one process)."""

@@ -2,7 +2,7 @@
 
 Each step has one plain paragraph for students and a *Show me* action: which preset every
 fleet flies, with which gains, what is changed from the preset, and which camera to use.
-:mod:`.lesson_panel` turns a step into session requests; nothing here touches a session.
+:mod:`.lesson` turns a step into session requests; nothing here touches a session.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The quadrotor body mesh (body frame FRD: x forward, y right, z down; thrust along -z).
 
 The mesh ships as ``static/quadrotor.obj``; :func:`build` regenerates it (``python -m
-formation_playground.app.quadrotor`` rewrites the file).
+formation_playground.app.scene.quadrotor`` rewrites the file).
 """
 
 from __future__ import annotations

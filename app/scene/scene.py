@@ -23,7 +23,7 @@ from ..session.snapshot import Snapshot
 from . import quadrotor
 
 #: The drawn width of a body (m, rotor tip to rotor tip) in single-fleet mode: larger than
-#: life so a formation reads at a glance. Compare mode draws smaller bodies (see gui.py).
+#: life so a formation reads at a glance. Compare mode draws smaller bodies (panels/view.py).
 BODY_SIZE = 1.07
 #: Above this many UAVs only UAV 1, UAV n and the selected UAV are labelled: more labels
 #: pile into an unreadable blob.

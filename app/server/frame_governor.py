@@ -1,7 +1,7 @@
 """How often every tab is drawn: one frame rate for the whole server, lowered evenly under load.
 
 Every session of a playground steps its simulation and draws its tab in turns on one
-scheduler thread (sim_scheduler.py), and they share one Python interpreter (one GIL) and
+scheduler thread (session/scheduler.py), and they share one Python interpreter (one GIL) and
 viser's one event loop. When they ask for more than the machine has, something has to give;
 the order here is: the simulations keep real time first, then every tab's frame rate falls by
 the same amount (never a slideshow for some and 30 frames/s for others), then plots and the

@@ -175,7 +175,7 @@ class Playground:
         inputs.guard(self.server.gui)  # every GUI value is checked before viser applies it
         self.server.scene.set_up_direction("-z")
         self._lock = threading.Lock()
-        #: One thread runs every session's turns (sim_scheduler.py: a thread per session made
+        #: One thread runs every session's turns (session/scheduler.py: a thread per session made
         #: forty tabs forty threads queueing for the GIL).
         self.scheduler = SimScheduler()
         #: One frame rate for every tab, lowered evenly under load (frame_governor.py).

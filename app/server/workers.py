@@ -1,7 +1,7 @@
 """``serve --workers N``: N playground servers in processes of their own, behind one front.
 
 Each worker is a whole playground server (server.Playground) on a loopback port, started with
-``python -m formation_playground.app.workers`` and told its settings as one JSON line on its
+``python -m formation_playground.app.server.workers`` and told its settings as one JSON line on its
 standard input; it answers with :data:`READY` and its port, then serves until its standard
 input closes (the parent stopped, or died). The parent (:class:`WorkerPool`) puts a front
 (front.py) on the address the tabs open, adds each worker to it once it is ready, passes the

@@ -34,7 +34,7 @@ def test_serve_no_token_is_an_explicit_choice_with_a_warning() -> None:
 @pytest.mark.slow  # a real serve process (the fast tier keeps the plain one)
 def test_serve_freezes_its_long_lived_objects_once_it_serves(tmp_path) -> None:
     """Full garbage collections walked some 130 000 long-lived objects with the GIL held and
-    delayed a slider tick by up to 170 ms (README: A gain slider): serve freezes them once its
+    delayed a slider tick by up to 170 ms: serve freezes them once its
     playground is built. A sitecustomize in the child reports each gc.freeze() call."""
     (tmp_path / "sitecustomize.py").write_text(
         "import gc\n_freeze = gc.freeze\n"

@@ -31,7 +31,7 @@ import support
 from formation_playground import Scenario, load_preset
 from formation_playground.app.server.front import parse_head, with_connection_close
 from formation_playground.app.server.playground import workers_hint
-from support import ws_status
+from support import http_status, ws_status
 
 Pair = support.BehindAFront  # a front and two workers, in this process
 
@@ -139,6 +139,18 @@ def test_behind_the_front_the_workers_check_the_token_and_origin_at_its_address(
     assert ws_status(guarded.url, origin=own) == 403
     refused = [r for pg in guarded.workers for r in pg.guard.refused]
     assert any("foreign origin 'http://evil.example'" in r for r in refused)
+
+
+def test_behind_the_front_a_foreign_host_is_refused(pair: Pair) -> None:
+    """DNS rebinding through the front: the workers answer the front's own names only."""
+    port = pair.front.port
+    assert http_status(port, f"127.0.0.1:{port}") == 200
+    assert http_status(port, f"localhost:{port}", "/_status.json") == 200
+    for foreign in (f"evil.example:{port}", f"127.0.0.1.nip.io:{port}", None):
+        assert http_status(port, foreign) == 403, foreign
+        assert http_status(port, foreign, "/_status.json") == 403, foreign
+    front = f"http://127.0.0.1:{port}"
+    assert ws_status(front, front, Host=f"evil.example:{port}") == 403
 
 
 def test_the_status_page_joins_every_worker_behind_the_token(guarded: Pair) -> None:

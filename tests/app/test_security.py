@@ -27,7 +27,7 @@ from formation_playground import Scenario, load_preset
 from formation_playground.app.server import security
 from formation_playground.app.server.playground import Playground
 from formation_playground.app.server.security import MAX_MESSAGE_BYTES, WebSocketGuard
-from support import ws_status
+from support import http_status, ws_status
 
 SUBPROTOCOL = f"viser-v{viser.__version__}"
 
@@ -66,21 +66,6 @@ def test_a_client_without_origin_is_accepted_only_when_allowed() -> None:
         assert ws_status(pg.url, "http://evil.example") == 403  # a page's Origin still counts
     finally:
         pg.close()
-
-
-def http_status(port: int, host: str | None, path: str = "/") -> int:
-    """The status of a GET of ``path`` with that Host header (None: none)."""
-    import http.client
-
-    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
-    try:
-        connection.putrequest("GET", path, skip_host=True)
-        if host is not None:
-            connection.putheader("Host", host)
-        connection.endheaders()
-        return connection.getresponse().status
-    finally:
-        connection.close()
 
 
 def test_a_foreign_host_is_refused_as_jupyter_refuses_it(local: Playground) -> None:

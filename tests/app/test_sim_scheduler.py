@@ -1,4 +1,4 @@
-"""The scheduler that runs many sessions' turns on one thread (app/sim_scheduler.py)."""
+"""The scheduler that runs many sessions' turns on one thread (app/session/scheduler.py)."""
 
 from __future__ import annotations
 

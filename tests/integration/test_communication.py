@@ -147,7 +147,7 @@ def test_observer_error_tends_to_zero_with_ideal_links_and_matches_scipy(name):
 
 def test_position_only_formation_still_converges_and_is_slower():
     """Remark 16 with the default observer (30 rad/s) on the social paper run: the formation
-    still forms and tracks, later than with the exact controller (README: 10.8 s -> 38 s). At
+    still forms and tracks, later than with the exact controller (docs/communication.md's table). At
     dt = 0.01 s (λ dt = 0.3: the times agree with dt = 0.002 s to 1e-9 s)."""
     ideal = _run("paper-social", 60.0, 0.01, None)
     observed = _run("paper-social", 60.0, 0.01, {"messages": "position"})
@@ -296,8 +296,8 @@ def _attitude_lyapunov(sim) -> np.ndarray:
 
 
 def test_taylor_hold_keeps_the_attitude_error_dynamics_between_messages():
-    """The README's claim on derivatives: with the Taylor hold, omega_d and omega_d' are the
-    exact rates of the R_d applied between two messages, so (20) still gives (21d) there and
+    """docs/communication.md's claim on derivatives: with the Taylor hold, omega_d and omega_d'
+    are the exact rates of the R_d applied between two messages, so (20) still gives (21d) there and
     the attitude Lyapunov function never increases between messages (it jumps at them). With
     the zero-order hold they are the neighbour's last reported rates, and it does increase."""
     from formation_playground import Simulation

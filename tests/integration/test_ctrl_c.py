@@ -89,8 +89,8 @@ def test_check(tmp_path: Path, delay: float) -> None:
 @pytest.mark.parametrize("delay", [0.8, 1.5, 5.0])
 def test_sweep_on_local_processes(tmp_path: Path, delay: float) -> None:
     code, _, err = interrupt(
-        ["sweep", "--preset", "paper-social", "--alpha-beta", "0.3,1,3,10", "--out", "sweep",
-         "--workers", "2"], delay, tmp_path,
+        ["sweep", "--preset", "paper-social", "--alpha-beta", "0.3,1,3,10", "--duration", "2000",
+         "--out", "sweep", "--workers", "2"], delay, tmp_path,
     )  # fmt: skip
     assert_clean(code, err, f"sweep at {delay} s")
 
@@ -98,7 +98,7 @@ def test_sweep_on_local_processes(tmp_path: Path, delay: float) -> None:
 @pytest.mark.parametrize("delay", [0.8, 1.5, 5.0])
 def test_montecarlo(tmp_path: Path, delay: float) -> None:
     code, _, err = interrupt(
-        ["montecarlo", "--preset", "paper-social", "-n", "40", "--seed", "1", "--out", "mc",
+        ["montecarlo", "--preset", "paper-social", "-n", "4000", "--seed", "1", "--out", "mc",
          "--workers", "2"], delay, tmp_path,
     )  # fmt: skip
     assert_clean(code, err, f"montecarlo at {delay} s")
@@ -140,3 +140,25 @@ def test_during_the_first_compile(tmp_path: Path) -> None:
     )  # fmt: skip
     assert_clean(code, err, "run during its first compile")
     assert not list(tmp_path.glob("*.npz*"))
+
+
+def test_a_caught_interrupt_from_exec_of_a_string_still_exits_130(tmp_path: Path) -> None:
+    """CPython (3.11 and 3.13 here) takes a KeyboardInterrupt that left ``exec`` of a string
+    (dataclasses build their methods so, while a module imports) for one never caught, and
+    after its shutdown ends a ``python -m`` process by SIGINT: the console command's exit
+    status has to stand over that."""
+    (tmp_path / "caught.py").write_text(
+        "import atexit, sys\n"
+        "from formation_playground.commands import cli\n"
+        "atexit.register(cli._exit_status_stands)\n"
+        "try:\n"
+        "    exec('raise KeyboardInterrupt')\n"
+        "except KeyboardInterrupt:\n"
+        "    cli._exit_status.append(130)\n"
+        "sys.exit(130)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-m", "caught"], cwd=tmp_path, timeout=60,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
+    assert done.returncode == 130

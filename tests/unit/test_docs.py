@@ -181,6 +181,23 @@ def test_no_page_reads_like_a_diary(page: Path) -> None:
     assert not diary_entries(page.read_text())
 
 
+def test_every_test_a_page_names_exists() -> None:
+    """A page that says which test checks a promise (reliability.md's table) names tests that
+    are there: a renamed or deleted test makes the page wrong."""
+    named = {
+        (page, path, test)
+        for page in pages()
+        for path, test in re.findall(r"(tests/[\w/]+\.py)::(test_\w+)", page.read_text())
+    }
+    assert len(named) > 30  # reliability.md alone names more
+    missing = [
+        f"{page.name}: {path}::{test}"
+        for page, path, test in sorted(named)
+        if not re.search(rf"^def {test}\(", (ROOT / path).read_text(), re.M)
+    ]
+    assert not missing, missing
+
+
 # ---- the README ---------------------------------------------------------------------------------
 def code_blocks(text: str, language: str) -> list[str]:
     return re.findall(rf"^```{language}\n(.*?)^```$", text, re.M | re.S)

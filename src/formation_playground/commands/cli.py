@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import _thread
 import argparse
+import atexit
 import importlib
 import os
 import pkgutil
+import signal
 import sys
 import threading
 from collections.abc import Callable
@@ -61,9 +63,17 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run one command; every failure ends here as one message and an exit code (errors.py),
     Ctrl-C included, from the moment the command's modules are being imported."""
+    return _run(argv, ends_process=False)
+
+
+def _run(argv: list[str] | None, ends_process: bool) -> int:
+    """:func:`main`; where the process ends with the command (``ends_process``), a Ctrl-C
+    after the command has begun to stop is ignored rather than handed back to Python's
+    handler, which would end the process by SIGINT instead of exit 130."""
     debug = False
     interrupt = _Interrupt(sys.unraisablehook)
     sys.unraisablehook = interrupt.hook
+    signalled = interrupt.watch_sigint()
     try:
         try:
             args = build_parser().parse_args(argv)
@@ -77,10 +87,16 @@ def main(argv: list[str] | None = None) -> int:
         interrupt.over = True
         from ..errors import exit_code
 
+        if interrupt.signalled and not isinstance(exc, KeyboardInterrupt):
+            # what a Ctrl-C broke on its way out (numba's half-built library, for one): the
+            # user stopped the command, and that is what is reported
+            exc = KeyboardInterrupt()
         return exit_code(exc, debug=debug)
     finally:
         interrupt.over = True
         sys.unraisablehook = interrupt.previous
+        if signalled is not None and not ends_process:
+            signal.signal(signal.SIGINT, signalled)
 
 
 class _Interrupt:
@@ -96,6 +112,26 @@ class _Interrupt:
 
     def __init__(self, previous: Callable[[Any], object]) -> None:
         self.previous, self.over, self.tries = previous, False, 0
+        #: A SIGINT has arrived: an error raised after it is one of its consequences.
+        self.signalled = False
+
+    def watch_sigint(self) -> Any:
+        """Note each SIGINT, then raise KeyboardInterrupt as Python's own handler does; return
+        the handler it replaced (None where it left it: SIGINT ignored, or not the main
+        thread, where handlers cannot be set)."""
+        if threading.current_thread() is not threading.main_thread():
+            return None
+        previous = signal.getsignal(signal.SIGINT)
+        if previous is not signal.default_int_handler:
+            return None
+        signal.signal(signal.SIGINT, self._on_sigint)
+        return previous
+
+    def _on_sigint(self, signum: int, frame: object) -> None:
+        if self.over:  # stopping already (or stopped): its message and exit code stand
+            return
+        self.signalled = True
+        raise KeyboardInterrupt
 
     def hook(self, unraisable: Any) -> object:
         if not isinstance(unraisable.exc_value, KeyboardInterrupt):
@@ -114,12 +150,32 @@ class _Interrupt:
 
 def console() -> None:
     """The ``formation-playground`` command: :func:`main`, then exit with its code."""
-    code = main()
+    atexit.register(_exit_status_stands)  # the first registered runs last
+    code = _run(None, ends_process=True)
+    _exit_status.append(code)
     if _without_shutdown.is_set():
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
     sys.exit(code)
+
+
+#: errors.EXIT_INTERRUPTED, without importing errors' pydantic before the command needs it.
+EXIT_INTERRUPTED = 130
+
+#: The console command's exit code, once it has one.
+_exit_status: list[int] = []
+
+
+def _exit_status_stands() -> None:
+    """The last exit handler: an interrupted command ends with exit 130. CPython marks a
+    KeyboardInterrupt that left code run by ``exec`` of a string (dataclasses build their
+    methods so, as a module imports) as never caught, and after its shutdown would end the
+    process by SIGINT, though the command caught it and reported it."""
+    if _exit_status == [EXIT_INTERRUPTED]:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(EXIT_INTERRUPTED)
 
 
 #: Set by a command whose process must end without Python's shutdown (see below).

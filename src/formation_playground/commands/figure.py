@@ -1,4 +1,4 @@
-"""formation-playground figure (paper | baseline) --out DIR"""
+"""formation-playground figure (paper | baseline | links) --out DIR"""
 
 from __future__ import annotations
 

@@ -228,7 +228,7 @@ def loading_only() -> Iterator[None]:
 
 #: The environment variable naming a file where each process notes every wait of more than
 #: 10 ms for a version another process was compiling (a first start's children, for one): how
-#: a priority inversion between them was found (README: Performance, The first start).
+#: a priority inversion between them was found (``benchmarks/first_start.py`` shows the waits).
 WAIT_LOG = "FORMATION_PLAYGROUND_WAIT_LOG"
 
 
@@ -340,8 +340,8 @@ class _Library(codegen.JITCodeLibrary):
       each with its error path and the clean-up of the ones before it: a large function for
       LLVM to optimise, though its work per call is a few microseconds of glue around numba's C
       helpers. Unoptimised, it compiles much faster (translated by LLVM's fast instruction
-      selector) and a call is a fraction of a microsecond slower (README: Performance, The
-      first start). The function it calls is optimised as before.
+      selector) and a call is a fraction of a microsecond slower (``benchmarks/first_start.py``
+      and ``benchmarks/run.py`` measure both). The function it calls is optimised as before.
     - Without numba's reference counting, a Python entry that returns an array is refused
       (:func:`_refuse_array_to_python`).
     """
@@ -450,8 +450,8 @@ class _NoCachedLoad:
 #: - no reference counting (numba's NRT off). Every array the maths works in comes from the
 #:   Python caller, which holds it for the call, so counting its references is work for
 #:   nothing. numba counts each array of a tuple it passes, stores or unpacks, so for the
-#:   model's and the evaluation's tuples that was a large share of the compile (README:
-#:   Performance, The first start). The price: the compiled maths cannot allocate an array
+#:   model's and the evaluation's tuples that was a large share of the compile
+#:   (``benchmarks/first_start.py``). The price: the compiled maths cannot allocate an array
 #:   (numba refuses to compile np.empty then), so its work arrays are in the tuples
 #:   (model.Frame, rkmk4.Stages, dop853.Solver, links.Inbox), and it cannot hand an array back
 #:   to Python (:func:`_refuse_array_to_python`).
@@ -467,7 +467,7 @@ class _Dispatcher(CPUDispatcher):
     constant. LLVM folds it anyway where it inlines a small callee, and the maths passes row
     numbers and derivative orders as literals everywhere: one version per argument type
     compiles markedly fewer versions, at the price of the closed loop with messages running a
-    few per cent slower at small n (README: Performance). Calls from Python carry no
+    few per cent slower at small n (``benchmarks/run.py``). Calls from Python carry no
     literals."""
 
     #: Keep numba's version per literal argument (:func:`per_literal`).
@@ -580,7 +580,7 @@ jit_holding_gil = _compiled()
 # translates to machine code its callees again (:func:`separate` callees excepted). Against
 # that, every inlined copy is compiled again, so a step called from several places can be
 # cheaper compiled once (dop853.rhs; rkmk4.step, called by advance and run); which one wins is
-# measured (README: Performance, The first start).
+# measured (``benchmarks/first_start.py``).
 inline = _compiled(nogil=True, inline="always")
 
 

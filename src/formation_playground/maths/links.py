@@ -51,7 +51,8 @@ error tends to 0 as the formation converges (u_bar_j -> 0, Proposition 15). The 
     own rate instead, innovation included, puts l1 l2 times the estimation error into u_e''
     and omega_d': measured on the paper runs, that diverges for every bandwidth tried.)
     The estimate must be fast against the formation: on the social paper run the formation
-    converges with bandwidth 30 rad/s and keeps oscillating at 1-10 rad/s (README).
+    converges with bandwidth 30 rad/s and keeps oscillating at 1-10 rad/s
+    (docs/communication.md, Remark 16's observer).
 """
 
 from __future__ import annotations
