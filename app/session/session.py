@@ -343,13 +343,15 @@ class Session:
             frame_due, plot_due = now >= self._next_frame, now >= self._next_plot
             if frame_due:
                 self._next_frame = max(self._next_frame + pace.frame, now)
-            if plot_due:
-                self._next_plot = max(self._next_plot + pace.plot, now)
-            # Asked once for both: a frame queued now is unread an instant later.
+            # Asked once for both: a frame queued now is unread an instant later. A frame
+            # that is not wanted is skipped (the next one shows newer state), but a plot
+            # stays due until it goes out: a slow tab, caught up only now and then, would
+            # otherwise get the frames and almost never the plots, which froze.
             if (frame_due or plot_due) and self._wanted():
                 if frame_due:
                     self._publish_frame()
                 if plot_due:
+                    self._next_plot = max(self._next_plot + pace.plot, now)
                     self._call(self.hooks.on_plot, tuple(f.history for f in self.fleets))
             if now >= self._next_status:
                 self._next_status = max(self._next_status + pace.status, now)

@@ -338,3 +338,32 @@ def test_plots_go_out_with_the_frames_when_the_tab_reads_between_ticks() -> None
         assert counts["frames"] >= 5
     finally:
         session.close()
+
+
+def test_a_slow_tab_caught_up_only_now_and_then_still_gets_every_plot_it_can() -> None:
+    """A tab whose reader catches up twice a second (a slow, software-rendered page) gets a
+    plot each time it does, not only when a plot happens to fall due at that very turn: the
+    plots never freeze while its frames go on."""
+    from formation_playground.app.session.session import Hooks, Session
+
+    READS_EVERY = 0.5  # s
+    caught_up_at: list[float] = []
+    plots: list[float] = []
+
+    def wanted() -> bool:
+        now = time.monotonic()
+        if not caught_up_at or now - caught_up_at[-1] >= READS_EVERY:
+            caught_up_at.append(now)
+            return True
+        return False
+
+    hooks = Hooks(on_plot=lambda histories: plots.append(time.monotonic()), frame_wanted=wanted)
+    session = Session(load_preset("paper-social"), hooks=hooks).start()
+    try:
+        support.wait_until(lambda: len(caught_up_at) >= 13, "twelve catch-ups after the first", 60)
+    finally:
+        session.close()
+    # every catch-up after the first brings the plot that fell due meanwhile (a plot is due
+    # every 0.1 s, a catch-up comes every 0.5 s)
+    answered = sum(any(abs(p - c) < 0.05 for p in plots) for c in caught_up_at[1:13])
+    assert answered == 12, f"plots at {answered} of 12 catch-ups"
