@@ -191,8 +191,8 @@ def _serve_workers(args: argparse.Namespace, scenario: Scenario, compare: bool |
         return 2
     _stop_on_sigterm()
     try:
-        print(f"starting {args.workers} worker processes (the first start compiles the maths, "
-              "a minute or two)", flush=True)  # fmt: skip
+        # A worker that has to compile the maths first (a first start) says so itself.
+        print(f"starting {args.workers} worker processes", flush=True)
         pool.start()
         for line in start_messages(
             scenario.name, args.host, args.port, pool.front.port, token, False,

@@ -29,6 +29,8 @@ from .front import Front
 
 #: What a worker prints, with its port, once it serves.
 READY = "worker serving on port"
+#: What a worker prints when numba's cache lacks the maths (a first start) and it compiles them.
+COMPILING = "compiling the maths into numba's cache (a first start: a minute or two)"
 #: How long a worker may take to start (a first start compiles the maths: about two minutes on
 #: a slow 2-core machine), s.
 START_TIMEOUT = 600.0
@@ -194,15 +196,26 @@ class WorkerPool:
         self.front.close()
 
 
+def load_or_compile(say: Callable[[str], None]) -> bool:
+    """Load the maths from numba's cache; where it lacks them (a first start), say so and
+    compile them. True if it compiled."""
+    from formation_playground.warm_up import load_cached, warm_up
+
+    # The wait is announced only when there is one: a warm start loads in about a second.
+    if load_cached():
+        return False
+    say(COMPILING)
+    warm_up()
+    return True
+
+
 def worker_main() -> int:
     """A worker: read the settings line, serve, stop when standard input closes."""
-    from formation_playground.warm_up import warm_up
-
     from .playground import Behind, Playground, freeze_long_lived_objects
 
     settings = json.loads(sys.stdin.readline())
     scenario = Scenario.from_json(settings["scenario"], source=settings["name"])
-    warm_up()  # compiles the maths into the cache on a first start, or loads it
+    load_or_compile(lambda line: print(line, flush=True))  # the parent passes it on, named
     playground = Playground(
         scenario, host=settings["host"], dt=settings["dt"], compare=settings["compare"],
         max_sessions=settings["max_sessions"], allow_no_origin=settings["allow_no_origin"],

@@ -31,6 +31,7 @@ import support
 from formation_playground import Scenario, load_preset
 from formation_playground.app.server.front import parse_head, with_connection_close
 from formation_playground.app.server.playground import workers_hint
+from formation_playground.app.server.workers import COMPILING
 from support import http_status, ws_status
 
 Pair = support.BehindAFront  # a front and two workers, in this process
@@ -246,17 +247,45 @@ def _children(pid: int) -> list[int]:
     return [int(x) for x in out.stdout.split()]
 
 
-@pytest.mark.slow
-def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on_ctrl_c() -> None:
-    proc = subprocess.Popen(
+def _serve_workers(env: dict[str, str]) -> subprocess.Popen:
+    return subprocess.Popen(
         [sys.executable, "-m", "formation_playground", "serve", "--workers", "2",
          "--port", "0", "--single", "--host", "0.0.0.0"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        env={**os.environ, "PYTHONUNBUFFERED": "1", **env},
         # Ctrl-C as from a terminal: a suite started in the background (`.ci/run &`) passes on
         # an ignored SIGINT, and Python then keeps ignoring it (as test_limits.py does)
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
+
+
+@pytest.mark.slow
+def test_serve_with_workers_on_an_empty_cache_says_the_first_worker_compiles(tmp_path) -> None:
+    """Where numba's cache lacks the maths, the first worker says it compiles them (and the
+    parent promises no wait of its own); Ctrl-C then stops it mid-compile."""
+    proc = _serve_workers({"NUMBA_CACHE_DIR": str(tmp_path / "cache")})
+    lines: list[str] = []
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")))  # type: ignore[union-attr]
+    reader.start()
+    try:
+        support.wait_until(lambda: COMPILING in "".join(lines), "the compiling line", 120)
+        text = "".join(lines)
+        assert f"[worker1] {COMPILING}" in text and text.count(COMPILING) == 1
+        assert "starting 2 worker processes\n" in text
+        proc.send_signal(signal.SIGINT)  # Ctrl-C
+        assert proc.wait(timeout=60) == 130
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        reader.join(timeout=10)
+
+
+@pytest.mark.slow
+def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on_ctrl_c() -> None:
+    from formation_playground.warm_up import warm_up
+
+    warm_up()  # the maths in numba's cache (compiled here if not yet): a warm start
+    proc = _serve_workers({})
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(proc.stdout.readline, "")))  # type: ignore[union-attr]
     reader.start()
@@ -264,7 +293,9 @@ def test_serve_with_workers_spreads_the_tabs_restarts_a_dead_worker_and_stops_on
         text = support.wait_until(
             lambda: "sessions: " in "".join(lines) and "".join(lines), "the start lines", 300
         )
-        assert "starting 2 worker processes" in text
+        assert "starting 2 worker processes\n" in text
+        # a warm start: nothing to compile, so no wait is announced
+        assert COMPILING not in text and "compiles" not in text and "minute" not in text
         assert "one simulation per tab, spread over 2 worker processes" in text
         assert "secret token" in text  # off loopback: the token, as without workers
         url = next(w for w in text.split() if w.startswith("http://localhost:"))

@@ -1,10 +1,14 @@
 """Notebooks: ``Result.plot()``, the inline 3D replay (``formation_playground.app.notebook.show``)
-and the lesson notebook, run in a real Jupyter kernel (nbclient) with no server of ours
-running."""
+and the lesson notebook, run in a real Jupyter kernel (``jupyter nbconvert --execute``, on the
+kernel the README registers) with no server of ours running."""
 
 from __future__ import annotations
 
 import html
+import os
+import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -13,6 +17,8 @@ import support
 from formation_playground import load_preset, simulate
 
 LESSON = support.EXAMPLES / "lesson.ipynb"
+README = support.REPO / "README.md"
+NOTEBOOKS_PAGE = support.REPO / "docs" / "notebooks.md"
 
 
 @pytest.fixture(scope="module")
@@ -58,14 +64,49 @@ def test_the_committed_lesson_notebook_has_no_outputs():
     assert code and all(c.outputs == [] and c.execution_count is None for c in code)
 
 
-@pytest.mark.slow
-def test_the_lesson_notebook_runs_in_a_kernel_and_shows_its_figures():
-    import nbformat
-    from nbclient import NotebookClient
+def kernel_names(text: str) -> list[str]:
+    """The kernel names that ``ipykernel install --name NAME`` lines of a page register."""
+    return re.findall(r"ipykernel install [^\n]*--name ([\w.-]+)", text)
 
-    notebook = nbformat.read(LESSON, as_version=4)
-    NotebookClient(notebook, timeout=300, kernel_name="python3").execute()  # raises on error
+
+def test_the_readme_docs_and_notebook_name_one_kernel():
+    import nbformat
+
+    readme, page = kernel_names(README.read_text()), kernel_names(NOTEBOOKS_PAGE.read_text())
+    assert len(readme) == 1 and page == readme
+    spec = nbformat.read(LESSON, as_version=4).metadata.kernelspec
+    assert spec.name == readme[0]
+
+
+@pytest.mark.slow
+def test_the_lesson_notebook_runs_as_the_readme_says_and_shows_its_figures(tmp_path):
+    """The README's kernel registered (into a temporary prefix, not the user's Jupyter) and
+    the notebook run by ``jupyter nbconvert --execute`` on the kernel its metadata names: a
+    mismatch of the two names is a "No such kernel" here."""
+    import nbformat
+
+    (name,) = kernel_names(README.read_text())
+    prefix = tmp_path / "prefix"
+    install = [sys.executable, "-m", "ipykernel", "install", "--prefix", str(prefix)]
+    subprocess.run([*install, "--name", name], check=True, capture_output=True)
+    # Jupyter and IPython write their runtime and profile files here, not under $HOME.
+    env = {
+        **os.environ,
+        "JUPYTER_PATH": str(prefix / "share" / "jupyter"),
+        "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime"),
+        "IPYTHONDIR": str(tmp_path / "ipython"),
+    }
+    out = tmp_path / "out"
+    run = subprocess.run(
+        [sys.executable, "-m", "jupyter", "nbconvert", "--execute", "--to", "notebook",
+         "--ExecutePreprocessor.timeout=600", "--output-dir", str(out), str(LESSON)],
+        env=env, capture_output=True, text=True, timeout=900,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr[-3000:]
+    notebook = nbformat.read(out / LESSON.name, as_version=4)
+    assert notebook.metadata.kernelspec.name == name
     outputs = [o for c in notebook.cells if c.cell_type == "code" for o in c.outputs]
+    assert not [o for o in outputs if o.output_type == "error"]
     kinds = [kind for o in outputs for kind in o.get("data", {})]
     assert kinds.count("image/png") >= 3  # the overlay, Result.plot, the trade-off curve
     replays = [o["data"]["text/html"] for o in outputs if "text/html" in o.get("data", {})]
