@@ -101,6 +101,12 @@ def padded(points: Array, half_body: float, label_room: float) -> Array:
     return np.concatenate([pts, *(pts + o for o in offsets)])
 
 
+def fleet_points(points: Array, body_size: float) -> Array:
+    """UAVs and ghosts at ``points`` as framing must show them: padded by half a drawn body
+    (``body_size`` wide) and room for the label above each."""
+    return padded(points, 0.5 * body_size, 0.2 + 0.5 * body_size)
+
+
 def frame(
     points: Array,
     direction: Array,
@@ -121,15 +127,14 @@ def frame(
     half_v = np.tan(0.5 * fov) * (1.0 - 2.0 * margin)
     # The points may use only the visible part of the width around centre_u.
     half_u = np.tan(0.5 * fov) * aspect * (1.0 - 2.0 * margin) * 2.0 * min(centre_u, 1 - centre_u)
-    need = 0.0
-    for p in pc:
-        depth_shift = p[2] - centre[2]
-        need = max(
-            need,
-            abs(p[0] - centre[0]) / half_u - depth_shift,
-            abs(p[1] - centre[1]) / half_v - depth_shift,
-        )
-    distance = max(need, 1.0)
+    # Each point needs the camera far enough back that it fits in both half-extents (points
+    # nearer the camera than the centre need more); one array op for a whole run's points.
+    depth_shift = pc[:, 2] - centre[2]
+    need = np.maximum(
+        np.abs(pc[:, 0] - centre[0]) / half_u - depth_shift,
+        np.abs(pc[:, 1] - centre[1]) / half_v - depth_shift,
+    )
+    distance = max(float(need.max()), 1.0)
     # Shift the look-at so the points' centre lands at centre_u on the canvas.
     shift_u = (0.5 - centre_u) * 2.0 * np.tan(0.5 * fov) * aspect * distance
     look_at = R @ np.array([centre[0] + shift_u, centre[1], centre[2]])

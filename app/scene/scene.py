@@ -14,6 +14,7 @@ import contextlib
 from collections.abc import Callable
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import viser
@@ -176,6 +177,9 @@ class ViewOptions:
     edges: bool = True
     ghost_lines: bool = True
     body_size: float = BODY_SIZE  # drawn width of a body, m
+    #: Height of a label's text in the scene (m), so that it scales with the fleet as the
+    #: camera does; None: a fixed size on screen (the playground's camera moves and zooms).
+    label_height: float | None = None
 
 
 class SceneRoot:
@@ -337,10 +341,14 @@ class FormationScene:
         for label in self.labels:
             label.remove()
         self.label_uavs = label_indices(self.n, self.selected)
+        height = self.options.label_height
+        size: dict[str, Any] = (
+            {} if height is None else {"font_size_mode": "scene", "font_scene_height": height}
+        )
         self.labels = [
             self.scene.add_label(
                 f"{self.label_root}/{i}", f"UAV {i + 1}", position=(0, 0, 0),
-                visible=self.options.labels, anchor="bottom-center",
+                visible=self.options.labels, anchor="bottom-center", **size,
             )
             for i in self.label_uavs
         ]  # fmt: skip
@@ -361,7 +369,10 @@ class FormationScene:
 
     def set_options(self, options: ViewOptions) -> None:
         size_changed = options.body_size != self.options.body_size
+        label_changed = options.label_height != self.options.label_height
         self.options = options
+        if self.n and label_changed:
+            self._build_labels()
         if self.n:
             self.ghosts.visible = options.ghosts
             self.thrust.visible = options.thrust_arrows

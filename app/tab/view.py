@@ -283,7 +283,7 @@ class SessionView:
         if not pts:
             return np.zeros((1, 3))
         size = self.scenes[0].options.body_size
-        return cameras_math.padded(np.concatenate(pts), 0.5 * size, 0.2 + 0.5 * size)
+        return cameras_math.fleet_points(np.concatenate(pts), size)
 
     def _targets(self, client: Any) -> list[viser.CameraHandle]:
         """The clicking tab's camera, or (no client: a lesson step, a new tab) every camera
