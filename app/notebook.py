@@ -1,4 +1,4 @@
-"""The 3D replay of a headless run, inline in a Jupyter notebook (``Result.show()``).
+"""The 3D replay of a headless run, inline in a Jupyter notebook (``show(result)``).
 
 The replay is the standalone HTML of ``replay.py`` (viser's client and the recorded scene in one
 file), shown in an ``<iframe srcdoc=...>``: it needs no server, no network and no widget
@@ -38,5 +38,7 @@ class InlineReplay:
 
 
 def show(result: Result, height: int = 520, fps: float = FPS) -> InlineReplay:
+    """The run's 3D replay, inline: the fleet framed over the whole run (replay.replay_view),
+    ``height`` px tall, ``fps`` frames per second of simulated time."""
     page = replay_html(result.scenario, result.arrays(), fps)
     return InlineReplay(page, height)

@@ -1,4 +1,4 @@
-"""Real-browser test: the notebook replay (``Result.show()``) renders in chromium from a file,
+"""Real-browser test: the notebook replay (``show(result)``) renders in chromium from a file,
 as in an exported notebook, with no server of ours running."""
 
 from __future__ import annotations
