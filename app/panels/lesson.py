@@ -2,7 +2,7 @@
 
 *Show me* builds one scenario per fleet (the step's preset and changes, each fleet's gains),
 hands them to the session (which resets and runs, stopping at the preset's duration so the
-transient can be replayed), and asks the view for the step's camera.
+transient can be replayed), and asks the view for the step's camera on their first frame.
 """
 
 from __future__ import annotations
@@ -63,9 +63,10 @@ class LessonPanel:
         except Exception as exc:  # a broken step must say so, never kill the panel
             self.note.content = f"⚠ {type(exc).__name__}: {exc}"
             return
+        # the camera first: it waits for these scenarios, which may load at once
+        self.on_camera(step.show_me.camera, getattr(event, "client", None))
         self.session.set_stop_at_end(True)
         self.session.load_fleets(scenarios, origin=load_preset(step.show_me.preset))
         self.shown = step
         self.note.content = f"Showing **{step.title}**"
-        self.on_camera(step.show_me.camera, getattr(event, "client", None))
         self.on_show(step)

@@ -85,6 +85,8 @@ class SessionView:
         self._last: tuple[Snapshot, ...] = ()
         self._initial: tuple[Snapshot, ...] = ()  # the fleets at t = 0 of the current run
         self._pending_camera: tuple[str, Any] | None = None
+        #: Fleets whose new scenario the pending camera waits for (a lesson step's).
+        self._camera_waits_for: set[int] = set()
         self._dragging = False
         self.camera_preset = "broadside" if self.compare else "follow"
         options = ViewOptions(body_size=COMPARE_BODY_SIZE) if self.compare else ViewOptions()
@@ -103,7 +105,7 @@ class SessionView:
         def lesson_first() -> None:
             if self.compare and tuple(session.specs) == COMPARE_FLEETS:  # the lesson's fleets
                 self.lesson = LessonPanel(
-                    gui, session, self.apply_camera_after_reset, self._on_lesson
+                    gui, session, self.apply_camera_after_load, self._on_lesson
                 )
 
         self.panel = ControlPanel(
@@ -207,7 +209,7 @@ class SessionView:
         self._last = snaps
         if snaps[0].t == 0.0:
             self._initial = snaps
-            if self._pending_camera is not None:
+            if self._pending_camera is not None and not self._camera_waits_for:
                 preset, client = self._pending_camera
                 self._pending_camera = None
                 self.apply_camera(preset, client)
@@ -215,6 +217,8 @@ class SessionView:
     def _on_scenario(
         self, fleet: int, scenario: Scenario, certificate: Certificate, reset: bool
     ) -> None:
+        if reset:
+            self._camera_waits_for.discard(fleet)
         self.plots.set_epsilon(certificate.epsilon, fleet)
         self.panel.on_scenario(fleet, scenario, certificate, reset)
         self.tradeoff_worker.request(fleet, scenario, certificate)
@@ -306,6 +310,16 @@ class SessionView:
         """As apply_camera, once the next run's first frame (t = 0) has been drawn."""
         with self._render_lock:
             self._pending_camera = (preset_name, client)
+            self._camera_waits_for = set()
+
+    def apply_camera_after_load(self, preset_name: str, client: Any = None) -> None:
+        """As apply_camera, on the first frame of the scenarios about to be loaded into every
+        fleet (a lesson step's; call it before loading them). Not the first frame at t = 0:
+        Run after a finished run restarts the old scenarios first, and a camera framed on
+        their start frames the wrong fleets."""
+        with self._render_lock:
+            self._pending_camera = (preset_name, client)
+            self._camera_waits_for = set(range(self.session.fleet_count))
 
     def frame_fleet(self, client: Any = None) -> None:
         """Frame the fleets where they are now, along the current preset's direction."""

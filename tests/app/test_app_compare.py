@@ -13,6 +13,8 @@ from protocol_client import ProtocolClient
 import support
 from formation_playground import load_preset
 from formation_playground.app.commands import serve
+from formation_playground.app.panels import lesson_steps
+from formation_playground.app.panels.lesson import step_scenarios
 from formation_playground.app.panels.lesson_steps import STEPS
 from formation_playground.app.server.playground import Playground
 from formation_playground.app.session.fleets import COMPARE_FLEETS
@@ -246,3 +248,57 @@ def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:
     client.click(view.panel.view.frame_button)
     wait_until(lambda: not np.allclose(cam._state.look_at, before), "the camera re-framed")
     client.close()
+
+
+def _view_fractions(cam: object, points: np.ndarray, aspect: float) -> np.ndarray:
+    """Each point's place in the camera's view, by a pinhole of the pose the server gave the
+    tab (position, look-at, vertical fov): (u, v) in [-1, 1] inside the view, and depth."""
+    position, look_at = np.asarray(cam.position), np.asarray(cam.look_at)  # type: ignore[attr-defined]
+    forward = (look_at - position) / np.linalg.norm(look_at - position)
+    up = np.asarray(cam.up_direction, dtype=float)  # type: ignore[attr-defined]
+    right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = points - position
+    depth = rel @ forward
+    half = np.tan(0.5 * cam.fov)  # type: ignore[attr-defined]
+    u = (rel @ right) / depth / (half * aspect)
+    v = (rel @ up) / depth / half
+    return np.column_stack([u, v, depth])
+
+
+def test_each_lesson_step_frames_its_own_fleets_after_a_finished_run(compare: Playground) -> None:
+    """Show me after a run has finished: Run restarts the old scenarios first, and the camera
+    must frame the new step's fleets at their start, not the previous step's (UAV 5 ten metres
+    low in step 4 framed step 5 at about half its size)."""
+    from formation_playground.app.tab.view import DEFAULT_ASPECT
+
+    client, view = open_tab(compare)
+    cam = next(iter(compare.server.get_clients().values())).camera
+    lesson = view.lesson
+    assert lesson is not None
+    view.session.set_speed(8.0)
+    try:
+        for number in (4, 5, 1):
+            step = lesson_steps.STEPS[number - 1]
+            lesson._show(step, None)
+            wait_until(lambda: view._pending_camera is None, f"step {number}'s camera")
+            first = view._initial
+            expected = step_scenarios(step, view.session.fleet_count)
+            for snap, scenario in zip(first, expected, strict=True):  # the step's own start
+                starts = [u.initial for u in scenario.uavs]
+                for i, start in enumerate(starts):
+                    if start is not None:
+                        assert np.allclose(snap.position[i], start.position), (number, i)
+            points = np.concatenate(
+                [np.concatenate([s.position, s.reference_position]) + sc.offset + view.root.shift
+                 for sc, s in zip(view.scenes, first, strict=True)]
+            )  # fmt: skip
+            uvd = _view_fractions(cam, points, DEFAULT_ASPECT)
+            assert np.all(uvd[:, 2] > 0) and np.all(np.abs(uvd[:, :2]) <= 1.0), number
+            span = max(np.ptp(uvd[:, 0]), np.ptp(uvd[:, 1])) / 2.0
+            assert span >= 0.6, f"step {number}: its fleets span {span:.0%} of the view"
+            # let the run finish, so that the next Show me restarts a finished run first
+            wait_until(lambda: view.session.status.finished, f"step {number} to finish", 60)
+    finally:
+        client.close()
