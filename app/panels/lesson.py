@@ -17,12 +17,21 @@ from formation_playground import GainChange, Scenario, load_preset
 from ..session.session import Session
 from ..session.validation import validate
 from .lesson_steps import STEPS, Step, apply_changes
+from .run import speed_label
 
 INTRO = (
     "Six short steps. Each **Show me** restarts both fleets on the same clock; the run stops "
     "at the end of the preset (30 s) and **Replay** (under *Run*) plays it again. Watch the "
     "lines from each UAV to its pale ghost (its own reference)."
 )
+
+
+def slow_motion_note(speed: float) -> str:
+    """What the lesson says of a step played slower or faster than real time."""
+    if speed == 1.0:
+        return ""
+    slow = " (slow motion)" if speed < 1.0 else ""
+    return f" · played at **{speed_label(speed)}** speed{slow}"
 
 
 def step_scenarios(step: Step, fleets: int) -> list[Scenario]:
@@ -66,7 +75,8 @@ class LessonPanel:
         # the camera first: it waits for these scenarios, which may load at once
         self.on_camera(step.show_me.camera, getattr(event, "client", None))
         self.session.set_stop_at_end(True)
+        self.session.set_speed(step.show_me.speed)
         self.session.load_fleets(scenarios, origin=load_preset(step.show_me.preset))
         self.shown = step
-        self.note.content = f"Showing **{step.title}**"
+        self.note.content = f"Showing **{step.title}**" + slow_motion_note(step.show_me.speed)
         self.on_show(step)

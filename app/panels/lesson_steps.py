@@ -34,6 +34,9 @@ class ShowMe:
     sigma: str = "bounded"  # "bounded" (the preset's) or "linear" (k0 = 1)
     cut_edges: tuple[tuple[int, int], ...] = ()  # removed from both graphs (0-based)
     open_folder: str | None = None  # a panel folder worth looking at
+    #: Playback speed (× real time, one of the Run folder's speeds): slow motion where the
+    #: physics is faster than the eye.
+    speed: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -68,8 +71,9 @@ STEPS = (
         "The dark lines show who talks to whom: each UAV only hears its neighbours. Now "
         "every UAV starts in place, and UAV 1 is pushed 1.5 m up. UAV 2 reacts first, "
         "then 3, then 4, then 5: the disturbance spreads link by link, strongly in the "
-        "social fleet and hardly at all in the selfish one.",
-        ShowMe(starts=(Start(0, (2.0, 2.0, -1.5)), Start(4, None))),
+        "social fleet and hardly at all in the selfish one. It is over in under a second, "
+        "so Show me plays it at 1/4× speed (see *Speed* under *Run*).",
+        ShowMe(starts=(Start(0, (2.0, 2.0, -1.5)), Start(4, None)), speed=0.25),
     ),
     Step(
         "4. The guarantee",

@@ -7,7 +7,7 @@ import viser
 
 from formation_playground import Scenario, load_preset, preset_names
 
-from ..session.clock import SPEEDS, Status
+from ..session.clock import SPEEDS, Status, reset_label
 from ..session.session import Session
 from .controls import Controls, Received
 
@@ -21,6 +21,11 @@ SPEED_LABELS = {
     "8×": 8.0,
 }
 assert tuple(SPEED_LABELS.values()) == SPEEDS
+
+
+def speed_label(speed: float) -> str:
+    """The Speed dropdown's option for ``speed`` (one of SPEEDS)."""
+    return next(name for name, value in SPEED_LABELS.items() if value == speed)
 
 
 class RunPanel:
@@ -39,7 +44,7 @@ class RunPanel:
             self.pause_button = gui.add_button("Pause")
             self.resume_button = gui.add_button("Resume")
             self.step_button = gui.add_button("Step")
-            self.reset_button = gui.add_button("Restart all" if compare else "Reset")
+            self.reset_button = gui.add_button(reset_label(2 if compare else 1))
             self.replay_button = gui.add_button("Replay")
             self.speed = gui.add_dropdown("Speed", tuple(SPEED_LABELS), initial_value="1×")
             self.stop_at_end = gui.add_checkbox(

@@ -57,6 +57,11 @@ class FixedPace:
         self.pace = Pace(1.0 / frame_hz, 1.0 / plot_hz, 1.0 / status_hz)
 
 
+def reset_label(fleets: int) -> str:
+    """The Run folder's restart button, as it reads (and as messages name it)."""
+    return "Restart all" if fleets > 1 else "Reset"
+
+
 @dataclass(frozen=True)
 class Status:
     t: float
@@ -73,7 +78,7 @@ class Status:
 
     def text(self) -> str:
         if self.diverged:
-            return f"PAUSED: {self.diverged}. Press Reset."
+            return f"PAUSED: {self.diverged}. Press **{reset_label(self.fleets)}**."
         if self.finished is not None:
             return (
                 f"t = {self.t:.2f} s · **finished**: the run ends at the scenario's "

@@ -25,6 +25,7 @@ from ..panels.control_panel import ControlPanel
 from ..panels.lesson import LessonPanel
 from ..panels.lesson_steps import Step
 from ..panels.plots import PlotPanel
+from ..panels.run import speed_label
 from ..panels.tradeoff import TradeoffPanel
 from ..panels.view import COMPARE_BODY_SIZE
 from ..scene import camera as cameras_math
@@ -242,6 +243,7 @@ class SessionView:
 
     def _on_lesson(self, step: Step) -> None:
         self.panel.show_value(self.panel.run.stop_at_end, True)
+        self.panel.show_value(self.panel.run.speed, speed_label(step.show_me.speed))
         if step.show_me.open_folder == guarantee.FOLDER:
             self.panel.guarantee.folder.expand_by_default = True
 

@@ -302,3 +302,34 @@ def test_each_lesson_step_frames_its_own_fleets_after_a_finished_run(compare: Pl
             wait_until(lambda: view.session.status.finished, f"step {number} to finish", 60)
     finally:
         client.close()
+
+
+def test_step_3_plays_in_slow_motion_and_says_so_and_the_next_step_is_real_time(
+    compare: Playground,
+) -> None:
+    client, view = open_tab(compare)
+    lesson = view.lesson
+    assert lesson is not None
+    try:
+        lesson._show(STEPS[2], None)
+        wait_until(lambda: view.session.status.speed == 0.25, "1/4× speed")
+        wait_until(lambda: view.panel.run.speed.value == "1/4×", "the Speed dropdown to say it")
+        assert "1/4×" in lesson.note.content and "slow motion" in lesson.note.content
+        lesson._show(STEPS[0], None)
+        wait_until(lambda: view.session.status.speed == 1.0, "real time again")
+        wait_until(lambda: view.panel.run.speed.value == "1×", "the Speed dropdown at 1×")
+        assert "slow motion" not in lesson.note.content
+    finally:
+        client.close()
+
+
+def test_a_divergence_names_the_restart_button_as_it_reads(compare: Playground) -> None:
+    client, view = open_tab(compare)
+    try:
+        view.lesson._show(STEPS[5], None)  # type: ignore[union-attr]  # linear σ: diverges
+        wait_until(lambda: view.session.status.diverged, "the divergence")
+        label = view.panel.run.reset_button.label
+        assert label == "Restart all"
+        wait_until(lambda: f"Press **{label}**" in view.panel.run.status_md.content, "its name")
+    finally:
+        client.close()

@@ -137,7 +137,12 @@ def test_divergence_pauses_only_that_session(playground: Playground) -> None:
     status = view_a.session.status
     assert not status.running
     assert "diverged at t =" in status.diverged
-    wait_until(lambda: "Press Reset" in view_a.panel.run.status_md.content, "the panel to say so")
+    wait_until(
+        lambda: (
+            f"Press **{view_a.panel.run.reset_button.label}**" in view_a.panel.run.status_md.content
+        ),
+        "the panel to say so",
+    )
     tb = view_b.session.status.t
     wait_until(lambda: view_b.session.status.t > tb + 0.3, "the other tab to keep running")
     a.click(view_a.panel.run.reset_button)
