@@ -119,7 +119,10 @@ class ControlPanel:
         self.run.show_message(text)
 
     def on_rejected(self, message: str) -> None:
+        """A refused edit: say why, and show the settings the simulation kept (a refused
+        waypoint must not stay in its box)."""
         self.run.show_rejected(message)
+        self.sync_from_draft(self.session.draft(self.fleet))
 
     def show_status(self, status: Status) -> None:
         self.run.show_status(status)

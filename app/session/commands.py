@@ -91,6 +91,7 @@ class Refused:
 
     fleet: int
     request: Request
+    message: str  # why, for the tab
 
 
 @dataclass(frozen=True)

@@ -309,8 +309,8 @@ class Session:
 
     # ---- worker callbacks ----------------------------------------------------------------------
     def _refused(self, fleet: int, message: str, request: Request) -> None:
-        self._put(c.Refused(fleet, request))
-        self._report_rejected(message)
+        # reported once the refusal is applied: the draft the tab then shows is without it
+        self._put(c.Refused(fleet, request, message))
 
     def _report_rejected(self, message: str) -> None:
         try:
@@ -431,10 +431,15 @@ class Session:
             self._step(1)
 
     def _reset(self, command: c.Reset) -> None:
-        halted = self._halted()
+        if self._halted():  # a divergence or the end stopped the clock, not the user
+            self._start_again()
+        else:
+            self._reset_all()
+
+    def _start_again(self) -> None:
+        """Restart every fleet and run (after the end of the run or a divergence)."""
         self._reset_all()
-        if halted:  # a divergence or the end stopped the clock, not the user: run again
-            self._clock.running = True
+        self._clock.running = True
 
     def _kick(self, command: c.Kick) -> None:
         for k in self.fleets.targets(command.fleet):
@@ -458,6 +463,8 @@ class Session:
                 f.sim.set_gains(command.change)  # else a resize is on its way
             self.fleets.gains_applied(f, command.change)
             self._workers[k].certify(f.sim.scenario)  # the panel follows when it is certified
+        if self._clock.finished:  # a change to a run that ended is seen by running it again
+            self._start_again()
 
     def _certified(self, command: c.Certified) -> None:
         f = self.fleets[command.fleet]
@@ -470,6 +477,7 @@ class Session:
     def _apply_accepted(self, command: c.Apply) -> None:
         k, accepted = command.fleet, command.accepted
         f, request = self.fleets[k], accepted.request
+        ended = self._clock.finished  # a change to a run that ended: run it again, with it
         old_n = f.sim.model.n
         if request.reset:
             f.sim.reset(accepted.scenario)
@@ -493,10 +501,13 @@ class Session:
             f.recent.clear()  # a Result pairs its arrays with one scenario
         self._call(self.hooks.on_scenario, k, accepted.scenario, accepted.certificate,
                    request.reset)  # fmt: skip
+        if ended:
+            self._start_again()
         self._publish_frame()
 
     def _refuse(self, command: c.Refused) -> None:
         self.fleets.answered(self.fleets[command.fleet], command.request)
+        self._report_rejected(command.message)
 
     def _call_function(self, command: c.Call) -> None:
         command.function(self.fleets[command.fleet].sim)

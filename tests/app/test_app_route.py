@@ -15,6 +15,7 @@ from formation_playground.app.server.playground import Playground
 from formation_playground.app.session import edits
 from formation_playground.app.tab.view import SessionView
 from formation_playground.commands.cli import main
+from formation_playground.results.result_file import read_result
 
 TIMEOUT = 150.0
 
@@ -68,6 +69,38 @@ def test_the_route_folder_moves_a_waypoint_and_refuses_an_unflyable_one(route_pl
     wait_until(lambda: "coincide" in panel.run.message_md.content, "the refusal in the panel")
     assert np.allclose(session.scenario.formation.waypoints[1], target)
     assert not np.allclose(session.scenario.formation.waypoints[2], target)
+    # and its box shows the point the run kept, not the refused one
+    kept = session.scenario.formation.waypoints[2]
+    wait_until(lambda: np.allclose(panel.route.waypoints[2].value, kept), "the box put back")
+    client.close()
+
+
+def test_an_edit_after_the_run_has_finished_runs_it_again_with_the_edit(route_playground, tmp_path):
+    """Stop at the end, then change a gain or a waypoint: the change is seen at once (the run
+    starts again with it), and the recent run can be downloaded, of the new settings."""
+    client, view = open_tab(route_playground)
+    panel, session = view.panel, view.session
+    client.set_value(panel.run.stop_at_end, True)
+    client.set_value(panel.run.speed, "8×")
+    for number, change in enumerate(("gain", "waypoint")):
+        wait_until(lambda: session.status.finished is not None, f"the end of run {number + 1}")
+        if change == "gain":
+            client.set_value(panel.gains.alpha_all, 2.0)
+            wait_until(lambda: session.scenario.uavs[0].alpha == 2.0, "α = 2")
+        else:
+            point = tuple(float(x) + 1.0 for x in session.scenario.formation.waypoints[1])
+            client.set_value(panel.route.waypoints[1], point)
+            wait_until(
+                lambda p=point: np.allclose(session.scenario.formation.waypoints[1], p), "moved"
+            )
+        wait_until(lambda: session.status.running and session.status.finished is None,
+                   f"the run started again after the {change} change")  # fmt: skip
+        wait_until(lambda: 0.5 < session.status.t < 9.0, "it to fly its new settings")
+        path = tmp_path / f"recent-{number}.npz"
+        path.write_bytes(session.export_npz())
+        scenario, arrays = read_result(path)
+        assert scenario.uavs[0].alpha == 2.0 and len(arrays["t"]) >= 2
+        assert arrays["t"][0] < 0.5  # the run started again: from its start
     client.close()
 
 
