@@ -139,7 +139,10 @@ class ControlPanel:
     def on_scenario(
         self, fleet: int, scenario: Scenario, certificate: Certificate, reset: bool
     ) -> None:
-        """The sim accepted new settings: update the panel; resync widgets after a load."""
+        """The sim accepted new settings: update the panel (the names that state the
+        settings too); resync widgets after a load."""
+        self.gains.show_titles()
+        self.run.show_preset(self.session.preset_name())
         self.show_certificate()
         if fleet != self.fleet:
             return
@@ -150,7 +153,7 @@ class ControlPanel:
 
     def sync_from_draft(self, draft: Draft, structure: bool = False) -> None:
         """Show ``draft`` (the fleet's settings) in every folder."""
-        self.run.sync(self.session.fleet_origin(self.fleet))
+        self.run.show_preset(self.session.preset_name())
         with self._structure_lock:
             n = len(draft["uavs"])
             resized = structure or n != self.gains.n

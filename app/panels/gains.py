@@ -56,7 +56,7 @@ class GainsPanel:
         with gui.add_folder("Gains"):
             self.fleet_choice = None
             if session.compare:
-                titles = tuple(spec.title for spec in session.specs)
+                titles = self.titles()
                 gui.add_markdown(
                     "α, β and α_i, β_i apply to the **fleet** chosen here; every other "
                     "setting applies to all fleets, so they stay comparable."
@@ -140,8 +140,26 @@ class GainsPanel:
         self.session.set_gains(change)
 
     def _choose_fleet(self, title: str) -> None:
-        titles = [spec.title for spec in self.session.specs]
-        self.on_fleet(titles.index(title))  # it shows that fleet, then sets self.fleet
+        # The page sends the option's text; the titles follow the fleets' gains, so the
+        # option is looked up among the titles the dropdown offers now.
+        assert self.fleet_choice is not None
+        options = tuple(self.fleet_choice.options)
+        if title in options:
+            self.on_fleet(options.index(title))  # it shows that fleet, then sets self.fleet
+
+    def titles(self) -> tuple[str, ...]:
+        """Every fleet's name from its current gains, in fleet order."""
+        return tuple(self.session.fleet_title(k) for k in range(self.session.fleet_count))
+
+    def show_titles(self) -> None:
+        """The Fleet dropdown names each fleet by its current gains; the chosen one stays
+        chosen under its new name."""
+        if self.fleet_choice is None:
+            return
+        titles = self.titles()
+        if tuple(self.fleet_choice.options) != titles:
+            self.fleet_choice.options = titles
+        self.controls.show(self.fleet_choice, titles[self.fleet])
 
     # ---- showing the settings ------------------------------------------------------------------
     def sync(self, draft: Draft, structure: bool = False) -> None:

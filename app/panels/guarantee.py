@@ -90,11 +90,11 @@ class GuaranteePanel:
         if not session.compare:
             return markdown(session.certificate, disconnected=self.disconnected)
         lines = [
-            f"- **{spec.title}**: {verdict(session.fleet_certificate(k))}"
-            for k, spec in enumerate(session.specs)
+            f"- **{session.fleet_title(k)}**: {verdict(session.fleet_certificate(k))}"
+            for k in range(session.fleet_count)
         ]
         detail = markdown(session.fleet_certificate(fleet))
-        title = session.specs[fleet].title
+        title = session.fleet_title(fleet)
         return "\n".join([*lines, "", f"Details for *{title}*:", "", detail])
 
     def show(self, fleet: int) -> None:

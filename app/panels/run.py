@@ -8,6 +8,7 @@ import viser
 from formation_playground import Scenario, load_preset, preset_names
 
 from ..session.clock import SPEEDS, Status
+from ..session.provenance import edited_name
 from ..session.session import Session
 from .controls import Controls, Received
 
@@ -35,7 +36,9 @@ class RunPanel:
             names = list(preset_names())
             if scenario.name not in names:
                 names.insert(0, scenario.name)
-            self.preset = gui.add_dropdown("Preset", tuple(names), initial_value=scenario.name)
+            #: What the dropdown offers while the settings are a preset's (or the file's).
+            self.names = tuple(names)
+            self.preset = gui.add_dropdown("Preset", self.names, initial_value=scenario.name)
             self.pause_button = gui.add_button("Pause")
             self.resume_button = gui.add_button("Resume")
             self.step_button = gui.add_button("Step")
@@ -61,10 +64,25 @@ class RunPanel:
             self.show_message(f"loading preset {name}…")
             self.session.load(load_preset(name))
 
-    def sync(self, origin: Scenario) -> None:
-        """The preset the fleet was loaded from (it keeps that name while edited)."""
-        if origin.name in self.preset.options:
-            self.controls.show(self.preset, origin.name)
+    def show_preset(self, name: str) -> None:
+        """Show ``name`` (Session.preset_name: the preset, marked edited while the settings
+        differ from it). An edited name is offered next to its preset, so that choosing the
+        preset loads it again. The value is always one of the options: viser would set a
+        value that is not to the first option."""
+        if name in self.names:
+            options = self.names
+        else:
+            plain = next((p for p in self.names if edited_name(p) == name), None)
+            at = self.names.index(plain) + 1 if plain is not None else 0
+            options = (*self.names[:at], name, *self.names[at:])
+        if options == tuple(self.preset.options):
+            self.controls.show(self.preset, name)
+        elif name in self.preset.options:
+            self.controls.show(self.preset, name)
+            self.preset.options = options
+        else:
+            self.preset.options = options
+            self.controls.show(self.preset, name)
 
     def show_message(self, text: str) -> None:
         if self.message_md.content != text:

@@ -269,6 +269,12 @@ class FormationScene:
             else None
         )  # fmt: skip
 
+    def set_title(self, title: str) -> None:
+        """The fleet's title above it (a fleet drawn without one keeps none)."""
+        if self.title_label is not None and self.title_label.text != title:
+            self.title_label.text = title
+            self.title = title
+
     # ---- structure -------------------------------------------------------------------------
     def uav_colors(self, n: int) -> np.ndarray:
         return colors(n) if self.color is None else fleet_colors(n, self.color)

@@ -14,7 +14,7 @@ from formation_playground import Scenario, Simulation
 
 from .. import viser_adapter
 from ..panels import inputs
-from ..session.fleets import FleetSpec, compare_fleets
+from ..session.fleets import FleetSpec, compare_fleets, fleet_title
 from ..session.scheduler import SimScheduler
 from ..session.session import Session
 from ..session.tradeoff import TradeoffService, has_curve
@@ -108,7 +108,7 @@ def start_messages(
     if workers > 1:
         mode += f", spread over {workers} worker processes"
     if fleets:
-        mode += "; compare mode: " + " vs ".join(f.title for f in fleets)
+        mode += "; compare mode: " + " vs ".join(fleet_title(f) for f in fleets)
     out.append(f"sessions: {mode}")
     return out
 

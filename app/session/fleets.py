@@ -8,7 +8,7 @@ same scenario (the same initial state, graph and reference) and differs only in 
 from __future__ import annotations
 
 import threading
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,6 +18,7 @@ from formation_playground import Certificate, GainChange, Scenario, Simulation
 
 from .edits import Draft
 from .history import PlotHistory
+from .provenance import edited_name
 from .recent_run import RecentRun
 from .validation import CertificateCache, Edit, Request
 
@@ -29,7 +30,9 @@ FLEET_COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44), (148, 103, 189))
 class FleetSpec:
     """How one fleet of a comparison is set up and drawn."""
 
-    title: str  # shown in the scene above the fleet and in the plot legends
+    #: The fleet's name (the scene, the Fleet dropdown, the guarantee panel, the legends); a
+    #: spec that sets the gains compares gains, and fleet_title adds the fleet's gains to it.
+    title: str
     alpha: float | None = None  # α_i = β_i set on every UAV (None: keep the scenario's)
     beta: float | None = None
     color: tuple[int, int, int] = FLEET_COLORS[0]
@@ -44,8 +47,8 @@ class FleetSpec:
 #: fleets stay apart on screen seen from the side (z apart) and from above (y apart: the
 #: diagonal formation lines are then 2.8 m apart).
 COMPARE_FLEETS = (
-    FleetSpec("non-social: α = β = 3", 3.0, 3.0, FLEET_COLORS[0], (0.0, -2.0, -0.8)),
-    FleetSpec("social: α = β = 1/3", 1.0 / 3.0, 1.0 / 3.0, FLEET_COLORS[1], (0.0, 2.0, 0.8)),
+    FleetSpec("non-social", 3.0, 3.0, FLEET_COLORS[0], (0.0, -2.0, -0.8)),
+    FleetSpec("social", 1.0 / 3.0, 1.0 / 3.0, FLEET_COLORS[1], (0.0, 2.0, 0.8)),
 )
 SINGLE_FLEET = FleetSpec("")
 #: Remark 16 side by side (``serve --compare-links``): the paper's social run with ideal links
@@ -75,6 +78,43 @@ def with_communication(draft: Draft, communication: tuple[tuple[str, Any], ...])
     return out
 
 
+def fleet_title(spec: FleetSpec, scenario: Scenario | None = None) -> str:
+    """The name of a fleet flying ``scenario``: the spec's title and, for a spec that sets the
+    gains, the scenario's α and β, e.g. "social: α = β = 1/3" (``scenario`` None: the gains the
+    spec starts the fleet with). Every place that names a fleet by its gains calls this with
+    the fleet's current scenario, so a title never states gains the fleet no longer flies."""
+    if spec.alpha is None and spec.beta is None:
+        return spec.title
+    if scenario is None:
+        if spec.alpha is None or spec.beta is None:
+            return spec.title
+        alphas, betas = [spec.alpha], [spec.beta]
+    else:
+        alphas, betas = [u.alpha for u in scenario.uavs], [u.beta for u in scenario.uavs]
+    return f"{spec.title}: {gains_text(alphas, betas)}"
+
+
+def gains_text(alphas: Sequence[float], betas: Sequence[float]) -> str:
+    """α and β of a fleet's UAVs in words: "α = β = 1/3", "α = 1.5, β = 2", or their means
+    ("mean α = 1.2, β = 1") when the UAVs' values differ."""
+    alpha, beta = float(np.mean(alphas)), float(np.mean(betas))
+    mean = "mean " if len(set(alphas)) > 1 or len(set(betas)) > 1 else ""
+    if not mean and _number(alpha) == _number(beta):
+        return f"α = β = {_number(alpha)}"
+    return f"{mean}α = {_number(alpha)}, β = {_number(beta)}"
+
+
+def _number(x: float) -> str:
+    """A gain as a person writes it: 3, 1.5, 0.1, and 1/3 (the paper's social gain) rather
+    than 0.333, which it is not."""
+    text = f"{x:.3g}"
+    if x > 0 and float(text) != x:
+        inverse = 1.0 / x
+        if abs(inverse - round(inverse)) < 1e-9:
+            return f"1/{round(inverse)}"
+    return text
+
+
 def mean_gains(scenario: Scenario) -> tuple[float, float]:
     """The fleet's (α, β): the common values, or the means when the UAVs differ."""
     return (
@@ -98,6 +138,9 @@ class Fleet:
     #: export of a fleet that no longer runs it says so (provenance.py).
     origin: Scenario
     scenario: Scenario
+    #: ``origin`` as this fleet flies it unedited (with its spec's gains and links): the
+    #: Preset dropdown marks the settings edited once ``scenario`` differs from it.
+    baseline: Scenario
     certificate: Certificate
     history: PlotHistory
     recent: RecentRun
@@ -128,6 +171,7 @@ class Fleet:
             sim=Simulation(scenario, dt=dt),
             origin=origin,
             scenario=scenario,
+            baseline=scenario,
             certificate=CertificateCache().certify(scenario),
             history=PlotHistory(scenario.n, window),
             recent=RecentRun(scenario.n),
@@ -169,6 +213,16 @@ class Fleets:
     def certificate(self, k: int) -> Certificate:
         with self.lock:
             return self._fleets[k].certificate
+
+    def preset_name(self) -> str:
+        """What the Preset dropdown says: the name of the scenario the fleets were loaded as
+        (a preset, a file), marked edited while any fleet's settings differ from it as that
+        fleet flies it unedited (the comparison of whole scenarios: gains, waypoints, graphs,
+        everything)."""
+        with self.lock:
+            edited = any(f.scenario != f.baseline for f in self._fleets)
+            name = self._fleets[0].origin.name
+        return edited_name(name) if edited else name
 
     def draft(self, k: int) -> Draft:
         """Fleet ``k``'s settings as they will be once its edits are accepted (plain data)."""
@@ -225,16 +279,23 @@ class Fleets:
         with self.lock:
             return [change for n, change in f.gain_log if n > request.gains]
 
-    def answered(self, f: Fleet, request: Request, certificate: Certificate | None = None) -> None:
+    def answered(
+        self,
+        f: Fleet,
+        request: Request,
+        certificate: Certificate | None = None,
+        baseline: Scenario | None = None,
+    ) -> None:
         """``request`` is accepted (the simulation runs its scenario now: it and
-        ``certificate`` are published with the same lock) or refused: its edits are done
-        with."""
+        ``certificate`` are published with the same lock, and so is the ``baseline`` of a
+        load) or refused: its edits are done with."""
         with self.lock:
             f.edits = [(v, e) for v, e in f.edits if v > request.version]
             if request.reset and f.loading is request.base:
                 f.loading = f.loading_origin = None
             if certificate is not None and request.origin is not None:
                 f.origin = request.origin
+                f.baseline = baseline if baseline is not None else request.origin
             if f.in_flight is request:
                 f.in_flight = None
             base = f.in_flight.gains if f.in_flight is not None else f.gains

@@ -13,6 +13,11 @@ from formation_playground import Scenario
 SUFFIX = "-edited"
 
 
+def edited_name(name: str) -> str:
+    """``name`` marked as edited (once: a file exported edited keeps its name)."""
+    return name if name.endswith(SUFFIX) else f"{name}{SUFFIX}"
+
+
 def exported(scenario: Scenario, origin: Scenario) -> Scenario:
     """``scenario`` as an export names it: itself while it equals ``origin``, else renamed and
     re-described as edited from it."""
@@ -20,7 +25,7 @@ def exported(scenario: Scenario, origin: Scenario) -> Scenario:
         return scenario
     return scenario.model_copy(
         update={
-            "name": f"{scenario.name}{SUFFIX}",
+            "name": edited_name(scenario.name),
             "description": (
                 f"Edited in the playground, starting from {origin.name!r}. The fields of this "
                 "file (uavs, graphs, controller) are the settings in use; the original "

@@ -44,7 +44,15 @@ from . import commands as c
 from . import snapshot as snapshots
 from .clock import Clock, FixedPace, Pace, Status, steps_per_sample, window_samples
 from .edits import Draft
-from .fleets import SINGLE_FLEET, Fleet, Fleets, FleetSpec, mean_gains, with_communication
+from .fleets import (
+    SINGLE_FLEET,
+    Fleet,
+    Fleets,
+    FleetSpec,
+    fleet_title,
+    mean_gains,
+    with_communication,
+)
 from .history import PlotHistory
 from .provenance import exported
 from .scheduler import SimScheduler
@@ -129,8 +137,9 @@ class Session:
                 lambda message, request, k=k: self._refused(k, message, request),
                 name=f"{name}-worker{k}",
                 on_certified=lambda scenario, cert, k=k: self._put(c.Certified(k, scenario, cert)),
+                baseline=lambda origin, spec=spec: _fleet_scenario(origin, spec),
             )
-            for k in range(len(self.fleets))
+            for k, spec in enumerate(self.specs)
         ]
         self._started = False  # the first turn shows the initial state
         self._last = self._next_frame = self._next_plot = self._next_status = 0.0
@@ -184,6 +193,15 @@ class Session:
 
     def fleet_certificate(self, fleet: int) -> Certificate:
         return self.fleets.certificate(fleet)
+
+    def fleet_title(self, fleet: int) -> str:
+        """The fleet's name as the page shows it, from its current gains (fleets.fleet_title)."""
+        return fleet_title(self.specs[fleet], self.fleet_scenario(fleet))
+
+    def preset_name(self) -> str:
+        """What the Preset dropdown says: the preset's name, marked edited while the settings
+        differ from it (Fleets.preset_name)."""
+        return self.fleets.preset_name()
 
     def gains(self, fleet: int) -> tuple[float, float]:
         """The fleet's (α, β): the common values, or the means."""
@@ -477,7 +495,7 @@ class Session:
         for change in again:
             if change.uav is None or change.uav < f.sim.model.n:
                 f.sim.set_gains(change)
-        self.fleets.answered(f, request, accepted.certificate)
+        self.fleets.answered(f, request, accepted.certificate, accepted.baseline)
         if again:
             self._workers[k].certify(f.sim.scenario)
         if request.reset or accepted.scenario.n != old_n:
@@ -553,7 +571,8 @@ class Session:
                     samples = f.sim.step_sampled(chunk, per_sample, self.steps_taken)
                 except DivergenceError as exc:
                     self._keep(f, exc.samples)  # type: ignore[attr-defined]
-                    prefix = f"{f.spec.title}: " if f.spec.title else ""
+                    title = fleet_title(f.spec, f.sim.scenario)
+                    prefix = f"{title}: " if title else ""
                     f.diverged = (
                         f"{prefix}{_who(exc.uav)}diverged at t = {exc.t:.3f} s: {exc.reason}"
                     )

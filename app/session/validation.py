@@ -88,6 +88,8 @@ class Accepted:
     scenario: Scenario
     certificate: Certificate
     request: Request
+    #: A load's origin as the fleet flies it unedited (None: not a load, or not known).
+    baseline: Scenario | None = None
 
 
 class ScenarioWorker:
@@ -98,7 +100,8 @@ class ScenarioWorker:
     callback. Requests submitted while one is being validated are coalesced (the latest wins:
     it holds every edit of the ones it replaces). ``certify`` asks for the certificate of a
     scenario that is already valid (after a gain change), reported to ``on_certified``;
-    requests go first.
+    requests go first. ``baseline(origin)``: a load's origin as the fleet flies it unedited,
+    made here too (it may validate a scenario) and reported with the accepted load.
     """
 
     def __init__(
@@ -107,8 +110,10 @@ class ScenarioWorker:
         on_rejected: Callable[[str, Request], None],
         name: str = "scenario-worker",
         on_certified: Callable[[Scenario, Certificate], None] | None = None,
+        baseline: Callable[[Scenario], Scenario] = lambda origin: origin,
     ) -> None:
         self._on_accepted, self._on_rejected = on_accepted, on_rejected
+        self._baseline = baseline
         self._on_certified = on_certified
         self._cond = threading.Condition()
         self._request: Request | None = None
@@ -162,10 +167,22 @@ class ScenarioWorker:
             except (ScenarioError, ValueError, TypeError, KeyError, IndexError) as exc:
                 self._report(self._on_rejected, str(exc), request)
             else:
-                self._report(self._on_accepted, Accepted(scenario, cert, request))
+                baseline = self._baseline_of(request.origin)
+                self._report(self._on_accepted, Accepted(scenario, cert, request, baseline))
             finally:
                 with self._cond:
                     self._busy = False
+
+    def _baseline_of(self, origin: Scenario | None) -> Scenario | None:
+        """The baseline of a load (None: not a load, or one its origin cannot make: the load
+        itself was valid, so it is not refused for that; its origin stands in)."""
+        if origin is None:
+            return None
+        try:
+            return self._baseline(origin)
+        except (ScenarioError, ValueError, TypeError, KeyError, IndexError) as exc:
+            print(f"formation-playground: no baseline for {origin.name!r}: {exc}")
+            return None
 
     @staticmethod
     def _report(callback: Callable, *values: object) -> None:

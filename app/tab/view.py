@@ -92,7 +92,8 @@ class SessionView:
         self.scenes = [
             FormationScene(
                 scene, atomic=atomic, options=options, root=f"/world/fleet{k}",
-                title=spec.title, offset=spec.offset, color=spec.color if self.compare else None,
+                title=session.fleet_title(k), offset=spec.offset,
+                color=spec.color if self.compare else None,
             )
             for k, spec in enumerate(session.specs)
         ]  # fmt: skip
@@ -216,7 +217,11 @@ class SessionView:
         self, fleet: int, scenario: Scenario, certificate: Certificate, reset: bool
     ) -> None:
         self.plots.set_epsilon(certificate.epsilon, fleet)
-        self.panel.on_scenario(fleet, scenario, certificate, reset)
+        # The names that state the settings follow them: the fleet's title (its gains) in
+        # the scene and, in on_scenario, the Fleet and Preset dropdowns and the guarantee.
+        with self.atomic():
+            self.scenes[fleet].set_title(self.session.fleet_title(fleet))
+            self.panel.on_scenario(fleet, scenario, certificate, reset)
         self.tradeoff_worker.request(fleet, scenario, certificate)
 
     # The picture is drawn on the trade-off service's thread, without the render lock: the

@@ -15,7 +15,6 @@ from formation_playground import load_preset
 from formation_playground.app.commands import serve
 from formation_playground.app.panels.lesson_steps import STEPS
 from formation_playground.app.server.playground import Playground
-from formation_playground.app.session.fleets import COMPARE_FLEETS
 from formation_playground.app.session.tradeoff import GAINS
 from formation_playground.app.tab.view import SessionView
 
@@ -75,7 +74,7 @@ def test_two_fleets_share_one_clock_and_start_alike(compare: Playground) -> None
 def test_each_fleets_gains_stay_editable(compare: Playground) -> None:
     client, view = open_tab(compare)
     session = view.session
-    client.set_value(view.panel.gains.fleet_choice, COMPARE_FLEETS[1].title)
+    client.set_value(view.panel.gains.fleet_choice, view.panel.gains.fleet_choice.options[1])
     wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen")
     client.set_value(view.panel.gains.alpha_all, 1.5)
     wait_until(lambda: session.fleet_scenario(1).uavs[0].alpha == 1.5, "social α = 1.5")
@@ -100,7 +99,7 @@ def test_the_tradeoff_curve_is_computed_and_its_dot_follows_alpha(compare: Playg
     wait_until(lambda: all(d is not None for d in worker.dots), "the dots")
     before = worker.dots[1]
     redraws = view.tradeoff.redraws
-    client.set_value(view.panel.gains.fleet_choice, COMPARE_FLEETS[1].title)
+    client.set_value(view.panel.gains.fleet_choice, view.panel.gains.fleet_choice.options[1])
     wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen")
     client.set_value(view.panel.gains.alpha_all, 1.0)
     client.set_value(view.panel.gains.beta_all, 1.0)

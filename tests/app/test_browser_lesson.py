@@ -177,7 +177,7 @@ def test_the_lesson_in_a_real_browser() -> None:
             before_src = image.get_attribute("src")
             dot = view.tradeoff_worker.dots[1]
             page.get_by_role("combobox", name="Fleet").click()
-            page.get_by_role("option", name=view.session.specs[1].title).click()
+            page.get_by_role("option", name=view.session.fleet_title(1), exact=True).click()
             wait_until(lambda: view.panel.fleet == 1, "the social fleet chosen in Gains")
             wxyz = np.array(cam._state.wxyz)
             # 1/3 to 0.43 in steps of 0.01
