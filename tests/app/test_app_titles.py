@@ -11,8 +11,14 @@ import pytest
 from protocol_client import ProtocolClient
 
 import support
-from formation_playground import load_preset, preset_names
+from formation_playground import GainChange, load_preset, preset_names
 from formation_playground.app.server.playground import Playground
+from formation_playground.app.session.fleets import (
+    COMPARE_FLEETS,
+    LINKS_COMPARE_FLEETS,
+    SINGLE_FLEET,
+    fleet_title,
+)
 from formation_playground.app.tab.view import SessionView
 
 TIMEOUT = 150.0
@@ -142,3 +148,20 @@ def test_the_preset_dropdown_says_whether_the_settings_are_the_presets(
     client.set_value(view.panel.gains.alpha_all, 2.0)
     wait_until(lambda: session.gains(0)[0] == 2.0, "α of the non-social fleet")
     shows("figure-eight-edited")
+
+
+def test_a_fleet_is_named_by_the_gains_its_scenario_has() -> None:
+    social = load_preset("paper-social")  # every UAV at α = β = 1/3
+    spec = COMPARE_FLEETS[1]
+    assert fleet_title(spec) == "social: α = β = 1/3"  # the gains it starts with
+    assert fleet_title(spec, social) == "social: α = β = 1/3"
+    assert fleet_title(spec, GainChange(alpha=1.0, beta=1.0).apply(social)) == "social: α = β = 1"
+    assert fleet_title(spec, GainChange(alpha=0.1, beta=2.5).apply(social)) == (
+        "social: α = 0.1, β = 2.5"
+    )
+    # UAV 1 at α = 3, β = 2, the others at 1/3: the means, (3 + 4/3)/5 and (2 + 4/3)/5.
+    one = GainChange(uav=0, alpha=3.0, beta=2.0).apply(social)
+    assert fleet_title(spec, one) == "social: mean α = 0.867, β = 0.667"
+    # A fleet whose spec does not set the gains is not named by them.
+    assert fleet_title(LINKS_COMPARE_FLEETS[0], one) == LINKS_COMPARE_FLEETS[0].title
+    assert fleet_title(SINGLE_FLEET, one) == ""
