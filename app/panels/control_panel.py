@@ -152,8 +152,8 @@ class ControlPanel:
             self.sync_from_draft(self.session.draft(self.fleet), structure=structure)
 
     def sync_from_draft(self, draft: Draft, structure: bool = False) -> None:
-        """Show ``draft`` (the fleet's settings) in every folder."""
-        self.run.show_preset(self.session.preset_name())
+        """Show ``draft`` (the fleet's settings) in every folder (the Preset dropdown names
+        every fleet's settings at once: on_scenario shows it)."""
         with self._structure_lock:
             n = len(draft["uavs"])
             resized = structure or n != self.gains.n
