@@ -127,6 +127,7 @@ def test_the_preset_dropdown_says_whether_the_settings_are_the_presets(
     shows("paper-social")  # a fresh lesson: its fleets' gains are the lesson's, not edits
     client.set_value(run.preset, "figure-eight")
     wait_until(lambda: session.fleet_origin(1).name == "figure-eight", "figure-eight loaded")
+    wait_until(session.settled, "both fleets' loads applied and shown")
     shows("figure-eight")
     # A waypoint moved: edited.
     first = session.scenario.formation.waypoints[1]  # type: ignore[union-attr]
@@ -143,6 +144,7 @@ def test_the_preset_dropdown_says_whether_the_settings_are_the_presets(
         lambda: tuple(session.scenario.formation.waypoints[1]) == tuple(first),  # type: ignore[union-attr]
         "the preset's waypoint back",
     )
+    wait_until(session.settled, "both fleets' loads applied and shown")
     shows("figure-eight")
     # A gain changed: edited.
     client.set_value(view.panel.gains.alpha_all, 2.0)
