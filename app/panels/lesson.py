@@ -22,7 +22,8 @@ from .run import speed_label
 INTRO = (
     "Six short steps. Each **Show me** restarts both fleets on the same clock; the run stops "
     "at the end of the preset (30 s) and **Replay** (under *Run*) plays it again. Watch the "
-    "lines from each UAV to its pale ghost (its own reference)."
+    "line from each pale ghost (a UAV's own reference) to its UAV: it is drawn three times "
+    "the true distance (*View* → *Lines drawn*), and the labels give the true one."
 )
 
 

@@ -16,6 +16,11 @@ BODY_SIZE_RANGE = (0.1, 1.5, 0.05)
 #: Compare mode draws small bodies: a body much wider than the departures it should show
 #: hides them (the paper's social UAV 1 leaves its reference by 0.16 m).
 COMPARE_BODY_SIZE = 0.22
+#: How long the line from each ghost is drawn, against the UAV's true departure: the lesson's
+#: departures are centimetres (the social UAV 1 leaves its ghost by 0.16 m, the selfish one by
+#: millimetres), too small on a projector; the fleet's title says when they are scaled.
+DEPARTURE_SCALES = {"true length": 1.0, "×3": 3.0, "×10": 10.0}
+COMPARE_DEPARTURE_SCALE = "×3"
 
 
 class ViewPanel:
@@ -40,6 +45,10 @@ class ViewPanel:
                 "Body size (m)", *BODY_SIZE_RANGE, COMPARE_BODY_SIZE if compare else BODY_SIZE
             )
             self.show_ghost_lines = gui.add_checkbox("Line from UAV to its ghost", True)
+            self.departure_scale = gui.add_dropdown(
+                "Lines drawn", tuple(DEPARTURE_SCALES),
+                initial_value=COMPARE_DEPARTURE_SCALE if compare else "true length",
+            )  # fmt: skip
             self.show_trails = gui.add_checkbox("Trails (formation frame)", True)
             self.show_thrust = gui.add_checkbox("Thrust arrows", False)
             self.show_ghosts = gui.add_checkbox("Reference ghosts", True)
@@ -47,7 +56,8 @@ class ViewPanel:
             self.show_edges = gui.add_checkbox("Graph edges", True)
         h = controls.handler
         for w in (
-            self.follow, self.body_size, self.show_ghost_lines, self.show_trails,
+            self.follow, self.body_size, self.show_ghost_lines, self.departure_scale,
+            self.show_trails,
             self.show_thrust, self.show_ghosts, self.show_labels, self.show_edges,
         ):  # fmt: skip
             w.on_update(h(lambda e: self._changed()))
@@ -62,6 +72,7 @@ class ViewPanel:
             ghosts=self.show_ghosts.value,
             edges=self.show_edges.value,
             ghost_lines=self.show_ghost_lines.value,
+            departure_scale=DEPARTURE_SCALES[self.departure_scale.value],
             body_size=float(self.body_size.value),
         )
 

@@ -54,8 +54,9 @@ VELOCITY_EDGE_LIFT = 0.12
 #: placed: well under a pixel at the playground's camera distances, and in a settled
 #: formation (the camera following ρ_f) most frames then move no label at all.
 LABEL_TOLERANCE = 0.005
-#: Width of the line from each UAV to its ghost, in screen pixels.
-GHOST_LINE_PX = 3.0
+#: Width of the line from each UAV's ghost towards the UAV, in screen pixels: a mark seen
+#: from the back of a room.
+GHOST_LINE_PX = 5.0
 #: A fleet's title floats this far above (m, along -z) its highest reference.
 TITLE_LIFT = 0.9
 
@@ -162,6 +163,20 @@ def label_indices(n: int, selected: int = 0) -> list[int]:
     return sorted({0, n - 1, min(max(selected, 0), n - 1)})
 
 
+def departure_lines(snap: Snapshot, scale: float) -> np.ndarray:
+    """(n, 2, 3): from each ghost (the UAV's own reference) along the UAV's departure from it,
+    ``scale`` times as long as the departure."""
+    ghost = snap.reference_position
+    return np.stack([ghost, ghost + scale * (snap.position - ghost)], axis=1)
+
+
+def departure_caption(options: ViewOptions) -> str:
+    """What a fleet's title adds when its departure lines are drawn longer than true."""
+    if not options.ghost_lines or options.departure_scale == 1.0:
+        return ""
+    return f" · lines to ghosts ×{options.departure_scale:g}"
+
+
 def body_scale(body_size: float, vertices: np.ndarray) -> float:
     """The mesh scale that makes a body ``body_size`` m wide (rotor tip to rotor tip)."""
     span = float(np.ptp(vertices[:, 0]))
@@ -176,6 +191,10 @@ class ViewOptions:
     ghosts: bool = True
     edges: bool = True
     ghost_lines: bool = True
+    #: The line from each ghost is drawn this many times the UAV's departure from it, so a
+    #: departure of centimetres is seen at a glance (the bodies stay where they are; the
+    #: fleet's title says so when it is not 1).
+    departure_scale: float = 1.0
     body_size: float = BODY_SIZE  # drawn width of a body, m
     #: Height of a label's text in the scene (m), so that it scales with the fleet as the
     #: camera does; None: a fixed size on screen (the playground's camera moves and zooms).
@@ -266,7 +285,8 @@ class FormationScene:
         self.label_root = f"/labels/{root.rsplit('/', 1)[-1]}"
         self.title_label = (
             scene.add_label(
-                f"{self.label_root}/title", title, position=(0, 0, -TITLE_LIFT),
+                f"{self.label_root}/title", title + departure_caption(self.options),
+                position=(0, 0, -TITLE_LIFT),
                 font_screen_scale=1.6, anchor="bottom-center",
             )
             if title
@@ -275,9 +295,13 @@ class FormationScene:
 
     def set_title(self, title: str) -> None:
         """The fleet's title above it (a fleet drawn without one keeps none)."""
-        if self.title_label is not None and self.title_label.text != title:
-            self.title_label.text = title
-            self.title = title
+        self.title = title
+        self._show_title()
+
+    def _show_title(self) -> None:
+        text = self.title + departure_caption(self.options)
+        if self.title_label is not None and self.title_label.text != text:
+            self.title_label.text = text
 
     # ---- structure -------------------------------------------------------------------------
     def uav_colors(self, n: int) -> np.ndarray:
@@ -385,6 +409,7 @@ class FormationScene:
             self.trails.visible = options.trails
             self.trail_sent = -1
             self.ghost_lines.visible = options.ghost_lines
+            self._show_title()
             for label in self.labels:
                 label.visible = options.labels
             if size_changed:
@@ -426,9 +451,7 @@ class FormationScene:
             batch.props(self.ghosts, batched_positions=snap.reference_position,
                         batched_wxyzs=q[n : 2 * n])  # fmt: skip
         if opts.ghost_lines:
-            batch.props(
-                self.ghost_lines, points=np.stack([snap.position, snap.reference_position], 1)
-            )
+            batch.props(self.ghost_lines, points=departure_lines(snap, opts.departure_scale))
         batch.pose(self.origin, snap.formation_position)
         batch.pose(self.frame_axes, wxyz=q[2 * n])
         if self.title_label is not None:

@@ -27,7 +27,7 @@ from ..panels.lesson_steps import Step
 from ..panels.plots import PlotPanel
 from ..panels.run import speed_label
 from ..panels.tradeoff import TradeoffPanel
-from ..panels.view import COMPARE_BODY_SIZE
+from ..panels.view import COMPARE_BODY_SIZE, COMPARE_DEPARTURE_SCALE, DEPARTURE_SCALES
 from ..scene import camera as cameras_math
 from ..scene.scene import FormationScene, SceneRoot, ViewOptions
 from ..session.fleets import COMPARE_FLEETS
@@ -90,7 +90,12 @@ class SessionView:
         self._camera_waits_for: set[int] = set()
         self._dragging = False
         self.camera_preset = "broadside" if self.compare else "follow"
-        options = ViewOptions(body_size=COMPARE_BODY_SIZE) if self.compare else ViewOptions()
+        options = (
+            ViewOptions(body_size=COMPARE_BODY_SIZE,
+                        departure_scale=DEPARTURE_SCALES[COMPARE_DEPARTURE_SCALE])
+            if self.compare
+            else ViewOptions()
+        )  # fmt: skip
         self.root = SceneRoot(scene)
         self.scenes = [
             FormationScene(

@@ -342,3 +342,23 @@ def test_long_plot_windows_are_thinned_to_what_a_chart_can_show() -> None:
             steps = np.diff(keep)
             assert np.all(steps > 0) and len(set(steps[:-1].tolist())) <= 1  # evenly strided
     assert len(thinned(2402)) > MAX_POINTS // 2  # thinned, not starved
+
+
+def test_departure_lines_start_at_the_ghost_and_scale_the_departure() -> None:
+    snap = _snap(5)
+    ghost = snap.reference_position
+    uav = ghost + np.array([[0.1, -0.2, 0.05]] * 5)  # a known departure of every UAV
+    moved = type(snap)(**{**snap.__dict__, "position": uav})
+    true = scene.departure_lines(moved, 1.0)
+    assert np.allclose(true[:, 0], ghost) and np.allclose(true[:, 1], uav)
+    tripled = scene.departure_lines(moved, 3.0)
+    assert np.allclose(tripled[:, 1] - tripled[:, 0], [0.3, -0.6, 0.15])
+
+
+def test_a_scaled_departure_line_is_said_in_the_title() -> None:
+    assert scene.departure_caption(scene.ViewOptions()) == ""
+    assert scene.departure_caption(scene.ViewOptions(departure_scale=3.0)) == (
+        " · lines to ghosts ×3"
+    )
+    hidden = scene.ViewOptions(departure_scale=3.0, ghost_lines=False)
+    assert scene.departure_caption(hidden) == ""  # no lines, nothing to say of them

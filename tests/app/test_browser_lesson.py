@@ -59,18 +59,22 @@ def on_screen(view: SessionView, cam) -> list[dict[str, float]]:
         ghost = snap.reference_position + scene.offset + shift
         size = scene.options.body_size
         ends = np.concatenate([uav - 0.5 * size * R[:, 0], uav + 0.5 * size * R[:, 0]])
-        pts = np.concatenate([uav, ghost, ends])
+        # the far end of the line drawn from the ghost along the departure (scaled)
+        mark = ghost + scene.options.departure_scale * (uav - ghost)
+        pts = np.concatenate([uav, ghost, ends, mark])
         uv, depth = camera.project(pts, st.position, R, st.fov, st.image_width, st.image_height)
         n = snap.n
         centre, ref = uv[:n], uv[n : 2 * n]
-        width = np.linalg.norm(uv[2 * n : 3 * n] - uv[3 * n :], axis=1)
+        width = np.linalg.norm(uv[2 * n : 3 * n] - uv[3 * n : 4 * n], axis=1)
         gaps = [
             np.linalg.norm(centre[i] - centre[j]) - 0.5 * (width[i] + width[j])
             for i in range(n)
             for j in range(i + 1, n)
         ]
+        mark_end = uv[4 * n : 5 * n]
         out.append(
             {"t": snap.t, "departure": float(np.linalg.norm(centre[0] - ref[0])),
+             "mark": float(np.linalg.norm(mark_end[0] - ref[0])),
              "gap": float(min(gaps)), "in_front": bool(np.all(depth > 0))}
         )  # fmt: skip
     return out
@@ -162,6 +166,18 @@ def test_the_lesson_in_a_real_browser() -> None:
             )
             assert peak[1] >= 25.0, f"social UAV 1 leaves its ghost by only {peak[1]:.1f} px"
             assert peak[0] <= 3.0, f"non-social UAV 1 moves {peak[0]:.1f} px"
+            # the mark a student at the back sees: the line from the ghost, scaled, and
+            # drawn GHOST_LINE_PX wide on screen
+            mark = [max(m[k]["mark"] for _, m in samples) for k in range(2)]
+            width = view.scenes[1].ghost_lines.thickness
+            print(f"FIGURE departure mark of UAV 1: non-social {mark[0]:.2f} px, social "
+                  f"{mark[1]:.1f} px long, {width:g} px wide")  # fmt: skip
+            assert mark[1] >= 60.0, f"the social departure's mark is {mark[1]:.1f} px long"
+            assert mark[0] < 5.0, f"the non-social departure's mark is {mark[0]:.1f} px long"
+            for scene in view.scenes:
+                assert scene.ghost_lines.thickness >= 4.0
+                assert scene.ghost_lines.thickness_units == "screen"
+                assert "lines to ghosts ×3" in scene.title_label.text
             assert min(smallest_gap) > 0.0, f"two UAV bodies overlap on screen: {smallest_gap}"
 
             # ---- the trade-off curve and its dot ---------------------------------------
