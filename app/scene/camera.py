@@ -107,6 +107,13 @@ def fleet_points(points: Array, body_size: float) -> Array:
     return padded(points, 0.5 * body_size, 0.2 + 0.5 * body_size)
 
 
+def clip_planes(distance: float) -> tuple[float, float]:
+    """(near, far) for a camera ``distance`` m from what it frames: far well beyond it (viser's
+    1000 m left a framed fleet of a thousand UAVs, 1.5 km away, blank) and near in proportion,
+    so the depth buffer keeps its precision."""
+    return max(0.01, 1e-4 * distance), max(1000.0, 4.0 * distance)
+
+
 def frame(
     points: Array,
     direction: Array,
@@ -140,3 +147,21 @@ def frame(
     look_at = R @ np.array([centre[0] + shift_u, centre[1], centre[2]])
     position = look_at - distance * R[:, 2]
     return position, look_at
+
+
+#: The views a large fleet may be framed along, the chase view first.
+LARGE_FLEET_VIEWS = ("follow", "broadside", "top-down")
+
+
+def widest_view(points: Array, aspect: float, names: tuple[str, ...] = LARGE_FLEET_VIEWS) -> str:
+    """The preset whose framing of ``points`` spans the most of the canvas's width: a long
+    formation seen along its own line (the chain of a thousand from the chase view) is a
+    speck; from the side it fills the view."""
+    widths = {}
+    for name in names:
+        preset = PRESETS[name]
+        fov = float(np.radians(preset.fov_deg))
+        position, _ = frame(points, preset.direction, fov, aspect, preset.margin)
+        uv, _ = project(points, position, basis(preset.direction), fov, aspect, 1.0)
+        widths[name] = float(np.ptp(uv[:, 0]))
+    return max(names, key=lambda name: widths[name])

@@ -220,12 +220,17 @@ class SessionView:
                 preset, client = self._pending_camera
                 self._pending_camera = None
                 self.apply_camera(preset, client)
+            elif not self.compare and self._too_large_for_the_chase_view(snaps):
+                self.apply_camera(self._large_fleet_view(snaps))
 
     def _on_scenario(
         self, fleet: int, scenario: Scenario, certificate: Certificate, reset: bool
     ) -> None:
         if reset:
             self._camera_waits_for.discard(fleet)
+        if self._last and scenario.n != self._last[0].n and self._pending_camera is None:
+            # a new UAV count: the fleet is framed again (fifty UAVs ran off the chase view)
+            self._pending_camera = (self.camera_preset, None)
         self.plots.set_epsilon(certificate.epsilon, fleet)
         # The names that state the settings follow them: the fleet's title (its gains) in
         # the scene and, in on_scenario, the Fleet and Preset dropdowns and the guarantee.
@@ -353,9 +358,11 @@ class SessionView:
         position, look_at = cameras_math.frame(
             points, preset.direction, fov, aspect, preset.margin, centre_u
         )
+        near, far = cameras_math.clip_planes(float(np.linalg.norm(position - look_at)))
         with contextlib.suppress(Exception):
             cam.up_direction = cameras_math.WORLD_UP
         with contextlib.suppress(Exception):
+            cam.near, cam.far = near, far
             cam.fov = float(fov)
             cam.position = position
             cam.look_at = look_at
@@ -384,12 +391,30 @@ class SessionView:
             else:
                 self.apply_camera_after_reset("broadside")
             return
+        if self._initial and self._too_large_for_the_chase_view(self._initial):
+            preset = cameras_math.PRESETS[self._large_fleet_view(self._initial)]
+            self._place(camera, preset, self._initial)
+            return  # (before the first frame, that frame frames a large fleet)
         centroid = np.zeros(3)
         if not self.root.follow and self._last:
             centroid = self._last[0].position.mean(axis=0)
         with contextlib.suppress(Exception):
             camera.position = centroid + cameras_math.CAMERA_OFFSET
             camera.look_at = centroid
+
+    def _large_fleet_view(self, snaps: tuple[Snapshot, ...]) -> str:
+        """The current preset while the user has chosen one, else the view that shows a large
+        fleet widest."""
+        if self.camera_preset != "follow":
+            return self.camera_preset
+        return cameras_math.widest_view(self.scene_points(snaps), DEFAULT_ASPECT)
+
+    def _too_large_for_the_chase_view(self, snaps: tuple[Snapshot, ...]) -> bool:
+        """Whether the fleet reaches further than the chase view's few metres show (a large
+        fleet): then a new tab's camera frames it instead."""
+        points = self.scene_points(snaps)
+        reach = np.linalg.norm(points - points.mean(axis=0), axis=1).max()
+        return bool(reach > np.linalg.norm(cameras_math.CAMERA_OFFSET))
 
 
 def _aspect(cam: viser.CameraHandle) -> float:

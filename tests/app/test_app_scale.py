@@ -177,3 +177,79 @@ def test_a_second_start_at_t0_from_another_state_restarts_the_trail() -> None:
         assert np.abs(points[..., 0]).max() < 10.0  # UAV 5 started 30 m away in the old run
     finally:
         server.stop()
+
+
+# ---- a large fleet is framed -------------------------------------------------------------------
+def _in_view(cam: object, points: np.ndarray) -> tuple[bool, float]:
+    """Whether every point is in front of the tab's camera, inside its view and nearer than its
+    far plane, by a pinhole of the pose the server gave it; and the points' width as a
+    fraction of the view's (the aspect viser assumes until the tab reports its canvas)."""
+    from formation_playground.app.tab.view import DEFAULT_ASPECT
+
+    position, look_at = np.asarray(cam.position), np.asarray(cam.look_at)  # type: ignore[attr-defined]
+    forward = (look_at - position) / np.linalg.norm(look_at - position)
+    right = np.cross(forward, np.asarray(cam.up_direction, dtype=float))  # type: ignore[attr-defined]
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = points - position
+    depth = rel @ forward
+    half = np.tan(0.5 * cam.fov)  # type: ignore[attr-defined]
+    u = (rel @ right) / depth / (half * DEFAULT_ASPECT)
+    v = (rel @ up) / depth / half
+    inside = bool(np.all(depth > 0) and np.all(np.abs(u) <= 1) and np.all(np.abs(v) <= 1))
+    return inside and bool(depth.max() < cam.far), float(np.ptp(u) / 2.0)  # type: ignore[attr-defined]
+
+
+def _fleet_points(view: object) -> np.ndarray:
+    snap = view._last[0]  # type: ignore[attr-defined]
+    sc = view.scenes[0]  # type: ignore[attr-defined]
+    return np.concatenate([snap.position, snap.reference_position]) + sc.offset + view.root.shift  # type: ignore[attr-defined]
+
+
+@pytest.mark.slow  # a thousand UAVs live
+def test_a_thousand_uavs_are_framed_by_the_first_camera_and_by_frame_the_fleet(
+    thousand: dict,
+) -> None:
+    """The chase view shows a few metres; a fleet of a thousand is 1.4 km long: a new tab's
+    camera frames it, within its far plane (beyond viser's 1000 m it was blank)."""
+    import support
+    from formation_playground.app.server.playground import Playground
+
+    pg = Playground(validate(thousand), port=0)
+    try:
+        client, view = support.open_tab(pg, 300)
+        cam = next(iter(pg.server.get_clients().values())).camera
+        support.wait_until(lambda: _in_view(cam, _fleet_points(view))[0], "the fleet in view", 60)
+        assert _in_view(cam, _fleet_points(view))[1] >= 0.5
+        client.click(view.panel.view.frame_button)
+        support.wait_until(lambda: _in_view(cam, _fleet_points(view))[0], "framed again", 60)
+        assert _in_view(cam, _fleet_points(view))[1] >= 0.5
+        client.close()
+    finally:
+        pg.close()
+
+
+def test_a_new_uav_count_is_framed(social: dict) -> None:
+    """Five UAVs to fifty: the chain no longer fits the chase view, and is framed."""
+    import support
+    from formation_playground.app.server.playground import Playground
+
+    pg = Playground(load_preset("paper-social"), port=0)
+    try:
+        client, view = support.open_tab(pg, 150)
+        cam = next(iter(pg.server.get_clients().values())).camera
+        client.set_value(view.panel.gains.count, 50)
+        support.wait_until(lambda: view._last[0].n == 50, "fifty UAVs", 60)
+        support.wait_until(lambda: _in_view(cam, _fleet_points(view))[0], "all fifty in view", 60)
+        client.close()
+    finally:
+        pg.close()
+
+
+def test_the_far_plane_lies_beyond_what_is_framed() -> None:
+    from formation_playground.app.scene.camera import clip_planes
+
+    for distance in (1.0, 9.0, 1500.0, 20000.0):
+        near, far = clip_planes(distance)
+        assert far >= 4.0 * distance and far >= 1000.0
+        assert 0 < near <= 1e-3 * distance or near == 0.01

@@ -12,6 +12,7 @@ from protocol_client import ProtocolClient
 
 import support
 from formation_playground import GainChange, load_preset, preset_names
+from formation_playground.app.scene.scene import departure_caption
 from formation_playground.app.server.playground import Playground
 from formation_playground.app.session.fleets import (
     COMPARE_FLEETS,
@@ -59,7 +60,8 @@ def assert_named(view: SessionView, fleet: int, title: str) -> None:
     def named() -> bool:
         now = names(view, fleet)
         return (
-            now["scene"] == title
+            # the scene's title may add how its departure lines are drawn (scene.departure_caption)
+            now["scene"] == title + departure_caption(view.scenes[fleet].options)
             and now["fleet option"] == title
             and f"- **{title}**: " in str(now["guarantee"])
         )
