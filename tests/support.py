@@ -235,6 +235,23 @@ def http_status(port: int, host: str | None, path: str = "/") -> int:
         connection.close()
 
 
+def view_fractions(cam: Any, points: np.ndarray, aspect: float) -> np.ndarray:
+    """Each point's place in a tab's view, by a pinhole of the pose the server gave its camera
+    (position, look-at, up, vertical fov): columns u, v (in [-1, 1] inside the view) and
+    depth along the view direction."""
+    position, look_at = np.asarray(cam.position), np.asarray(cam.look_at)
+    forward = (look_at - position) / np.linalg.norm(look_at - position)
+    right = np.cross(forward, np.asarray(cam.up_direction, dtype=float))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    rel = points - position
+    depth = rel @ forward
+    half = np.tan(0.5 * cam.fov)
+    u = (rel @ right) / depth / (half * aspect)
+    v = (rel @ up) / depth / half
+    return np.column_stack([u, v, depth])
+
+
 class BehindAFront:
     """A front (app/front.py) and two worker Playgrounds behind it, in this process (as
     ``serve --workers 2`` runs them, but sharing one process)."""

@@ -25,6 +25,15 @@ from .. import viser_adapter
 LOCAL_HOSTS = frozenset({"127.0.0.1", "localhost", "::1"})
 
 
+def _is_ip_literal(name: str) -> bool:
+    """An address typed as digits (never a DNS name, which a foreign site may rebind)."""
+    try:
+        ipaddress.ip_address(name)
+    except ValueError:
+        return False
+    return True
+
+
 class ShareUrlRefused:
     """Counts the share-URL requests refused (viser would open a public tunnel for any tab
     that asks; ``configure_theme(show_share_button=False)`` only hides the button)."""
@@ -207,13 +216,7 @@ class WebSocketGuard:
             return False
         if name in LOCAL_HOSTS or name == self.host.lower():
             return True
-        if self.host in ("0.0.0.0", "::"):
-            try:
-                ipaddress.ip_address(name)
-                return True
-            except ValueError:
-                return False
-        return False
+        return self.host in ("0.0.0.0", "::") and _is_ip_literal(name)
 
     def _origin_ok(self, origin: str | None, host_header: str | None) -> bool:
         if origin is None:
@@ -226,12 +229,7 @@ class WebSocketGuard:
         # typed. Accept it only where it is an IP literal equal to the Host header (a DNS name
         # could be rebound to this machine by a foreign site); the token is required there.
         if self.token is not None and host_header and origin == f"http://{host_header}":
-            name = urlsplit(origin).hostname or ""
-            try:
-                ipaddress.ip_address(name)
-                return True
-            except ValueError:
-                return False
+            return _is_ip_literal(urlsplit(origin).hostname or "")
         return False
 
     def _token_ok(self, request: object) -> tuple[bool, bool]:

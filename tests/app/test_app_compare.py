@@ -249,23 +249,6 @@ def test_camera_presets_point_the_tabs_camera(compare: Playground) -> None:
     client.close()
 
 
-def _view_fractions(cam: object, points: np.ndarray, aspect: float) -> np.ndarray:
-    """Each point's place in the camera's view, by a pinhole of the pose the server gave the
-    tab (position, look-at, vertical fov): (u, v) in [-1, 1] inside the view, and depth."""
-    position, look_at = np.asarray(cam.position), np.asarray(cam.look_at)  # type: ignore[attr-defined]
-    forward = (look_at - position) / np.linalg.norm(look_at - position)
-    up = np.asarray(cam.up_direction, dtype=float)  # type: ignore[attr-defined]
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    rel = points - position
-    depth = rel @ forward
-    half = np.tan(0.5 * cam.fov)  # type: ignore[attr-defined]
-    u = (rel @ right) / depth / (half * aspect)
-    v = (rel @ up) / depth / half
-    return np.column_stack([u, v, depth])
-
-
 def test_each_lesson_step_frames_its_own_fleets_after_a_finished_run(compare: Playground) -> None:
     """Show me after a run has finished: Run restarts the old scenarios first, and the camera
     must frame the new step's fleets at their start, not the previous step's (UAV 5 ten metres
@@ -293,7 +276,7 @@ def test_each_lesson_step_frames_its_own_fleets_after_a_finished_run(compare: Pl
                 [np.concatenate([s.position, s.reference_position]) + sc.offset + view.root.shift
                  for sc, s in zip(view.scenes, first, strict=True)]
             )  # fmt: skip
-            uvd = _view_fractions(cam, points, DEFAULT_ASPECT)
+            uvd = support.view_fractions(cam, points, DEFAULT_ASPECT)
             assert np.all(uvd[:, 2] > 0) and np.all(np.abs(uvd[:, :2]) <= 1.0), number
             span = max(np.ptp(uvd[:, 0]), np.ptp(uvd[:, 1])) / 2.0
             assert span >= 0.6, f"step {number}: its fleets span {span:.0%} of the view"

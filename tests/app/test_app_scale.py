@@ -182,22 +182,14 @@ def test_a_second_start_at_t0_from_another_state_restarts_the_trail() -> None:
 # ---- a large fleet is framed -------------------------------------------------------------------
 def _in_view(cam: object, points: np.ndarray) -> tuple[bool, float]:
     """Whether every point is in front of the tab's camera, inside its view and nearer than its
-    far plane, by a pinhole of the pose the server gave it; and the points' width as a
-    fraction of the view's (the aspect viser assumes until the tab reports its canvas)."""
+    far plane; and the points' width as a fraction of the view's (at the aspect viser assumes
+    until the tab reports its canvas)."""
+    import support
     from formation_playground.app.tab.view import DEFAULT_ASPECT
 
-    position, look_at = np.asarray(cam.position), np.asarray(cam.look_at)  # type: ignore[attr-defined]
-    forward = (look_at - position) / np.linalg.norm(look_at - position)
-    right = np.cross(forward, np.asarray(cam.up_direction, dtype=float))  # type: ignore[attr-defined]
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
-    rel = points - position
-    depth = rel @ forward
-    half = np.tan(0.5 * cam.fov)  # type: ignore[attr-defined]
-    u = (rel @ right) / depth / (half * DEFAULT_ASPECT)
-    v = (rel @ up) / depth / half
-    inside = bool(np.all(depth > 0) and np.all(np.abs(u) <= 1) and np.all(np.abs(v) <= 1))
-    return inside and bool(depth.max() < cam.far), float(np.ptp(u) / 2.0)  # type: ignore[attr-defined]
+    uvd = support.view_fractions(cam, points, DEFAULT_ASPECT)
+    inside = bool(np.all(uvd[:, 2] > 0) and np.all(np.abs(uvd[:, :2]) <= 1))
+    return inside and bool(uvd[:, 2].max() < cam.far), float(np.ptp(uvd[:, 0]) / 2.0)  # type: ignore[attr-defined]
 
 
 def _fleet_points(view: object) -> np.ndarray:
