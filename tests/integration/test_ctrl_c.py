@@ -8,6 +8,7 @@ second.)"""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import signal
@@ -80,7 +81,14 @@ def test_run(tmp_path: Path, delay: float) -> None:
 
 @pytest.mark.parametrize("delay", [0.8, 1.0, 2.5])
 def test_check(tmp_path: Path, delay: float) -> None:
-    files = [str(EXAMPLES / "paper-social.json"), str(EXAMPLES / "paper-nonsocial.json")] * 4
+    # long runs, so that every delay lands while they run (the examples take a fraction of a
+    # second each)
+    files = []
+    for k, name in enumerate(["paper-social", "paper-nonsocial"] * 2):
+        data = json.loads((EXAMPLES / f"{name}.json").read_text())
+        data["duration"] = 2000.0
+        (tmp_path / f"{k}-{name}.json").write_text(json.dumps(data))
+        files.append(str(tmp_path / f"{k}-{name}.json"))
     code, _, err = interrupt(["check", *files, "--junit", "checks.xml"], delay, tmp_path)
     assert_clean(code, err, f"check at {delay} s")
     assert not (tmp_path / "checks.xml").exists()
@@ -104,10 +112,12 @@ def test_montecarlo(tmp_path: Path, delay: float) -> None:
     assert_clean(code, err, f"montecarlo at {delay} s")
 
 
-@pytest.mark.parametrize("delay", [0.8, 2.0])
-def test_figure(tmp_path: Path, delay: float) -> None:
-    code, _, err = interrupt(["figure", "paper", "--out", "figs"], delay, tmp_path)
-    assert_clean(code, err, f"figure at {delay} s")
+# the links figure runs for some ten seconds: the later delay lands in its runs
+@pytest.mark.parametrize(("delay", "which"), [(0.8, "paper"), (2.0, "links")])
+def test_figure(tmp_path: Path, delay: float, which: str) -> None:
+    code, _, err = interrupt(["figure", which, "--out", "figs"], delay, tmp_path)
+    assert_clean(code, err, f"figure {which} at {delay} s")
+    assert not list(tmp_path.glob("figs/*.png")), "no figure, whole or half"
 
 
 @pytest.mark.parametrize("delay", [0.8, 1.0])
