@@ -113,6 +113,17 @@ def wait_until(
     raise AssertionError(f"timed out waiting for: {what}")
 
 
+def fly_to(session: object, seconds: float, timeout: float = 120.0) -> None:
+    """Pause ``session``, restart it, and step it to ``seconds`` of simulated time on its own
+    thread: exactly there, however loaded the machine (a click can take seconds there)."""
+    session.pause()  # type: ignore[attr-defined]
+    wait_until(lambda: not session.status.running, "paused", timeout)  # type: ignore[attr-defined]
+    session.reset()  # type: ignore[attr-defined]
+    wait_until(lambda: session.status.t == 0.0, "t = 0", timeout)  # type: ignore[attr-defined]
+    session.call(lambda sim: sim.step(round(seconds / sim.dt)), 0)  # type: ignore[attr-defined]
+    wait_until(lambda: abs(session.status.t - seconds) < 0.05, f"t = {seconds} s", timeout)  # type: ignore[attr-defined]
+
+
 def open_tab(pg: object, timeout: float = 150.0) -> tuple[object, object]:
     """A protocol tab on Playground ``pg`` and its SessionView, once its simulation runs (the
     first step may compile the core: the deadline is generous)."""

@@ -28,17 +28,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "devtools"))
 from chromium import CHROMIUM, CHROMIUM_ARGS
+from protocol_client import fly_to, wait_until
 
 VIEWPORT = {"width": 1600, "height": 1000}
 
 
 def wait_for(condition, what: str, timeout: float = 120.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if condition():
-            return
-        time.sleep(0.05)
-    raise TimeoutError(f"timed out waiting for {what}")
+    wait_until(condition, what, timeout)
 
 
 def hide_toasts(page) -> None:
@@ -121,13 +117,7 @@ def communication(out: Path) -> list[Path]:
     with playground_page("range-wander", compare=False) as (page, view):
         session = view.session
         page.get_by_text("Communication", exact=True).first.click()
-        # Fly to 4 s on the session's own thread: exact, however loaded the machine is.
-        session.pause()
-        wait_for(lambda: not session.status.running, "paused")
-        session.reset()
-        wait_for(lambda: session.status.t == 0.0, "t = 0")
-        session.call(lambda sim: sim.step(round(4.0 / sim.dt)), 0)
-        wait_for(lambda: abs(session.status.t - 4.0) < 0.05, "t = 4 s")
+        fly_to(session, 4.0)
         live = view.panel.communication.live
         wait_for(lambda: "1 dropped" in live.content, "the dropped link in the live line")
         view.frame_fleet()  # UAV 5 and its dropped link in view too

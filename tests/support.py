@@ -100,6 +100,7 @@ from chromium import CHROMIUM, CHROMIUM_ARGS  # noqa: E402
 
 #: Waiting for the playground and opening a protocol tab on it: devtools/protocol_client.py,
 #: shared with the benchmarks.
+from protocol_client import fly_to as fly_to  # noqa: E402
 from protocol_client import open_tab as open_tab  # noqa: E402
 from protocol_client import wait_until as wait_until  # noqa: E402
 

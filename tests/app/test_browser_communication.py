@@ -52,14 +52,8 @@ def test_range_wander_in_a_real_browser(tmp_path: Path) -> None:
             view = next(iter(wait_until(lambda: list(pg.views.values()), "a session")))
             session = view.session
             page.get_by_text("Communication", exact=True).first.click()
-            # UAV 5's link is down from 1.85 s to 9.6 s of simulated time: pause and fly the
-            # simulation to 4 s on its own thread (a loaded machine can take seconds per click)
-            session.pause()
-            wait_until(lambda: not session.status.running, "paused")
-            session.reset()
-            wait_until(lambda: session.status.t == 0.0, "t = 0")
-            session.call(lambda sim: sim.step(round(4.0 / sim.dt)), 0)
-            wait_until(lambda: abs(session.status.t - 4.0) < 0.05, "t = 4 s")
+            # UAV 5's link is down from 1.85 s to 9.6 s of simulated time
+            support.fly_to(session, 4.0, TIMEOUT)
             wait_until(
                 lambda: "1 dropped" in view.panel.communication.live.content,
                 f"live line ({view.panel.communication.live.content!r}, "

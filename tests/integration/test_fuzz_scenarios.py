@@ -107,6 +107,15 @@ def finite_result(path: Path) -> bool:
 )
 @given(text=mutated_text())
 def test_run_on_a_mutated_preset_exits_cleanly(tmp_path_factory, capsys, text: str) -> None:
+    code, err = run_cleanly(tmp_path_factory, capsys, text, "")
+    if code != 0:
+        assert err.startswith(("error: ", "warning: ")), err
+
+
+def run_cleanly(tmp_path_factory, capsys, text: str, what: str) -> tuple[int, str]:
+    """``run`` on the scenario ``text``: it ends with 0, 2 or 3, never a traceback, within a
+    minute, and writes a finite result or nothing (no partial or temporary file). Returns the
+    exit code and stderr."""
     folder = tmp_path_factory.mktemp("fuzz")
     src, out = folder / "s.json", folder / "out" / "r.npz"
     out.parent.mkdir()
@@ -115,16 +124,14 @@ def test_run_on_a_mutated_preset_exits_cleanly(tmp_path_factory, capsys, text: s
     code = main(["run", str(src), "--out", str(out), *RUN_FLAGS])
     took = time.monotonic() - start
     err = capsys.readouterr().err
-    event(f"exit {code}")
-    assert code in (0, 2, 3), err
-    assert "Traceback" not in err and "internal error" not in err, err
+    event(f"{what}exit {code}")
+    _check_clean(code, err, (0, 2, 3))
     assert took < 60, f"{took:.1f} s"
     written = sorted(p.name for p in out.parent.iterdir())
+    assert written == (["r.npz"] if code == 0 else []), written
     if code == 0:
-        assert written == ["r.npz"] and finite_result(out)
-    else:
-        assert written == [], written  # no partial file, no temporary file
-        assert err.startswith(("error: ", "warning: ")), err
+        assert finite_result(out)
+    return code, err
 
 
 @settings(max_examples=150, deadline=None)
@@ -311,22 +318,7 @@ def _check_clean(code: int, err: str, codes: tuple[int, ...]) -> None:
 def test_run_on_a_mutated_communication_or_route_exits_cleanly(
     tmp_path_factory, capsys, section, data
 ) -> None:
-    text = data.draw(mutated_section(section))
-    folder = tmp_path_factory.mktemp("fuzz")
-    src, out = folder / "s.json", folder / "out" / "r.npz"
-    out.parent.mkdir()
-    src.write_text(text)
-    start = time.monotonic()
-    code = main(["run", str(src), "--out", str(out), *RUN_FLAGS])
-    took = time.monotonic() - start
-    err = capsys.readouterr().err
-    event(f"{section}: exit {code}")
-    _check_clean(code, err, (0, 2, 3))
-    assert took < 60, f"{took:.1f} s"
-    written = sorted(p.name for p in out.parent.iterdir())
-    assert written == (["r.npz"] if code == 0 else []), written
-    if code == 0:
-        assert finite_result(out)
+    run_cleanly(tmp_path_factory, capsys, data.draw(mutated_section(section)), f"{section}: ")
 
 
 @settings(
