@@ -88,6 +88,8 @@ class SessionView:
         self._pending_camera: tuple[str, Any] | None = None
         #: Fleets whose new scenario the pending camera waits for (a lesson step's).
         self._camera_waits_for: set[int] = set()
+        #: The UAV count the camera was last framed for (None: no frame yet).
+        self._framed_n: int | None = None
         self._dragging = False
         self.camera_preset = "broadside" if self.compare else "follow"
         options = (
@@ -220,17 +222,21 @@ class SessionView:
                 preset, client = self._pending_camera
                 self._pending_camera = None
                 self.apply_camera(preset, client)
-            elif not self.compare and self._too_large_for_the_chase_view(snaps):
-                self.apply_camera(self._large_fleet_view(snaps))
+            elif not self.compare and snaps[0].n != self._framed_n:
+                # the tab's first frame or a new UAV count: a fleet larger than the chase
+                # view is framed, and a new count is framed whatever its size (fifty UAVs ran
+                # off the chase view; five after fifty were a speck)
+                first = self._framed_n is None
+                self._framed_n = snaps[0].n
+                preset = self._large_fleet_view(snaps)
+                if preset is not None or not first:
+                    self.apply_camera(preset or self.camera_preset)
 
     def _on_scenario(
         self, fleet: int, scenario: Scenario, certificate: Certificate, reset: bool
     ) -> None:
         if reset:
             self._camera_waits_for.discard(fleet)
-        if self._last and scenario.n != self._last[0].n and self._pending_camera is None:
-            # a new UAV count: the fleet is framed again (fifty UAVs ran off the chase view)
-            self._pending_camera = (self.camera_preset, None)
         self.plots.set_epsilon(certificate.epsilon, fleet)
         # The names that state the settings follow them: the fleet's title (its gains) in
         # the scene and, in on_scenario, the Fleet and Preset dropdowns and the guarantee.
@@ -391,10 +397,10 @@ class SessionView:
             else:
                 self.apply_camera_after_reset("broadside")
             return
-        if self._initial and self._too_large_for_the_chase_view(self._initial):
-            preset = cameras_math.PRESETS[self._large_fleet_view(self._initial)]
-            self._place(camera, preset, self._initial)
-            return  # (before the first frame, that frame frames a large fleet)
+        large = self._large_fleet_view(self._initial) if self._initial else None
+        if large is not None:  # (before the first frame, that frame frames a large fleet)
+            self._place(camera, cameras_math.PRESETS[large], self._initial)
+            return
         centroid = np.zeros(3)
         if not self.root.follow and self._last:
             centroid = self._last[0].position.mean(axis=0)
@@ -402,19 +408,17 @@ class SessionView:
             camera.position = centroid + cameras_math.CAMERA_OFFSET
             camera.look_at = centroid
 
-    def _large_fleet_view(self, snaps: tuple[Snapshot, ...]) -> str:
-        """The current preset while the user has chosen one, else the view that shows a large
-        fleet widest."""
-        if self.camera_preset != "follow":
-            return self.camera_preset
-        return cameras_math.widest_view(self.scene_points(snaps), DEFAULT_ASPECT)
-
-    def _too_large_for_the_chase_view(self, snaps: tuple[Snapshot, ...]) -> bool:
-        """Whether the fleet reaches further than the chase view's few metres show (a large
-        fleet): then a new tab's camera frames it instead."""
+    def _large_fleet_view(self, snaps: tuple[Snapshot, ...]) -> str | None:
+        """For a fleet that reaches further than the chase view's few metres show, the preset
+        to frame it along: the current one while the user has chosen one, else the view that
+        shows it widest. None for a fleet the chase view shows."""
         points = self.scene_points(snaps)
         reach = np.linalg.norm(points - points.mean(axis=0), axis=1).max()
-        return bool(reach > np.linalg.norm(cameras_math.CAMERA_OFFSET))
+        if reach <= np.linalg.norm(cameras_math.CAMERA_OFFSET):
+            return None
+        if self.camera_preset != "follow":
+            return self.camera_preset
+        return cameras_math.widest_view(points, DEFAULT_ASPECT)
 
 
 def _aspect(cam: viser.CameraHandle) -> float:
